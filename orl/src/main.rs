@@ -1,1 +1,39 @@
-fn main() {}
+//! `orl`: the command line of the orl stack.
+
+mod sim_command;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "orl", version, about = "ORL-TAMP execution stack for the Franka Panda")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Load a scenario, step the simulation under a scripted inspection motion, and write
+    /// depth frames from the in-hand camera and the ground truth.
+    Sim(sim_command::SimArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_target(false)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sim(args) => sim_command::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

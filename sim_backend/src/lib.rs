@@ -1,0 +1,26 @@
+//! The simulation backend: a rapier3d world of the Panda cell built from a scenario, and a
+//! simulated in-hand Intel RealSense D435.
+//!
+//! Tables are fixed boxes, objects and the bar are dynamic bodies with their mass and
+//! friction, and the Panda's links are kinematic bodies that follow 1 kHz joint commands
+//! (checked against the limits as the Franka's reflexes do) and push objects through contact.
+//! Closing the fingers on a body holds it by a fixed joint; opening releases it. Given the
+//! same scene, seed and command stream, every run is the same to the bit.
+//! This crate stands in for the arm, hand and camera behind the driver traits; it must never
+//! depend on the planner, the executive or IPC.
+
+mod arm;
+mod convert;
+pub mod depth_camera;
+mod error;
+mod gripper;
+mod ground_truth;
+mod joint_motion;
+mod world;
+
+pub use arm::{ArmCommand, ArmState};
+pub use error::{ArmFault, LimitKind, SimError};
+pub use gripper::{GraspOutcome, GripperCommand, STABLE_CONTACT_CYCLES};
+pub use ground_truth::{BodyTruth, ContactTruth, GroundTruth, RobotTruth};
+pub use joint_motion::MinimumJerkMotion;
+pub use world::{BodyKind, CONTROL_PERIOD, FLOOR, ROBOT_LINKS, SimConfig, SimWorld, link_name};
