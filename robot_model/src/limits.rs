@@ -11,7 +11,9 @@ pub const DOF: usize = 7;
 /// Per-joint limits, index 0 is joint 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JointLimits {
+    /// Lower position limit, rad.
     pub position_min: [f64; DOF],
+    /// Upper position limit, rad.
     pub position_max: [f64; DOF],
     /// rad/s
     pub velocity: [f64; DOF],
@@ -26,21 +28,26 @@ pub struct JointLimits {
 /// Cartesian limits of the flange motion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CartesianLimits {
-    /// m/s, m/s^2, m/s^3
+    /// m/s.
     pub translation_velocity: f64,
+    /// m/s^2.
     pub translation_acceleration: f64,
+    /// m/s^3.
     pub translation_jerk: f64,
-    /// rad/s, rad/s^2, rad/s^3
+    /// rad/s.
     pub rotation_velocity: f64,
+    /// rad/s^2.
     pub rotation_acceleration: f64,
+    /// rad/s^3.
     pub rotation_jerk: f64,
 }
 
 /// Franka Hand limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GripperLimits {
-    /// Opening of each finger, m (the hand opens 0 to 0.08 m in total).
+    /// Smallest opening of each finger, m (the hand opens 0 to 0.08 m in total).
     pub finger_min: f64,
+    /// Largest opening of each finger, m.
     pub finger_max: f64,
     /// Continuous grasp force, N.
     pub force: f64,
@@ -52,7 +59,9 @@ impl JointLimits {
     /// The Panda's datasheet limits.
     pub const fn panda() -> Self {
         Self {
-            position_min: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
+            position_min: [
+                -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
+            ],
             position_max: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
             velocity: [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61],
             acceleration: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0],
@@ -80,6 +89,7 @@ impl JointLimits {
 }
 
 impl CartesianLimits {
+    /// The Panda's datasheet Cartesian limits.
     pub const fn panda() -> Self {
         Self {
             translation_velocity: 1.7,
@@ -93,6 +103,7 @@ impl CartesianLimits {
 }
 
 impl GripperLimits {
+    /// The Franka Hand's limits.
     pub const fn franka_hand() -> Self {
         Self {
             finger_min: 0.0,
@@ -106,12 +117,16 @@ impl GripperLimits {
 /// Every limit of the arm and hand together.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PandaLimits {
+    /// Per-joint limits.
     pub joints: JointLimits,
+    /// Limits of the flange motion.
     pub cartesian: CartesianLimits,
+    /// Franka Hand limits.
     pub gripper: GripperLimits,
 }
 
 impl PandaLimits {
+    /// The datasheet limits of the Panda and the Franka Hand.
     pub const fn panda() -> Self {
         Self {
             joints: JointLimits::panda(),

@@ -28,27 +28,28 @@ fn sim_speed(c: &mut Criterion) {
         .inverse_kinematics(&target, &opts)
         .expect("reachable")[0];
     let home = world.arm().q;
-    // One simulated second per iteration: out to the table and back, 1000 cycles.
+    // A round trip out to the table and back, at rest at both ends so it can loop; each
+    // iteration runs one simulated second (1000 cycles) further along it.
     let out = MinimumJerkMotion::new(home, low, world.arm().limits(), 0.9);
     let back = MinimumJerkMotion::new(low, home, world.arm().limits(), 0.9);
-    assert!(out.duration < 0.5, "motion takes {} s", out.duration);
+    let n = (out.duration * 1e3).ceil() as usize;
+    let trajectory: Vec<_> = (1..=n)
+        .map(|k| out.position(k as f64 * 1e-3))
+        .chain((1..=n).map(|k| back.position(k as f64 * 1e-3)))
+        .collect();
+    let mut cursor = 0usize;
     let mut group = c.benchmark_group("sim_speed");
     group
         .sample_size(20)
-        .measurement_time(Duration::from_secs(8));
+        .measurement_time(Duration::from_secs(10));
     group.bench_function("serving_1s_arm_moving", |b| {
         b.iter(|| {
-            for k in 1..=1000u32 {
-                let t = k as f64 * 1e-3;
-                let q = if t <= 0.5 {
-                    out.position(t)
-                } else {
-                    back.position(t - 0.5)
-                };
+            for _ in 0..1000 {
                 world
-                    .command_arm(ArmCommand::Position(q))
+                    .command_arm(ArmCommand::Position(trajectory[cursor]))
                     .expect("within limits");
                 world.step();
+                cursor = (cursor + 1) % trajectory.len();
             }
             assert!(world.arm().fault.is_none(), "{:?}", world.arm().fault);
         })

@@ -1,0 +1,157 @@
+//! Every service of the stack, as data: its name, payload type, deadline and buffer sizes.
+//!
+//! A periodic service has a deadline: the longest gap between two samples a subscriber accepts
+//! before its wait set reports a miss (about five periods for the 1 kHz arm loop, three frames
+//! for the 30 fps camera). Publishers never check deadlines; subscribers do.
+
+use core::marker::PhantomData;
+use core::time::Duration;
+
+use crate::depth::DepthFrame;
+use crate::exec::ExecEvent;
+use crate::plan::{Plan, PlanRequest};
+use crate::robot::{JointCommand, RobotState};
+use crate::scene::SceneEstimate;
+
+/// A publish-subscribe service carrying payload `T`, plus the event service of the same name
+/// that wakes its subscribers.
+pub struct Topic<T> {
+    /// Service name, e.g. "orl/robot_state".
+    pub name: &'static str,
+    /// Longest accepted gap between two samples; `None` for aperiodic services.
+    pub deadline: Option<Duration>,
+    /// Samples a late subscriber receives on connecting.
+    pub history: usize,
+    /// Samples a subscriber buffers before the oldest is overwritten.
+    pub subscriber_buffer: usize,
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    payload: PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    pub const fn new(
+        name: &'static str,
+        deadline: Option<Duration>,
+        history: usize,
+        subscriber_buffer: usize,
+        max_publishers: usize,
+        max_subscribers: usize,
+    ) -> Self {
+        Self {
+            name,
+            deadline,
+            history,
+            subscriber_buffer,
+            max_publishers,
+            max_subscribers,
+            payload: PhantomData,
+        }
+    }
+}
+
+impl<T> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Topic<T> {}
+
+impl<T> core::fmt::Debug for Topic<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Topic")
+            .field("name", &self.name)
+            .field("payload", &core::any::type_name::<T>())
+            .field("deadline", &self.deadline)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Measured arm state, published by the arm (or simulator) at 1 kHz.
+pub const ROBOT_STATE: Topic<RobotState> = Topic::new(
+    "orl/robot_state",
+    Some(Duration::from_millis(5)),
+    1,
+    4,
+    1,
+    8,
+);
+
+/// Arm commands, published by the executive's 1 kHz joint-trajectory executor.
+pub const JOINT_COMMAND: Topic<JointCommand> = Topic::new(
+    "orl/joint_command",
+    Some(Duration::from_millis(5)),
+    0,
+    4,
+    1,
+    4,
+);
+
+/// Depth frames of the in-hand camera at 30 fps.
+pub const DEPTH_FRAME: Topic<DepthFrame> = Topic::new(
+    "orl/depth_frame",
+    Some(Duration::from_millis(100)),
+    1,
+    2,
+    1,
+    4,
+);
+
+/// Scene estimates from perception, one per processed frame.
+pub const SCENE_ESTIMATE: Topic<SceneEstimate> = Topic::new("orl/scene_estimate", None, 1, 4, 1, 4);
+
+/// Requests to the planner.
+pub const PLAN_REQUEST: Topic<PlanRequest> = Topic::new("orl/plan_request", None, 1, 4, 2, 2);
+
+/// Plans from the planner.
+pub const PLAN: Topic<Plan> = Topic::new("orl/plan", None, 1, 2, 1, 2);
+
+/// Executive events.
+pub const EXEC_EVENT: Topic<ExecEvent> = Topic::new("orl/exec_event", None, 0, 64, 1, 4);
+
+/// Name and deadline of one service, for listings and monitors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServiceSummary {
+    pub name: &'static str,
+    pub payload: &'static str,
+    pub deadline: Option<Duration>,
+}
+
+fn summary<T>(topic: &Topic<T>) -> ServiceSummary {
+    ServiceSummary {
+        name: topic.name,
+        payload: core::any::type_name::<T>(),
+        deadline: topic.deadline,
+    }
+}
+
+/// Every service of the stack.
+pub fn all() -> [ServiceSummary; 7] {
+    [
+        summary(&ROBOT_STATE),
+        summary(&JOINT_COMMAND),
+        summary(&DEPTH_FRAME),
+        summary(&SCENE_ESTIMATE),
+        summary(&PLAN_REQUEST),
+        summary(&PLAN),
+        summary(&EXEC_EVENT),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_unique_and_periodic_services_have_deadlines() {
+        let all = all();
+        for (i, a) in all.iter().enumerate() {
+            assert!(a.name.starts_with("orl/"));
+            assert!(all[i + 1..].iter().all(|b| b.name != a.name));
+        }
+        assert_eq!(ROBOT_STATE.deadline, Some(Duration::from_millis(5)));
+        assert_eq!(DEPTH_FRAME.deadline, Some(Duration::from_millis(100)));
+        assert_eq!(PLAN.deadline, None);
+    }
+}

@@ -1,0 +1,26 @@
+; A one-dimensional pick-and-place world: the robot moves along a line above blocks,
+; picks them and places them at sampled poses inside regions. Certified facts come from
+; streams (stream.pddl); UnsafePose uses the collision test negated.
+(define (domain line-world)
+  (:requirements :strips :derived-predicates :negative-preconditions :action-costs)
+  (:predicates
+    (Block ?b) (Region ?r) (Obstacle ?b)
+    (Pose ?b ?p) (Contained ?b ?p ?r) (Conf ?q) (Kin ?b ?q ?p) (Motion ?q1 ?q2)
+    (CFree ?b ?p ?b2 ?p2)
+    (AtPose ?b ?p) (AtConf ?q) (Holding ?b) (HandEmpty)
+    (In ?b ?r) (UnsafePose ?b ?p))
+  (:functions (total-cost) (Dist ?q1 ?q2))
+  (:derived (In ?b ?r) (exists (?p) (and (Contained ?b ?p ?r) (AtPose ?b ?p))))
+  (:derived (UnsafePose ?b ?p)
+    (and (Pose ?b ?p)
+         (exists (?b2 ?p2) (and (Pose ?b2 ?p2) (AtPose ?b2 ?p2) (not (= ?b ?b2))
+                                (not (CFree ?b ?p ?b2 ?p2))))))
+  (:action move :parameters (?q1 ?q2)
+    :precondition (and (AtConf ?q1) (Motion ?q1 ?q2))
+    :effect (and (not (AtConf ?q1)) (AtConf ?q2) (increase (total-cost) (Dist ?q1 ?q2))))
+  (:action pick :parameters (?b ?p ?q)
+    :precondition (and (Block ?b) (Kin ?b ?q ?p) (AtPose ?b ?p) (AtConf ?q) (HandEmpty))
+    :effect (and (Holding ?b) (not (AtPose ?b ?p)) (not (HandEmpty)) (increase (total-cost) 1)))
+  (:action place :parameters (?b ?p ?q)
+    :precondition (and (Kin ?b ?q ?p) (Holding ?b) (AtConf ?q) (not (UnsafePose ?b ?p)))
+    :effect (and (AtPose ?b ?p) (HandEmpty) (not (Holding ?b)) (increase (total-cost) 1))))

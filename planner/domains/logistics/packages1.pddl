@@ -1,0 +1,10 @@
+; 1 package(s) from a non-airport location of city 1 to one of city 2; optimal 9 actions.
+(define (problem logistics-1) (:domain logistics)
+  (:objects c1 c2 port1 home1 port2 shop2 t1 t2 plane p1)
+  (:init (city c1) (city c2)
+         (location port1) (location home1) (location port2) (location shop2)
+         (airport port1) (airport port2)
+         (in-city port1 c1) (in-city home1 c1) (in-city port2 c2) (in-city shop2 c2)
+         (truck t1) (truck t2) (airplane plane)
+         (at t1 home1) (at t2 port2) (at plane port1) (package p1) (at p1 home1))
+  (:goal (and (at p1 shop2))))

@@ -1,0 +1,11 @@
+; a-b 4, a-c 1, c-b 2, b-d 1, c-d 5 (both directions). Cheapest a to d: a c b d, cost 4.
+(define (problem diamond) (:domain travel)
+  (:objects a b c d)
+  (:init (at a)
+    (road a b) (road b a) (= (dist a b) 4) (= (dist b a) 4)
+    (road a c) (road c a) (= (dist a c) 1) (= (dist c a) 1)
+    (road c b) (road b c) (= (dist c b) 2) (= (dist b c) 2)
+    (road b d) (road d b) (= (dist b d) 1) (= (dist d b) 1)
+    (road c d) (road d c) (= (dist c d) 5) (= (dist d c) 5))
+  (:goal (at d))
+  (:metric minimize (total-cost)))

@@ -1,0 +1,774 @@
+//! Grounding: from a normalised lifted domain and a set of objects and init facts to a
+//! ground task over numbered facts.
+//!
+//! Grounding is relaxed reachability: starting from the init facts, every action variant
+//! and axiom rule is instantiated for each binding that satisfies its positive conditions
+//! over the facts reached so far (negative conditions are only checked on static
+//! predicates, whose truth never changes), and their effects are added, until nothing new
+//! is reached. Only facts that can change stay in ground conditions.
+
+pub mod normalize;
+mod state;
+
+use std::collections::{BTreeMap, HashMap};
+
+use fixedbitset::FixedBitSet;
+use rustc_hash::{FxHashMap, FxHashSet};
+
+pub use normalize::{
+    GOAL_PREDICATE, Literal, NormalAction, NormalAxiom, NormalDomain, normalize, type_predicate,
+};
+pub use state::AxiomEvaluator;
+
+use crate::pddl::{CostExpr, Domain, Formula, GroundAtom, Problem, Term, TypedName};
+
+/// Why a task could not be grounded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GroundError {
+    #[error("derived predicates cannot be stratified: `{0}` depends negatively on itself")]
+    NotStratifiable(String),
+    #[error("derived predicate `{0}` appears in the init or in an action effect")]
+    DerivedNotBasic(String),
+    #[error("object `{0}` is declared twice")]
+    DuplicateObject(String),
+    #[error("init fact {0} names an undeclared object")]
+    UnknownObjectInInit(String),
+}
+
+/// A ground action. `args` are object indices for the action's declared parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundAction {
+    pub name: String,
+    pub args: Vec<u32>,
+    pub pre: Vec<usize>,
+    pub pre_neg: Vec<usize>,
+    pub add: Vec<usize>,
+    pub delete: Vec<usize>,
+    pub cost: f64,
+    /// Static positive conditions (true in the init, never changed): kept out of `pre` but
+    /// needed to know which certified facts a plan relies on.
+    pub static_pre: Vec<usize>,
+    /// The function term that gave `cost`, if any.
+    pub cost_term: Option<GroundAtom>,
+}
+
+/// A ground axiom rule `head :- pre, not pre_neg`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundAxiom {
+    pub head: usize,
+    pub pre: Vec<usize>,
+    pub pre_neg: Vec<usize>,
+    pub layer: usize,
+    pub static_pre: Vec<usize>,
+}
+
+/// A fully ground task. States are bitsets over `facts`.
+#[derive(Debug, Clone)]
+pub struct GroundTask {
+    pub objects: Vec<String>,
+    pub facts: Vec<GroundAtom>,
+    pub fact_index: FxHashMap<GroundAtom, usize>,
+    /// Bits of derived facts (recomputed in every state).
+    pub derived: FixedBitSet,
+    /// Init state, basic facts only.
+    pub init: FixedBitSet,
+    pub actions: Vec<GroundAction>,
+    pub axioms: Vec<GroundAxiom>,
+    pub num_layers: usize,
+    /// The `(@goal)` fact; `None` when the goal is not even relaxed-reachable.
+    pub goal: Option<usize>,
+}
+
+/// Values of numeric functions used as action costs, by ground term.
+pub type FunctionValues = HashMap<GroundAtom, f64>;
+
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+enum CTerm {
+    Var(usize),
+    Obj(u32),
+    /// A constant that is not an object: matches nothing.
+    Missing,
+}
+
+#[derive(Clone, Debug)]
+struct CAtom {
+    pred: u32,
+    args: Vec<CTerm>,
+}
+
+#[derive(Clone, Debug)]
+enum Check {
+    /// Negative literal on a static predicate.
+    StaticAbsent(CAtom),
+    Equal(bool, CTerm, CTerm),
+}
+
+/// A rule (action variant or axiom) compiled for joining.
+struct CompiledRule {
+    num_vars: usize,
+    /// Positive atoms in join order.
+    joins: Vec<CAtom>,
+    /// checks[i] run once joins[..i] are bound (index joins.len() = after free variables too).
+    checks: Vec<Vec<Check>>,
+    /// Variables not bound by any positive atom: range over all objects.
+    free: Vec<usize>,
+    fluent_pos: Vec<CAtom>,
+    static_pos: Vec<CAtom>,
+    fluent_neg: Vec<CAtom>,
+    heads: Vec<CAtom>,
+    deletes: Vec<CAtom>,
+}
+
+struct FactStore {
+    facts: Vec<(u32, Vec<u32>)>,
+    index: FxHashMap<(u32, Vec<u32>), usize>,
+    by_pred: Vec<Vec<usize>>,
+}
+
+impl FactStore {
+    fn insert(&mut self, pred: u32, args: Vec<u32>) -> bool {
+        let key = (pred, args);
+        if self.index.contains_key(&key) {
+            return false;
+        }
+        let id = self.facts.len();
+        self.by_pred[pred as usize].push(id);
+        self.facts.push(key.clone());
+        self.index.insert(key, id);
+        true
+    }
+    fn get(&self, pred: u32, args: &[u32]) -> Option<usize> {
+        self.index.get(&(pred, args.to_vec())).copied()
+    }
+}
+
+fn instantiate(a: &CAtom, binding: &[u32]) -> Option<Vec<u32>> {
+    a.args
+        .iter()
+        .map(|t| match t {
+            CTerm::Var(v) => Some(binding[*v]),
+            CTerm::Obj(o) => Some(*o),
+            CTerm::Missing => None,
+        })
+        .collect()
+}
+
+struct Joiner<'a> {
+    rule: &'a CompiledRule,
+    store: &'a FactStore,
+    init_static: &'a FxHashSet<(u32, Vec<u32>)>,
+    num_objects: u32,
+}
+
+impl Joiner<'_> {
+    fn value(&self, t: CTerm, binding: &[Option<u32>]) -> Option<u32> {
+        match t {
+            CTerm::Var(v) => binding[v],
+            CTerm::Obj(o) => Some(o),
+            CTerm::Missing => None,
+        }
+    }
+
+    fn checks_pass(&self, i: usize, binding: &[Option<u32>]) -> bool {
+        self.rule.checks[i].iter().all(|c| match c {
+            Check::Equal(pos, l, r) => {
+                let (l, r) = (self.value(*l, binding), self.value(*r, binding));
+                let eq = l.is_some() && l == r;
+                eq == *pos
+            }
+            Check::StaticAbsent(a) => {
+                let args: Option<Vec<u32>> =
+                    a.args.iter().map(|t| self.value(*t, binding)).collect();
+                match args {
+                    Some(args) => !self.init_static.contains(&(a.pred, args)),
+                    None => true,
+                }
+            }
+        })
+    }
+
+    fn run(&self, i: usize, binding: &mut Vec<Option<u32>>, out: &mut dyn FnMut(&[u32])) {
+        if i == self.rule.joins.len() {
+            self.run_free(0, binding, out);
+            return;
+        }
+        let atom = &self.rule.joins[i];
+        for &fid in &self.store.by_pred[atom.pred as usize] {
+            let args = &self.store.facts[fid].1;
+            let mut newly = Vec::new();
+            let mut ok = true;
+            for (t, &o) in atom.args.iter().zip(args) {
+                match *t {
+                    CTerm::Var(v) => match binding[v] {
+                        Some(b) if b != o => {
+                            ok = false;
+                            break;
+                        }
+                        Some(_) => {}
+                        None => {
+                            binding[v] = Some(o);
+                            newly.push(v);
+                        }
+                    },
+                    CTerm::Obj(c) if c != o => {
+                        ok = false;
+                        break;
+                    }
+                    CTerm::Obj(_) => {}
+                    CTerm::Missing => {
+                        ok = false;
+                        break;
+                    }
+                }
+            }
+            if ok && self.checks_pass(i + 1, binding) {
+                self.run(i + 1, binding, out);
+            }
+            for v in newly {
+                binding[v] = None;
+            }
+        }
+    }
+
+    fn run_free(&self, k: usize, binding: &mut Vec<Option<u32>>, out: &mut dyn FnMut(&[u32])) {
+        if k == self.rule.free.len() {
+            if self.checks_pass(self.rule.joins.len() + 1, binding) {
+                let b: Vec<u32> = binding
+                    .iter()
+                    .map(|x| x.expect("all variables bound"))
+                    .collect();
+                out(&b);
+            }
+            return;
+        }
+        let v = self.rule.free[k];
+        for o in 0..self.num_objects {
+            binding[v] = Some(o);
+            self.run_free(k + 1, binding, out);
+        }
+        binding[v] = None;
+    }
+}
+
+/// What a grounding needs besides the domain: objects, init facts and cost function values.
+pub struct TaskInput<'a> {
+    pub objects: &'a [TypedName],
+    pub init: &'a [GroundAtom],
+    pub function_values: &'a FunctionValues,
+    /// Predicates kept in ground conditions even though no action changes them (PDDLStream
+    /// keeps certified facts, so that a plan can be traced back to them, negations included).
+    pub keep: &'a [String],
+}
+
+struct Interner {
+    preds: FxHashMap<String, u32>,
+    names: Vec<String>,
+}
+
+impl Interner {
+    fn id(&mut self, p: &str) -> u32 {
+        if let Some(&i) = self.preds.get(p) {
+            return i;
+        }
+        let i = self.names.len() as u32;
+        self.names.push(p.to_string());
+        self.preds.insert(p.to_string(), i);
+        i
+    }
+}
+
+/// Layer of each derived predicate such that negative dependencies point to lower layers.
+fn stratify(domain: &NormalDomain) -> Result<BTreeMap<String, usize>, GroundError> {
+    let mut layer: BTreeMap<String, usize> =
+        domain.derived.iter().map(|d| (d.clone(), 0)).collect();
+    let limit = domain.derived.len() + 1;
+    loop {
+        let mut changed = false;
+        for ax in &domain.axioms {
+            let h = ax.head.predicate.clone();
+            for c in &ax.conditions {
+                let Literal::Atom { positive, atom } = c else {
+                    continue;
+                };
+                let Some(&lp) = layer.get(&atom.predicate) else {
+                    continue;
+                };
+                let need = if *positive { lp } else { lp + 1 };
+                if layer[&h] < need {
+                    if need > limit {
+                        return Err(GroundError::NotStratifiable(h));
+                    }
+                    layer.insert(h.clone(), need);
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return Ok(layer);
+        }
+    }
+}
+
+/// Grounds `domain` for the given objects and init.
+pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, GroundError> {
+    let layers = stratify(domain)?;
+    let mut objects: Vec<String> = Vec::new();
+    let mut object_ids: FxHashMap<String, u32> = FxHashMap::default();
+    let mut interner = Interner {
+        preds: FxHashMap::default(),
+        names: Vec::new(),
+    };
+    let mut type_facts: Vec<GroundAtom> = Vec::new();
+    for o in input.objects {
+        if object_ids.contains_key(&o.name) {
+            return Err(GroundError::DuplicateObject(o.name.clone()));
+        }
+        object_ids.insert(o.name.clone(), objects.len() as u32);
+        objects.push(o.name.clone());
+        if let Some(ty) = o.ty.as_deref().filter(|t| *t != "object") {
+            let chain = domain
+                .type_ancestors
+                .get(ty)
+                .cloned()
+                .unwrap_or_else(|| vec![ty.to_string()]);
+            for t in chain {
+                type_facts.push(GroundAtom {
+                    predicate: type_predicate(&t),
+                    args: vec![o.name.clone()],
+                });
+            }
+        }
+    }
+    // Predicates whose truth can change.
+    let mut fluent: FxHashSet<String> = domain.derived.iter().cloned().collect();
+    fluent.extend(input.keep.iter().cloned());
+    for a in &domain.actions {
+        for x in a.add.iter().chain(&a.delete) {
+            if domain.derived.contains(&x.predicate) {
+                return Err(GroundError::DerivedNotBasic(x.predicate.clone()));
+            }
+            fluent.insert(x.predicate.clone());
+        }
+    }
+    let compile_term = |t: &Term, vars: &[String]| match t {
+        Term::Var(v) => CTerm::Var(
+            vars.iter()
+                .position(|x| x == v)
+                .expect("variable collected"),
+        ),
+        Term::Const(c) => object_ids
+            .get(c)
+            .map(|&o| CTerm::Obj(o))
+            .unwrap_or(CTerm::Missing),
+    };
+    let mut compile = |vars: &[String],
+                       conds: &[Literal],
+                       heads: &[crate::pddl::Atom],
+                       deletes: &[crate::pddl::Atom]| {
+        let interner_atom = |a: &crate::pddl::Atom, interner: &mut Interner| CAtom {
+            pred: interner.id(&a.predicate),
+            args: a.args.iter().map(|t| compile_term(t, vars)).collect(),
+        };
+        let mut pos = Vec::new();
+        let mut fluent_pos = Vec::new();
+        let mut static_pos = Vec::new();
+        let mut fluent_neg = Vec::new();
+        let mut checks_raw = Vec::new();
+        for c in conds {
+            match c {
+                Literal::Atom {
+                    positive: true,
+                    atom,
+                } => {
+                    let ca = interner_atom(atom, &mut interner);
+                    if fluent.contains(&atom.predicate) {
+                        fluent_pos.push(ca.clone());
+                    } else {
+                        static_pos.push(ca.clone());
+                    }
+                    pos.push(ca);
+                }
+                Literal::Atom {
+                    positive: false,
+                    atom,
+                } => {
+                    let ca = interner_atom(atom, &mut interner);
+                    if fluent.contains(&atom.predicate) {
+                        fluent_neg.push(ca);
+                    } else {
+                        checks_raw.push(Check::StaticAbsent(ca));
+                    }
+                }
+                Literal::Equal {
+                    positive,
+                    left,
+                    right,
+                } => checks_raw.push(Check::Equal(
+                    *positive,
+                    compile_term(left, vars),
+                    compile_term(right, vars),
+                )),
+            }
+        }
+        // Greedy join order: the atom sharing most variables with those already bound.
+        let mut bound = vec![false; vars.len()];
+        let mut joins = Vec::new();
+        while !pos.is_empty() {
+            let score = |a: &CAtom| {
+                let shared = a
+                    .args
+                    .iter()
+                    .filter(|t| matches!(t, CTerm::Var(v) if bound[*v]))
+                    .count();
+                let consts = a
+                    .args
+                    .iter()
+                    .filter(|t| !matches!(t, CTerm::Var(_)))
+                    .count();
+                (shared + consts) as isize * 4 - a.args.len() as isize
+            };
+            let best = (0..pos.len())
+                .max_by_key(|&i| score(&pos[i]))
+                .expect("non-empty");
+            let a: CAtom = pos.swap_remove(best);
+            for t in &a.args {
+                if let CTerm::Var(v) = t {
+                    bound[*v] = true;
+                }
+            }
+            joins.push(a);
+        }
+        let free: Vec<usize> = (0..vars.len()).filter(|v| !bound[*v]).collect();
+        // Place each check right after the join that binds its last variable.
+        let mut checks = vec![Vec::new(); joins.len() + 2];
+        let bound_after = |v: usize| {
+            joins
+                .iter()
+                .position(|j| j.args.contains(&CTerm::Var(v)))
+                .map(|p| p + 1)
+        };
+        for c in checks_raw {
+            let ts: Vec<CTerm> = match &c {
+                Check::Equal(_, l, r) => vec![*l, *r],
+                Check::StaticAbsent(a) => a.args.clone(),
+            };
+            let mut at = 0;
+            for t in ts {
+                if let CTerm::Var(v) = t {
+                    at = at.max(bound_after(v).unwrap_or(joins.len() + 1));
+                }
+            }
+            // Checks without variables go after the first join (or at the very end).
+            checks[at.max(1)].push(c);
+        }
+        CompiledRule {
+            num_vars: vars.len(),
+            joins,
+            checks,
+            free,
+            fluent_pos,
+            static_pos,
+            fluent_neg,
+            heads: heads
+                .iter()
+                .map(|a| interner_atom(a, &mut interner))
+                .collect(),
+            deletes: deletes
+                .iter()
+                .map(|a| interner_atom(a, &mut interner))
+                .collect(),
+        }
+    };
+    let mut action_rules = Vec::new();
+    for a in &domain.actions {
+        let mut vars = a.params.clone();
+        vars.extend(a.extra_vars.iter().cloned());
+        action_rules.push(compile(&vars, &a.conditions, &a.add, &a.delete));
+    }
+    let mut axiom_rules = Vec::new();
+    for ax in &domain.axioms {
+        axiom_rules.push(compile(
+            &ax.vars,
+            &ax.conditions,
+            std::slice::from_ref(&ax.head),
+            &[],
+        ));
+    }
+    let mut store = FactStore {
+        facts: Vec::new(),
+        index: FxHashMap::default(),
+        by_pred: Vec::new(),
+    };
+    let mut init_static: FxHashSet<(u32, Vec<u32>)> = FxHashSet::default();
+    let mut init_ids = Vec::new();
+    for f in input.init.iter().chain(&type_facts) {
+        if domain.derived.contains(&f.predicate) {
+            return Err(GroundError::DerivedNotBasic(f.predicate.clone()));
+        }
+        let pred = interner.id(&f.predicate);
+        let args: Option<Vec<u32>> = f.args.iter().map(|a| object_ids.get(a).copied()).collect();
+        let Some(args) = args else {
+            return Err(GroundError::UnknownObjectInInit(format!("{f:?}")));
+        };
+        while store.by_pred.len() < interner.names.len() {
+            store.by_pred.push(Vec::new());
+        }
+        if !fluent.contains(&f.predicate) {
+            init_static.insert((pred, args.clone()));
+        }
+        store.insert(pred, args.clone());
+        init_ids.push(store.get(pred, &args).expect("inserted"));
+    }
+    while store.by_pred.len() < interner.names.len() {
+        store.by_pred.push(Vec::new());
+    }
+    let num_objects = objects.len() as u32;
+    let all_rules: Vec<&CompiledRule> = action_rules.iter().chain(axiom_rules.iter()).collect();
+    loop {
+        let mut changed = false;
+        for rule in &all_rules {
+            let mut new_facts = Vec::new();
+            {
+                let j = Joiner {
+                    rule,
+                    store: &store,
+                    init_static: &init_static,
+                    num_objects,
+                };
+                let mut binding = vec![None; rule.num_vars];
+                j.run(0, &mut binding, &mut |b| {
+                    for h in &rule.heads {
+                        if let Some(args) =
+                            instantiate(h, b).filter(|args| store.get(h.pred, args).is_none())
+                        {
+                            new_facts.push((h.pred, args));
+                        }
+                    }
+                });
+            }
+            for (p, a) in new_facts {
+                changed |= store.insert(p, a);
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let lookup = |a: &CAtom, b: &[u32]| instantiate(a, b).and_then(|args| store.get(a.pred, &args));
+    let mut actions = Vec::new();
+    let unit = !domain.uses_total_cost;
+    for (na, rule) in domain.actions.iter().zip(&action_rules) {
+        let j = Joiner {
+            rule,
+            store: &store,
+            init_static: &init_static,
+            num_objects,
+        };
+        let mut binding = vec![None; rule.num_vars];
+        j.run(0, &mut binding, &mut |b| {
+            let pre: Option<Vec<usize>> = rule.fluent_pos.iter().map(|a| lookup(a, b)).collect();
+            let Some(pre) = pre else { return };
+            let args: Vec<u32> = b[..na.params.len()].to_vec();
+            let mut cost_term = None;
+            let cost = if unit {
+                1.0
+            } else {
+                match &na.cost {
+                    None => 0.0,
+                    Some(CostExpr::Number(c)) => *c,
+                    Some(CostExpr::Function(f)) => {
+                        let vars: Vec<String> =
+                            na.params.iter().chain(&na.extra_vars).cloned().collect();
+                        let term = GroundAtom {
+                            predicate: f.predicate.clone(),
+                            args: f
+                                .args
+                                .iter()
+                                .map(|t| match t {
+                                    Term::Var(v) => objects[b
+                                        [vars.iter().position(|x| x == v).expect("bound")]
+                                        as usize]
+                                        .clone(),
+                                    Term::Const(c) => c.clone(),
+                                })
+                                .collect(),
+                        };
+                        let value = input.function_values.get(&term).copied();
+                        cost_term = Some(term);
+                        match value {
+                            Some(v) => v,
+                            // An undefined cost means the action does not exist for these arguments.
+                            None => return,
+                        }
+                    }
+                }
+            };
+            actions.push(GroundAction {
+                name: na.name.clone(),
+                args,
+                pre,
+                pre_neg: rule
+                    .fluent_neg
+                    .iter()
+                    .filter_map(|a| lookup(a, b))
+                    .collect(),
+                add: rule.heads.iter().filter_map(|a| lookup(a, b)).collect(),
+                delete: rule.deletes.iter().filter_map(|a| lookup(a, b)).collect(),
+                cost,
+                static_pre: rule
+                    .static_pos
+                    .iter()
+                    .filter_map(|a| lookup(a, b))
+                    .collect(),
+                cost_term: cost_term.clone(),
+            });
+        });
+    }
+    let mut axioms = Vec::new();
+    for (nx, rule) in domain.axioms.iter().zip(&axiom_rules) {
+        let layer = layers[&nx.head.predicate];
+        let j = Joiner {
+            rule,
+            store: &store,
+            init_static: &init_static,
+            num_objects,
+        };
+        let mut binding = vec![None; rule.num_vars];
+        j.run(0, &mut binding, &mut |b| {
+            let pre: Option<Vec<usize>> = rule.fluent_pos.iter().map(|a| lookup(a, b)).collect();
+            let (Some(pre), Some(head)) = (pre, lookup(&rule.heads[0], b)) else {
+                return;
+            };
+            axioms.push(GroundAxiom {
+                head,
+                pre,
+                pre_neg: rule
+                    .fluent_neg
+                    .iter()
+                    .filter_map(|a| lookup(a, b))
+                    .collect(),
+                layer,
+                static_pre: rule
+                    .static_pos
+                    .iter()
+                    .filter_map(|a| lookup(a, b))
+                    .collect(),
+            });
+        });
+    }
+    let n = store.facts.len();
+    let mut derived = FixedBitSet::with_capacity(n);
+    let facts: Vec<GroundAtom> = store
+        .facts
+        .iter()
+        .enumerate()
+        .map(|(i, (p, args))| {
+            let name = interner.names[*p as usize].clone();
+            if domain.derived.contains(&name) {
+                derived.insert(i);
+            }
+            GroundAtom {
+                predicate: name,
+                args: args.iter().map(|&o| objects[o as usize].clone()).collect(),
+            }
+        })
+        .collect();
+    let mut init = FixedBitSet::with_capacity(n);
+    for i in init_ids {
+        init.insert(i);
+    }
+    let goal = interner
+        .preds
+        .get(GOAL_PREDICATE)
+        .and_then(|&p| store.get(p, &[]));
+    let fact_index = facts
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.clone(), i))
+        .collect();
+    let num_layers = layers.values().copied().max().map_or(0, |m| m + 1);
+    Ok(GroundTask {
+        objects,
+        facts,
+        fact_index,
+        derived,
+        init,
+        actions,
+        axioms,
+        num_layers,
+        goal,
+    })
+}
+
+impl GroundTask {
+    /// Grounds a parsed domain and problem.
+    pub fn from_pddl(domain: &Domain, problem: &Problem) -> Result<GroundTask, GroundError> {
+        let normal = normalize(domain, &problem.goal);
+        let mut objects = domain.constants.clone();
+        objects.extend(problem.objects.iter().cloned());
+        let values: FunctionValues = problem.function_values.iter().cloned().collect();
+        ground(
+            &normal,
+            &TaskInput {
+                objects: &objects,
+                init: &problem.init,
+                function_values: &values,
+                keep: &[],
+            },
+        )
+    }
+
+    /// Normalises and grounds a domain for the given objects, init and goal.
+    pub fn build(
+        domain: &Domain,
+        objects: &[TypedName],
+        init: &[GroundAtom],
+        function_values: &FunctionValues,
+        goal: &Formula,
+    ) -> Result<GroundTask, GroundError> {
+        let normal = normalize(domain, goal);
+        ground(
+            &normal,
+            &TaskInput {
+                objects,
+                init,
+                function_values,
+                keep: &[],
+            },
+        )
+    }
+
+    pub fn num_facts(&self) -> usize {
+        self.facts.len()
+    }
+
+    /// `name arg1 arg2` of an action, with object names.
+    pub fn action_label(&self, a: usize) -> String {
+        let act = &self.actions[a];
+        let mut s = act.name.clone();
+        for &o in &act.args {
+            s.push(' ');
+            s.push_str(&self.objects[o as usize]);
+        }
+        s
+    }
+}
+
+impl GroundTask {
+    /// A plan as `(action name, object names)` steps.
+    pub fn plan_steps(&self, actions: &[usize]) -> Vec<(String, Vec<String>)> {
+        actions
+            .iter()
+            .map(|&a| {
+                let act = &self.actions[a];
+                (
+                    act.name.clone(),
+                    act.args
+                        .iter()
+                        .map(|&o| self.objects[o as usize].clone())
+                        .collect(),
+                )
+            })
+            .collect()
+    }
+}

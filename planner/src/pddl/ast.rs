@@ -1,0 +1,168 @@
+//! Lifted PDDL syntax trees, independent of any grounding.
+
+use std::fmt;
+
+/// A parameter or object with an optional declared type.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct TypedName {
+    pub name: String,
+    pub ty: Option<String>,
+}
+
+/// A variable (`?x`) or a constant/object name.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum Term {
+    Var(String),
+    Const(String),
+}
+
+impl Term {
+    pub fn as_var(&self) -> Option<&String> {
+        match self {
+            Term::Var(v) => Some(v),
+            Term::Const(_) => None,
+        }
+    }
+
+    pub fn from_symbol(s: &str) -> Term {
+        if s.starts_with('?') {
+            Term::Var(s.to_string())
+        } else {
+            Term::Const(s.to_string())
+        }
+    }
+}
+
+impl fmt::Display for Term {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Term::Var(v) | Term::Const(v) => write!(f, "{v}"),
+        }
+    }
+}
+
+/// `(pred t1 .. tn)`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Atom {
+    pub predicate: String,
+    pub args: Vec<Term>,
+}
+
+impl fmt::Display for Atom {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "({}", self.predicate)?;
+        for a in &self.args {
+            write!(f, " {a}")?;
+        }
+        write!(f, ")")
+    }
+}
+
+/// A condition: precondition, goal or axiom body.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Formula {
+    #[default]
+    True,
+    Atom(Atom),
+    Equal(Term, Term),
+    Not(Box<Formula>),
+    And(Vec<Formula>),
+    Or(Vec<Formula>),
+    Exists(Vec<TypedName>, Box<Formula>),
+    Forall(Vec<TypedName>, Box<Formula>),
+}
+
+impl Formula {
+    /// A conjunction of positive atoms.
+    pub fn conjunction(atoms: impl IntoIterator<Item = Atom>) -> Formula {
+        Formula::And(atoms.into_iter().map(Formula::Atom).collect())
+    }
+}
+
+/// The cost an action adds to `total-cost`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CostExpr {
+    Number(f64),
+    /// A function term such as `(Dist ?a ?b)`, looked up in the problem's numeric init or
+    /// computed by a PDDLStream `:function`.
+    Function(Atom),
+}
+
+/// An action schema.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionSchema {
+    pub name: String,
+    pub params: Vec<TypedName>,
+    pub precondition: Formula,
+    pub add: Vec<Atom>,
+    pub delete: Vec<Atom>,
+    pub cost: Option<CostExpr>,
+    pub line: usize,
+}
+
+/// A derived predicate rule `(:derived (head ?x..) body)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxiomSchema {
+    pub head: Atom,
+    pub params: Vec<TypedName>,
+    pub body: Formula,
+    pub line: usize,
+}
+
+/// A predicate declaration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredicateDecl {
+    pub name: String,
+    pub params: Vec<TypedName>,
+}
+
+/// A parsed domain.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Domain {
+    pub name: String,
+    /// Declared types and their parent (`object` when none is given).
+    pub types: Vec<(String, String)>,
+    pub constants: Vec<TypedName>,
+    pub predicates: Vec<PredicateDecl>,
+    /// Declared functions other than `total-cost`, with their arity.
+    pub functions: Vec<(String, usize)>,
+    /// Whether `(total-cost)` is declared: then action costs count, otherwise every action costs 1.
+    pub uses_total_cost: bool,
+    pub actions: Vec<ActionSchema>,
+    pub axioms: Vec<AxiomSchema>,
+    pub file: String,
+}
+
+impl Domain {
+    /// Names of derived predicates (heads of axioms).
+    pub fn derived_predicates(&self) -> Vec<&str> {
+        let mut v: Vec<&str> = self
+            .axioms
+            .iter()
+            .map(|a| a.head.predicate.as_str())
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+}
+
+/// A ground atom of a problem's init.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct GroundAtom {
+    pub predicate: String,
+    pub args: Vec<String>,
+}
+
+/// A parsed problem.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Problem {
+    pub name: String,
+    pub domain_name: String,
+    pub objects: Vec<TypedName>,
+    pub init: Vec<GroundAtom>,
+    /// `(= (f a b) 3)` entries of the init.
+    pub function_values: Vec<(GroundAtom, f64)>,
+    pub goal: Formula,
+    pub file: String,
+}

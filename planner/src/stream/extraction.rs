@@ -1,0 +1,352 @@
+//! From an optimistic action plan to a stream plan: the optimistic results whose certified
+//! facts the plan relies on, ordered so that every input is produced before it is used.
+//!
+//! The plan is replayed in the ground task; at each step the static preconditions of the
+//! action, and of the axioms that derived its derived preconditions (and finally the goal),
+//! are the facts it relies on. Those not already known for real are traced back to the
+//! cheapest optimistic result certifying them, and that result's own domain facts are
+//! traced in turn.
+
+use std::collections::{BTreeSet, HashMap};
+use std::fmt::Write;
+
+use fixedbitset::FixedBitSet;
+
+use super::optimistic::OptimisticWorld;
+use super::store::{Key, ObjRef, Store};
+use crate::ground::GroundTask;
+
+/// Where an action's cost comes from once its arguments are real.
+#[derive(Clone, Debug)]
+pub(crate) enum CostSource {
+    Fixed(f64),
+    Function(usize, Vec<ObjRef>),
+}
+
+#[derive(Clone, Debug)]
+pub(crate) struct SkeletonAction {
+    pub name: String,
+    pub args: Vec<ObjRef>,
+    pub cost: CostSource,
+}
+
+/// One step of a stream plan.
+#[derive(Clone, Debug)]
+pub(crate) enum Step {
+    Stream {
+        stream: usize,
+        inputs: Vec<ObjRef>,
+        outputs: Vec<ObjRef>,
+    },
+    Function {
+        function: usize,
+        inputs: Vec<ObjRef>,
+    },
+}
+
+/// An action plan over optimistic objects with the stream plan that would make it real.
+#[derive(Clone, Debug)]
+pub(crate) struct Skeleton {
+    pub steps: Vec<Step>,
+    pub actions: Vec<SkeletonAction>,
+    pub opt_cost: f64,
+    pub signature: String,
+    /// Effort of each step, for binding priorities.
+    pub step_effort: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum ExtractError {
+    /// A shared optimistic object would need to be two different samples.
+    SharedConflict,
+    /// An action argument is an optimistic object no stream in the plan produces.
+    Unproduced,
+}
+
+/// Facts that keep the true derived fact `f` true: its supporting rule's conditions, traced.
+fn trace_fact(
+    task: &GroundTask,
+    state: &FixedBitSet,
+    support: &[Option<usize>],
+    f: usize,
+    out: &mut BTreeSet<usize>,
+    seen: &mut BTreeSet<usize>,
+) {
+    if !seen.insert(f) {
+        return;
+    }
+    if let Some(ax) = support[f] {
+        let ax = &task.axioms[ax];
+        out.extend(ax.static_pre.iter().copied());
+        out.extend(ax.pre.iter().copied());
+        for &p in &ax.pre {
+            if task.derived.contains(p) {
+                trace_fact(task, state, support, p, out, seen);
+            }
+        }
+        for &n in &ax.pre_neg {
+            if task.derived.contains(n) {
+                keep_false(task, state, support, n, out, seen);
+            }
+        }
+    }
+}
+
+/// Facts that keep the false derived fact `f` false: every rule for it that would fire
+/// but for a negative condition relies on that condition's fact being true (for example a
+/// collision test that held). With fewer real facts than optimistic ones such a rule could
+/// otherwise fire for real.
+fn keep_false(
+    task: &GroundTask,
+    state: &FixedBitSet,
+    support: &[Option<usize>],
+    f: usize,
+    out: &mut BTreeSet<usize>,
+    seen: &mut BTreeSet<usize>,
+) {
+    if !seen.insert(f) {
+        return;
+    }
+    for ax in task.axioms.iter().filter(|a| a.head == f) {
+        if let Some(&p) = ax.pre.iter().find(|&&p| !state.contains(p)) {
+            if task.derived.contains(p) {
+                keep_false(task, state, support, p, out, seen);
+            }
+            continue;
+        }
+        if let Some(&n) = ax.pre_neg.iter().find(|&&n| state.contains(n)) {
+            out.insert(n);
+            if task.derived.contains(n) {
+                trace_fact(task, state, support, n, out, seen);
+            }
+        }
+    }
+}
+
+pub(crate) fn extract(
+    store: &Store,
+    world: &OptimisticWorld,
+    task: &GroundTask,
+    plan: &[usize],
+    unit_efforts: bool,
+) -> Result<Skeleton, ExtractError> {
+    let name_to_ref: HashMap<&str, ObjRef> = store
+        .names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| (n.as_str(), ObjRef::Real(i as u32)))
+        .chain(
+            world
+                .opt_names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (n.as_str(), ObjRef::Opt(i as u32))),
+        )
+        .collect();
+    let to_key = |f: &crate::pddl::GroundAtom| -> Key {
+        (
+            f.predicate.clone(),
+            f.args.iter().map(|a| name_to_ref[a.as_str()]).collect(),
+        )
+    };
+    // Facts the plan relies on.
+    let mut needed_ids = BTreeSet::new();
+    let mut state = task.init.clone();
+    let mut actions = Vec::new();
+    let mut opt_cost = 0.0;
+    let mut needed_functions = Vec::new();
+    for &a in plan {
+        let (full, support) = task.derive_with_support(&state);
+        let act = &task.actions[a];
+        needed_ids.extend(act.static_pre.iter().copied());
+        needed_ids.extend(act.pre.iter().copied());
+        let mut seen = BTreeSet::new();
+        for &p in &act.pre {
+            if task.derived.contains(p) {
+                trace_fact(task, &full, &support, p, &mut needed_ids, &mut seen);
+            }
+        }
+        let mut seen = BTreeSet::new();
+        for &n in &act.pre_neg {
+            if task.derived.contains(n) {
+                keep_false(task, &full, &support, n, &mut needed_ids, &mut seen);
+            }
+        }
+        let cost = match &act.cost_term {
+            Some(t) => {
+                let k = to_key(t);
+                match world.opt_functions.get(&k) {
+                    Some(of) => {
+                        needed_functions.push(k.clone());
+                        CostSource::Function(of.function, of.inputs.clone())
+                    }
+                    None => CostSource::Fixed(act.cost),
+                }
+            }
+            None => CostSource::Fixed(act.cost),
+        };
+        opt_cost += act.cost;
+        let args = act
+            .args
+            .iter()
+            .map(|&o| name_to_ref[task.objects[o as usize].as_str()])
+            .collect();
+        actions.push(SkeletonAction {
+            name: act.name.clone(),
+            args,
+            cost,
+        });
+        state = task.successor_basic(a, &full);
+    }
+    let (full, support) = task.derive_with_support(&state);
+    if let Some(g) = task.goal {
+        trace_fact(
+            task,
+            &full,
+            &support,
+            g,
+            &mut needed_ids,
+            &mut BTreeSet::new(),
+        );
+    }
+    // Trace optimistic facts back to results.
+    let mut chosen: Vec<usize> = Vec::new();
+    let mut work: Vec<Key> = needed_ids.iter().map(|&f| to_key(&task.facts[f])).collect();
+    for k in &needed_functions {
+        work.extend(world.opt_functions[k].domain.iter().cloned());
+    }
+    let mut visited: BTreeSet<Key> = BTreeSet::new();
+    while let Some(k) = work.pop() {
+        if !visited.insert(k.clone()) || store.facts.contains_key(&k) {
+            continue;
+        }
+        let Some(prods) = world.producers.get(&k) else {
+            continue;
+        };
+        let best = *prods
+            .iter()
+            .min_by_key(|&&r| (world.results[r].complexity, r))
+            .expect("non-empty");
+        if !chosen.contains(&best) {
+            chosen.push(best);
+            work.extend(world.results[best].domain.iter().cloned());
+        }
+    }
+    // Which chosen result produces each optimistic object.
+    let mut producer_of: HashMap<ObjRef, usize> = HashMap::new();
+    for &r in &chosen {
+        for &o in &world.results[r].outputs {
+            if producer_of.insert(o, r).is_some() {
+                return Err(ExtractError::SharedConflict);
+            }
+        }
+    }
+    for a in &actions {
+        if a.args
+            .iter()
+            .any(|o| matches!(o, ObjRef::Opt(_)) && !producer_of.contains_key(o))
+        {
+            return Err(ExtractError::Unproduced);
+        }
+    }
+    // Order: a result after the producers of its inputs; tests and cheap streams first.
+    let mut steps = Vec::new();
+    let mut step_effort = Vec::new();
+    let mut placed: BTreeSet<usize> = BTreeSet::new();
+    let mut remaining: Vec<usize> = chosen.clone();
+    remaining.sort_unstable();
+    while !remaining.is_empty() {
+        let ready = |r: usize| {
+            world.results[r].inputs.iter().all(|o| match o {
+                ObjRef::Opt(_) => producer_of.get(o).is_some_and(|p| placed.contains(p)),
+                ObjRef::Real(_) => true,
+            })
+        };
+        let pick = remaining
+            .iter()
+            .copied()
+            .filter(|&r| ready(r))
+            .min_by(|&a, &b| {
+                let sa = &store.streams[world.results[a].stream];
+                let sb = &store.streams[world.results[b].stream];
+                (sa.num_outputs > 0)
+                    .cmp(&(sb.num_outputs > 0))
+                    .then(
+                        store
+                            .effort(sa, unit_efforts)
+                            .total_cmp(&store.effort(sb, unit_efforts)),
+                    )
+                    .then(a.cmp(&b))
+            })
+            .ok_or(ExtractError::Unproduced)?;
+        remaining.retain(|&r| r != pick);
+        placed.insert(pick);
+        let res = &world.results[pick];
+        step_effort.push(store.effort(&store.streams[res.stream], unit_efforts));
+        steps.push(Step::Stream {
+            stream: res.stream,
+            inputs: res.inputs.clone(),
+            outputs: res.outputs.clone(),
+        });
+    }
+    for k in &needed_functions {
+        let of = &world.opt_functions[k];
+        if of
+            .inputs
+            .iter()
+            .any(|o| matches!(o, ObjRef::Opt(_)) && !producer_of.contains_key(o))
+        {
+            return Err(ExtractError::Unproduced);
+        }
+        step_effort.push(store.effort(&store.functions[of.function], unit_efforts));
+        steps.push(Step::Function {
+            function: of.function,
+            inputs: of.inputs.clone(),
+        });
+    }
+    // Signature with optimistic objects numbered by first appearance.
+    let mut canon: HashMap<ObjRef, usize> = HashMap::new();
+    let mut sig = String::new();
+    let name = |o: &ObjRef, canon: &mut HashMap<ObjRef, usize>| match o {
+        ObjRef::Real(i) => format!("r{i}"),
+        ObjRef::Opt(_) => {
+            let n = canon.len();
+            format!("o{}", canon.entry(*o).or_insert(n))
+        }
+    };
+    for a in &actions {
+        let _ = write!(sig, "({}", a.name);
+        for o in &a.args {
+            let _ = write!(sig, " {}", name(o, &mut canon));
+        }
+        sig.push(')');
+    }
+    for s in &steps {
+        match s {
+            Step::Stream {
+                stream,
+                inputs,
+                outputs,
+            } => {
+                let _ = write!(sig, "[s{stream}");
+                for o in inputs.iter().chain(outputs) {
+                    let _ = write!(sig, " {}", name(o, &mut canon));
+                }
+            }
+            Step::Function { function, inputs } => {
+                let _ = write!(sig, "[f{function}");
+                for o in inputs {
+                    let _ = write!(sig, " {}", name(o, &mut canon));
+                }
+            }
+        }
+        sig.push(']');
+    }
+    Ok(Skeleton {
+        steps,
+        actions,
+        opt_cost,
+        signature: sig,
+        step_effort,
+    })
+}

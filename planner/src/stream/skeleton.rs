@@ -1,0 +1,183 @@
+//! The skeleton queue: partial bindings of stream plans, refined one stream call at a time.
+//!
+//! A binding is a skeleton, how many of its stream-plan steps are bound, and the real
+//! values chosen so far for its optimistic objects. Processing a binding takes the next
+//! output of the next step's real instance (calling the stream only when no unused output
+//! is left) and queues a child binding one step further; the binding itself goes back into
+//! the queue to try another output later, unless the instance is exhausted. Bindings are
+//! ordered by how often they were already retried, then by the expected effort of their
+//! remaining steps, so fresh and nearly complete bindings go first and failing ones fade.
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashMap};
+
+use super::StreamMap;
+use super::extraction::{Skeleton, Step};
+use super::store::{ObjRef, Store};
+
+#[derive(Clone, Debug)]
+pub(crate) struct Binding {
+    pub skeleton: usize,
+    pub index: usize,
+    pub mapping: HashMap<u32, u32>,
+    cursor: usize,
+    attempts: u32,
+}
+
+struct Queued {
+    key: (u32, f64, f64, u64),
+    binding: Binding,
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Queued {}
+impl Ord for Queued {
+    fn cmp(&self, o: &Self) -> Ordering {
+        let (a, b) = (&self.key, &o.key);
+        b.0.cmp(&a.0)
+            .then(b.1.total_cmp(&a.1))
+            .then(b.2.total_cmp(&a.2))
+            .then(b.3.cmp(&a.3))
+    }
+}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// What processing one binding produced.
+pub(crate) enum Processed {
+    /// Every step is bound: the caller checks and reports the plan.
+    Complete(Binding),
+    Progress,
+    Empty,
+}
+
+#[derive(Default)]
+pub(crate) struct SkeletonQueue {
+    pub skeletons: Vec<Skeleton>,
+    heap: BinaryHeap<Queued>,
+    seq: u64,
+}
+
+impl SkeletonQueue {
+    pub fn is_empty(&self) -> bool {
+        self.heap.is_empty()
+    }
+
+    pub fn contains(&self, signature: &str) -> bool {
+        self.skeletons.iter().any(|s| s.signature == signature)
+    }
+
+    pub fn add(&mut self, sk: Skeleton) {
+        self.skeletons.push(sk);
+        let b = Binding {
+            skeleton: self.skeletons.len() - 1,
+            index: 0,
+            mapping: HashMap::new(),
+            cursor: 0,
+            attempts: 0,
+        };
+        self.push(b);
+    }
+
+    fn push(&mut self, b: Binding) {
+        let sk = &self.skeletons[b.skeleton];
+        let remaining: f64 = sk.step_effort[b.index.min(sk.step_effort.len())..]
+            .iter()
+            .sum();
+        self.seq += 1;
+        self.heap.push(Queued {
+            key: (b.attempts, remaining, sk.opt_cost, self.seq),
+            binding: b,
+        });
+    }
+
+    fn real(b: &Binding, o: ObjRef) -> Option<u32> {
+        match o {
+            ObjRef::Real(i) => Some(i),
+            ObjRef::Opt(i) => b.mapping.get(&i).copied(),
+        }
+    }
+
+    /// Processes the best binding.
+    pub fn process_one(&mut self, store: &mut Store, map: &mut StreamMap) -> Processed {
+        let Some(Queued { binding: mut b, .. }) = self.heap.pop() else {
+            return Processed::Empty;
+        };
+        let sk = &self.skeletons[b.skeleton];
+        if b.index == sk.steps.len() {
+            return Processed::Complete(b);
+        }
+        match sk.steps[b.index].clone() {
+            Step::Function { function, inputs } => {
+                let Some(ids) = inputs
+                    .iter()
+                    .map(|&o| Self::real(&b, o))
+                    .collect::<Option<Vec<_>>>()
+                else {
+                    return Processed::Progress;
+                };
+                if store.function_value(map, function, &ids).is_some() {
+                    b.index += 1;
+                    b.attempts = 0;
+                    self.push(b);
+                }
+            }
+            Step::Stream {
+                stream,
+                inputs,
+                outputs,
+            } => {
+                let Some(ids) = inputs
+                    .iter()
+                    .map(|&o| Self::real(&b, o))
+                    .collect::<Option<Vec<_>>>()
+                else {
+                    return Processed::Progress;
+                };
+                let key = (stream, ids.clone());
+                let have = store.instances.get(&key).map_or(0, |i| i.outputs.len());
+                if b.cursor >= have {
+                    let new = store.call(map, stream, &ids);
+                    if new.is_empty() {
+                        let inst = store.instances.get_mut(&key).expect("called");
+                        if !inst.exhausted {
+                            inst.disabled = true;
+                        }
+                    }
+                }
+                let inst = &store.instances[&key];
+                if b.cursor < inst.outputs.len() {
+                    let tuple = inst.outputs[b.cursor].clone();
+                    let mut child = b.clone();
+                    child.index += 1;
+                    child.cursor = 0;
+                    child.attempts = 0;
+                    let mut consistent = true;
+                    for (o, v) in outputs.iter().zip(&tuple) {
+                        let ObjRef::Opt(i) = o else { continue };
+                        if let Some(prev) = child.mapping.insert(*i, *v) {
+                            consistent &= prev == *v;
+                        }
+                    }
+                    if consistent {
+                        self.push(child);
+                    }
+                    b.cursor += 1;
+                }
+                let inst = &store.instances[&key];
+                if !(inst.exhausted && b.cursor >= inst.outputs.len()) {
+                    b.attempts += 1;
+                    self.push(b);
+                }
+            }
+        }
+        Processed::Progress
+    }
+}
