@@ -182,21 +182,34 @@ impl SimWorld {
         let floor_half = Vector3::new(FLOOR_HALF_SIZE, FLOOR_HALF_SIZE, 0.05);
         let floor = physics.bodies.insert(
             RigidBodyBuilder::fixed()
-                .pose(to_pose(&(scene.robot.base * Isometry3::translation(0.0, 0.0, -floor_half.z))))
+                .pose(to_pose(
+                    &(scene.robot.base * Isometry3::translation(0.0, 0.0, -floor_half.z)),
+                ))
                 .build(),
         );
-        let collider = ColliderBuilder::cuboid(floor_half.x as f32, floor_half.y as f32, floor_half.z as f32)
-            .friction(0.5)
-            .solver_groups(world_groups)
-            .user_data(0)
-            .build();
-        let collider = physics.colliders.insert_with_parent(collider, floor, &mut physics.bodies);
+        let collider = ColliderBuilder::cuboid(
+            floor_half.x as f32,
+            floor_half.y as f32,
+            floor_half.z as f32,
+        )
+        .friction(0.5)
+        .solver_groups(world_groups)
+        .user_data(0)
+        .build();
+        let collider = physics
+            .colliders
+            .insert_with_parent(collider, floor, &mut physics.bodies);
         bodies.push(Body {
             name: FLOOR.to_string(),
             kind: BodyKind::Floor,
             handle: floor,
             collider,
-            visuals: vec![(Isometry3::identity(), Primitive::Cuboid { half_extents: floor_half })],
+            visuals: vec![(
+                Isometry3::identity(),
+                Primitive::Cuboid {
+                    half_extents: floor_half,
+                },
+            )],
         });
         for t in &scene.tables {
             let handle = physics
