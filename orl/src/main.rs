@@ -5,7 +5,11 @@ mod sim_command;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "orl", version, about = "ORL-TAMP execution stack for the Franka Panda")]
+#[command(
+    name = "orl",
+    version,
+    about = "ORL-TAMP execution stack for the Franka Panda"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

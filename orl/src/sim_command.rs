@@ -62,7 +62,9 @@ fn plan_tour(world: &SimWorld) -> anyhow::Result<Tour> {
         let found = VIEW_HEIGHTS.iter().find_map(|h| {
             let camera = Isometry3::from_parts(Translation3::new(p.x, p.y, p.z + h), down);
             let tcp = camera * mount.inverse() * hand_to_tcp;
-            panda.inverse_kinematics(&(base.inverse() * tcp), &opts).ok()
+            panda
+                .inverse_kinematics(&(base.inverse() * tcp), &opts)
+                .ok()
         });
         match found {
             Some(solutions) => {
@@ -81,7 +83,10 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         bail!("--speed {} must lie in (0, 1]", args.speed);
     }
     if !(args.duration.is_finite() && args.duration > 0.0) {
-        bail!("--duration {} must be a positive number of seconds", args.duration);
+        bail!(
+            "--duration {} must be a positive number of seconds",
+            args.duration
+        );
     }
     let scenario = Scenario::load(&args.scenario)?;
     let scene = match args.seed {
@@ -89,30 +94,39 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         None => scenario.nominal(),
     };
     let mut world = SimWorld::new(&scene, SimConfig::default())?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let tour = plan_tour(&world)?;
 
     let limits = world.arm().limits().clone();
     let mut start = world.arm().q;
     let mut motions = Vec::new();
     for (goal, capture) in &tour.stops {
-        motions.push((MinimumJerkMotion::new(start, *goal, &limits, args.speed), capture.clone()));
+        motions.push((
+            MinimumJerkMotion::new(start, *goal, &limits, args.speed),
+            capture.clone(),
+        ));
         start = *goal;
     }
     let dt = world.config().dt;
     let scripted: f64 = motions.iter().map(|(m, _)| m.duration + 0.3).sum();
     let total_steps = (args.duration.max(scripted) / dt).ceil() as u64;
     let bar = ProgressBar::new(total_steps).with_style(
-        ProgressStyle::with_template("{spinner} sim {pos}/{len} steps [{bar:30}] {per_sec} eta {eta}")
-            .expect("static template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{spinner} sim {pos}/{len} steps [{bar:30}] {per_sec} eta {eta}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
     );
     bar.set_draw_target(indicatif::ProgressDrawTarget::stderr_with_hz(5));
 
     let wall = Instant::now();
     let mut frames = 0u32;
     let noise_seed = args.seed.unwrap_or(0);
-    world.command_gripper(GripperCommand::Move { width: 0.08, speed: 0.1 })?;
+    world.command_gripper(GripperCommand::Move {
+        width: 0.08,
+        speed: 0.1,
+    })?;
     for (motion, capture) in &motions {
         let n = (motion.duration / dt).ceil() as u64;
         for k in 1..=n {
