@@ -1,0 +1,28 @@
+; Streams of the tamp domain: samplers of placements and grasps, inverse kinematics with a
+; straight approach, RRT-Connect motions (free and holding), and collision tests.
+(define (stream tamp)
+  (:stream sample-pose
+    :inputs (?o ?s) :domain (Stackable ?o ?s)
+    :outputs (?p) :certified (and (Pose ?o ?p) (Supported ?o ?p ?s)))
+  (:stream sample-grasp
+    :inputs (?o) :domain (Graspable ?o)
+    :outputs (?g) :certified (Grasp ?o ?g))
+  (:stream inverse-kinematics
+    :inputs (?o ?p ?g) :domain (and (Pose ?o ?p) (Grasp ?o ?g))
+    :outputs (?q ?t) :certified (and (Conf ?q) (Traj ?t) (Kin ?o ?p ?g ?q ?t)))
+  (:stream plan-free-motion
+    :inputs (?q1 ?q2) :domain (and (Conf ?q1) (Conf ?q2))
+    :outputs (?t) :certified (and (Traj ?t) (FreeMotion ?q1 ?t ?q2)))
+  (:stream plan-holding-motion
+    :inputs (?q1 ?q2 ?o ?g) :domain (and (Conf ?q1) (Conf ?q2) (Grasp ?o ?g))
+    :outputs (?t) :certified (and (Traj ?t) (HoldingMotion ?q1 ?t ?q2 ?o ?g)))
+  (:stream test-cfree-pose-pose
+    :inputs (?o ?p ?o2 ?p2) :domain (and (Pose ?o ?p) (Pose ?o2 ?p2))
+    :certified (CFreePosePose ?o ?p ?o2 ?p2))
+  (:stream test-cfree-approach-pose
+    :inputs (?o ?p ?g ?o2 ?p2) :domain (and (Pose ?o ?p) (Grasp ?o ?g) (Pose ?o2 ?p2))
+    :certified (CFreeApproachPose ?o ?p ?g ?o2 ?p2))
+  (:stream test-cfree-traj-pose
+    :inputs (?t ?o2 ?p2) :domain (and (Traj ?t) (Pose ?o2 ?p2))
+    :certified (CFreeTrajPose ?t ?o2 ?p2))
+  (:function (Distance ?q1 ?q2) (and (Conf ?q1) (Conf ?q2))))
