@@ -8,6 +8,7 @@
 
 pub mod grasp;
 pub mod placement;
+pub mod plan;
 pub mod problem;
 pub mod values;
 
