@@ -2,8 +2,8 @@
 //! [`DepthCameraDriver`]) and [`SafeArm`], the safety wrapper every arm backend goes through.
 //!
 //! The executive talks to these traits only, so a robot and the simulator are interchangeable
-//! at this boundary. Backends get a module each beside these: `franka` (the Panda over
-//! franka-rs) and `sim_client` (the simulator over iceoryx2) come next. This crate depends on
+//! at this boundary. Backends get a module each beside these: [`sim_client`] (the simulator
+//! over iceoryx2) and `franka` (the Panda over franka-rs, next). This crate depends on
 //! robot_model's limits and on the message types; it must never depend on the planner, the
 //! simulator, perception or any process, and nothing here may allocate, lock or print on the
 //! 1 kHz path (errors snapshot their log once, when raised).
@@ -13,6 +13,7 @@ pub mod camera;
 pub mod control_log;
 pub mod gripper;
 pub mod safety;
+pub mod sim_client;
 
 pub use arm::{ArmCommand, ArmDriver, ArmError, CYCLE_S, StopReason};
 pub use camera::{CameraError, DepthCameraDriver};

@@ -10,6 +10,8 @@ pub mod grasp;
 pub mod placement;
 pub mod plan;
 pub mod problem;
+pub mod solve;
+pub mod streams;
 pub mod values;
 
 /// The domain and stream files, compiled in so the planner process needs no data folder.

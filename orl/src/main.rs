@@ -1,5 +1,6 @@
 //! `orl`: the command line of the orl stack.
 
+mod plan_command;
 mod sim_command;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +21,9 @@ enum Command {
     /// Load a scenario, step the simulation under a scripted inspection motion, and write
     /// depth frames from the in-hand camera and the ground truth.
     Sim(sim_command::SimArgs),
+    /// Plan a scenario (task and motion) and print the plan with the time spent in search
+    /// and in each stream.
+    Plan(plan_command::PlanArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -32,6 +36,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => sim_command::run(args),
+        Command::Plan(args) => plan_command::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

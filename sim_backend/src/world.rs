@@ -709,13 +709,46 @@ impl SimWorld {
             .map(|b| b.name.as_str())
     }
 
-    /// The robot's link colliders currently touching a table or another body.
-    pub fn robot_contacts(&self) -> Vec<(String, String)> {
-        crate::ground_truth::contacts(self)
-            .into_iter()
-            .filter(|c| c.a.starts_with("panda_") != c.b.starts_with("panda_"))
-            .map(|c| (c.a, c.b))
-            .collect()
+    /// Robot bodies within `max_distance` (m) of a body that is not the robot, with the gap
+    /// (negative: penetration), sorted. Gaps are measured exactly with parry for every pair
+    /// the broad phase reports: rapier's manifold distances lag behind kinematic motion.
+    /// The base link standing on the floor is not reported.
+    pub fn robot_contacts(&self, max_distance: f64) -> Vec<(String, String, f64)> {
+        let mut out = Vec::new();
+        for pair in self.physics.narrow_phase.contact_pairs() {
+            let (Some(c1), Some(c2)) = (
+                self.physics.colliders.get(pair.collider1),
+                self.physics.colliders.get(pair.collider2),
+            ) else {
+                continue;
+            };
+            let (b1, b2) = (
+                &self.bodies[c1.user_data as usize],
+                &self.bodies[c2.user_data as usize],
+            );
+            let (robot, rc, other, oc) = match (b1.kind, b2.kind) {
+                (BodyKind::Robot(_), BodyKind::Robot(_)) => continue,
+                (BodyKind::Robot(_), _) => (b1, c1, b2, c2),
+                (_, BodyKind::Robot(_)) => (b2, c2, b1, c1),
+                _ => continue,
+            };
+            if robot.kind == BodyKind::Robot(LinkId::Link0) && other.kind == BodyKind::Floor {
+                continue;
+            }
+            let Ok(d) = rapier3d::parry::query::distance(
+                rc.position(),
+                rc.shape(),
+                oc.position(),
+                oc.shape(),
+            ) else {
+                continue;
+            };
+            if (d.distance as f64) <= max_distance {
+                out.push((robot.name.clone(), other.name.clone(), d.distance as f64));
+            }
+        }
+        out.sort_by(|a, b| (&a.0, &a.1).cmp(&(&b.0, &b.1)));
+        out
     }
 
     /// Centre of a body in the world, m.

@@ -21,6 +21,17 @@ fn pushed_box_moves_with_the_hand_and_stops_when_contact_ends() {
     let start = w.body_position("cup").unwrap();
     line_tcp(&mut w, &down(0.60, 0.1, 0.185), 2.0);
     let pushed = w.body_position("cup").unwrap();
+    let touching = w.robot_contacts(5e-4);
+    assert!(
+        touching
+            .iter()
+            .any(|(robot, other, _)| robot.contains("finger") && other == "cup"),
+        "pushing fingers must be reported touching the cup: {touching:?}"
+    );
+    assert!(
+        !touching.iter().any(|(_, other, _)| other == "low_table"),
+        "{touching:?}"
+    );
     let moved = pushed - start;
     // The fingers' leading face started 0.1 m short of the cup's face: 0.08 m of push remain.
     assert!(moved.x > 0.05, "cup moved {moved:?}");
@@ -112,6 +123,26 @@ fn grasped_cup_follows_the_hand_and_is_released_on_opening() {
         (cup.translation.z - 0.18).abs() < 0.01,
         "cup at {:?}",
         cup.translation
+    );
+}
+
+#[test]
+fn hand_lowered_into_the_table_is_reported_as_a_contact() {
+    let mut w = world("pick-place");
+    move_tcp(&mut w, &down(0.45, -0.1, 0.25));
+    assert!(
+        w.robot_contacts(5e-4).is_empty(),
+        "{:?}",
+        w.robot_contacts(5e-4)
+    );
+    // Fingertips reach 8 mm below the TCP: a TCP 5 mm above the top puts them in the table.
+    line_tcp(&mut w, &down(0.45, -0.1, 0.155), 1.0);
+    let contacts = w.robot_contacts(0.0);
+    assert!(
+        contacts
+            .iter()
+            .any(|(robot, other, d)| robot.contains("finger") && other == "low_table" && *d <= 0.0),
+        "{contacts:?}"
     );
 }
 

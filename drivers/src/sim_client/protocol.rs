@@ -1,0 +1,170 @@
+//! The simulator's own services, beside the stack's `orl/robot_state`, `orl/joint_command` and
+//! `orl/depth_frame`: requests to orl-sim (gripper motions, reflex recovery) and its status
+//! (the arm's reflex, the gripper's progress), which a real Panda reports through libfranka.
+//!
+//! They live here, not in `messages`, because only the simulator and its clients speak them;
+//! orl-sim depends on this module so both ends build the same payloads.
+
+use core::time::Duration;
+
+use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
+use messages::{FixedString, GripperCommand, Topic};
+
+/// Requests to orl-sim from any client (arm, gripper), handled in arrival order.
+pub const SIM_REQUEST: Topic<SimRequest> = Topic::new("orl/sim/request", None, 0, 16, 4, 4);
+
+/// orl-sim's status: published after every handled request, on every change and at least
+/// every [`STATUS_PERIOD_STEPS`] steps, always before the [`messages::RobotState`] of the
+/// same step (so a client that has a state also has the status that goes with it).
+pub const SIM_STATUS: Topic<SimStatus> = Topic::new(
+    "orl/sim/status",
+    Some(Duration::from_millis(50)),
+    1,
+    8,
+    1,
+    8,
+);
+
+/// Steps between two status samples when nothing changes (10 ms in real time, well inside the
+/// 50 ms deadline of [`SIM_STATUS`]).
+pub const STATUS_PERIOD_STEPS: u64 = 10;
+
+/// What a [`SimRequest`] asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+pub enum SimRequestKind {
+    /// Nothing (a default sample).
+    #[default]
+    None = 0,
+    /// Run [`SimRequest::gripper`] (a move or a grasp).
+    Gripper = 1,
+    /// Clear the arm's reflex, as `franka::Robot::automaticErrorRecovery`.
+    RecoverArm = 2,
+}
+
+/// One request to orl-sim. `id` is chosen by the client, unique across processes (see
+/// [`next_request_id`]); the status names the last id handled.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct SimRequest {
+    pub id: u64,
+    pub kind: SimRequestKind,
+    pub gripper: GripperCommand,
+}
+
+/// Which limit tripped the arm's reflex.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+pub enum ReflexLimit {
+    #[default]
+    Position = 0,
+    Velocity = 1,
+    Acceleration = 2,
+    Jerk = 3,
+}
+
+/// The arm's reflex, if tripped: orl-sim then holds the arm and refuses motion until a
+/// [`SimRequestKind::RecoverArm`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct ArmReflex {
+    pub active: bool,
+    /// Joint index from 0.
+    pub joint: u32,
+    pub limit_kind: ReflexLimit,
+    pub value: f64,
+    pub limit: f64,
+    /// Simulation step at which it tripped.
+    pub step: u64,
+}
+
+impl core::fmt::Display for ArmReflex {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "joint {} {:?} {:.6} beyond limit {:.6} at step {}",
+            self.joint + 1,
+            self.limit_kind,
+            self.value,
+            self.limit,
+            self.step
+        )
+    }
+}
+
+/// Where the hand stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+pub enum GripperPhase {
+    /// At rest, holding nothing.
+    #[default]
+    Idle = 0,
+    /// Moving to a width.
+    Moving = 1,
+    /// Closing in a grasp.
+    Closing = 2,
+    /// Both fingers hold a body.
+    Holding = 3,
+    /// The last grasp closed to its width without touching anything.
+    ClosedOnNothing = 4,
+}
+
+/// The hand's state and the gripper request it works on.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct GripperStatus {
+    /// Total opening, m.
+    pub width: f64,
+    pub phase: GripperPhase,
+    /// Id of the newest gripper request taken (0: none, or a sub-command of a JointCommand).
+    pub request: u64,
+    /// True once that request's motion has ended.
+    pub done: bool,
+}
+
+/// One status sample of orl-sim.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct SimStatus {
+    /// Same clock as the RobotState of this step.
+    pub time_ns: u64,
+    /// Steps run so far (= the RobotState sequence of this step).
+    pub step: u64,
+    pub lockstep: bool,
+    pub reflex: ArmReflex,
+    pub gripper: GripperStatus,
+    /// Id of the newest request handled, and whether it was accepted.
+    pub last_request: u64,
+    pub last_request_accepted: bool,
+    /// Why it was refused (empty when accepted).
+    pub last_request_error: FixedString<128>,
+}
+
+macro_rules! placement_from_default {
+    ($($t:ty),* $(,)?) => {$(
+        impl PlacementDefault for $t {
+            unsafe fn placement_default(ptr: *mut Self) {
+                // SAFETY: the caller guarantees `ptr` is valid and aligned for `Self`.
+                unsafe { ptr.write(<$t as Default>::default()) }
+            }
+        }
+    )*};
+}
+
+placement_from_default!(
+    SimRequestKind,
+    SimRequest,
+    ReflexLimit,
+    ArmReflex,
+    GripperPhase,
+    GripperStatus,
+    SimStatus
+);
+
+/// A request id no other client uses: the process id in the high half, a process-wide counter
+/// in the low half (so two clients in one process never collide either).
+pub fn next_request_id() -> u64 {
+    use core::sync::atomic::{AtomicU32, Ordering};
+    static COUNTER: AtomicU32 = AtomicU32::new(1);
+    (u64::from(std::process::id()) << 32) | u64::from(COUNTER.fetch_add(1, Ordering::Relaxed))
+}

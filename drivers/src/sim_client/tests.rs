@@ -1,0 +1,67 @@
+//! The clients alone, with no orl-sim running: defaults and how silence is reported. The
+//! round trips against the real server are sim_server's tests.
+
+use std::time::{Duration, Instant};
+
+use super::protocol::next_request_id;
+use super::*;
+use crate::camera::CameraError;
+use crate::gripper::GripperError;
+
+fn quiet() {
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+}
+
+fn lonely_config(test: &str) -> SimClientConfig {
+    let mut config = SimClientConfig::new(
+        &format!("orl_sim_client_{test}_{}", std::process::id()),
+        true,
+    );
+    config.connect_timeout = Duration::from_millis(30);
+    config
+}
+
+#[test]
+fn default_waits_are_the_topic_deadlines() {
+    let config = SimClientConfig::new("ns", true);
+    assert_eq!(Some(config.state_timeout), ROBOT_STATE.deadline);
+    assert_eq!(Some(config.status_timeout), protocol::SIM_STATUS.deadline);
+    assert_eq!(Some(config.frame_timeout), DEPTH_FRAME.deadline);
+    assert!(config.lockstep);
+    assert_eq!(SimClientConfig::default().namespace, "");
+}
+
+#[test]
+fn request_ids_are_unique_and_carry_the_process() {
+    let a = next_request_id();
+    let b = next_request_id();
+    assert_ne!(a, b);
+    assert_eq!(a >> 32, u64::from(std::process::id()));
+}
+
+#[test]
+fn an_absent_server_is_named_within_the_connect_timeout() {
+    quiet();
+    let config = lonely_config("arm");
+    let start = Instant::now();
+    let err = SimArm::connect(&config).unwrap_err().to_string();
+    let waited = start.elapsed();
+    assert!(waited >= config.connect_timeout, "{waited:?}");
+    assert!(waited < Duration::from_secs(2), "{waited:?}");
+    assert!(err.contains("orl-sim silent"), "{err}");
+    assert!(
+        err.contains(&format!("{}/orl/robot_state", config.namespace)),
+        "{err}"
+    );
+
+    let config = lonely_config("gripper");
+    match SimGripper::connect(&config) {
+        Err(GripperError::Backend(e)) => assert!(e.contains("orl/sim/status"), "{e}"),
+        other => panic!("{other:?}"),
+    }
+    let config = lonely_config("camera");
+    assert_eq!(
+        SimCamera::connect(&config).unwrap_err(),
+        CameraError::Timeout { timeout_ms: 30 }
+    );
+}

@@ -1,0 +1,205 @@
+//! The whole frame-to-scene pipeline, with its buffers kept between frames.
+
+use nalgebra::{Point2, Point3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::PerceptionConfig;
+use crate::depth_view::DepthView;
+use crate::error::PerceptionError;
+use crate::object_clusters::euclidean_clusters;
+use crate::object_fit::fit_object;
+use crate::point_cloud::{PointCloud, VoxelCloud};
+use crate::scene_estimate::{SceneEstimate, TableEdge, TablePlane};
+use crate::table_edges::{PlaneFrame, TableOutline, fit_edge_lines};
+use crate::table_plane::{Plane, fit_table_plane};
+
+/// Turns depth views into scene estimates. Owns its scratch buffers, so a steady stream of
+/// frames reuses their allocations.
+#[derive(Debug)]
+pub struct Perception {
+    config: PerceptionConfig,
+    cloud: PointCloud,
+    voxels: VoxelCloud,
+    heights: Vec<f32>,
+    table_points: Vec<Point2<f64>>,
+    above: Vec<u32>,
+    outline: TableOutline,
+    plane: Option<Plane>,
+}
+
+impl Perception {
+    pub fn new(config: PerceptionConfig) -> Result<Self, PerceptionError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            cloud: PointCloud::default(),
+            voxels: VoxelCloud::default(),
+            heights: Vec::new(),
+            table_points: Vec::new(),
+            above: Vec::new(),
+            outline: TableOutline::default(),
+            plane: None,
+        })
+    }
+
+    pub fn config(&self) -> &PerceptionConfig {
+        &self.config
+    }
+
+    /// Refuses a frame captured more than `max_frame_age_ns` before `now_ns`, or later than
+    /// `now_ns` beyond the clock tolerance.
+    pub fn check_frame_age(&self, view: &DepthView, now_ns: u64) -> Result<(), PerceptionError> {
+        let t = view.capture_time_ns;
+        if t > now_ns {
+            let ahead_ns = t - now_ns;
+            if ahead_ns > self.config.future_tolerance_ns {
+                return Err(PerceptionError::FrameFromFuture {
+                    sequence: view.sequence,
+                    capture_time_ns: t,
+                    now_ns,
+                    ahead_ns,
+                });
+            }
+            return Ok(());
+        }
+        let age_ns = now_ns - t;
+        if age_ns > self.config.max_frame_age_ns {
+            return Err(PerceptionError::StaleFrame {
+                sequence: view.sequence,
+                capture_time_ns: t,
+                now_ns,
+                age_ns,
+                max_age_ns: self.config.max_frame_age_ns,
+            });
+        }
+        Ok(())
+    }
+
+    /// Plane, edges and objects of one frame. `now_ns` is the same clock as the frame's
+    /// capture time; a frame too old (or from the future) is refused before any work.
+    pub fn process(
+        &mut self,
+        view: &DepthView,
+        now_ns: u64,
+    ) -> Result<SceneEstimate, PerceptionError> {
+        self.check_frame_age(view, now_ns)?;
+        let cfg = &self.config;
+        let fx = view.intrinsics.fx;
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        self.plane = None;
+
+        self.cloud.fill(view);
+        self.voxels
+            .fill(view, cfg.voxel_size, cfg.voxel_pixel_stride);
+        let fit = fit_table_plane(&self.voxels, fx, cfg, &mut rng).map_err(|(inliers, points)| {
+            PerceptionError::NoTablePlane {
+                sequence: view.sequence,
+                inliers,
+                points,
+                min_inliers: cfg.plane_min_inliers,
+            }
+        })?;
+        let plane = fit.plane;
+        self.plane = Some(plane);
+        let frame = PlaneFrame::new(&plane);
+
+        // Every pixel: table inlier, object candidate, or neither.
+        self.heights.clear();
+        self.table_points.clear();
+        self.above.clear();
+        let w = view.width as usize;
+        let stride = cfg.outline_pixel_stride;
+        let rms_per_z2 = cfg.depth_rms(1.0, fx);
+        for (i, ((p, &z), &pix)) in self
+            .cloud
+            .points
+            .iter()
+            .zip(&self.cloud.depths)
+            .zip(&self.cloud.pixels)
+            .enumerate()
+        {
+            let h = plane.height(p);
+            self.heights.push(h as f32);
+            let z = f64::from(z);
+            let rms = rms_per_z2 * z * z;
+            if h.abs() < cfg.plane_threshold.max(cfg.noise_sigmas * rms) {
+                let pix = pix as usize;
+                // The outline needs a few inliers per cell, not every pixel.
+                if (pix / w) % stride == 0 && (pix % w) % stride == 0 {
+                    self.table_points.push(frame.to_2d(p));
+                }
+            } else if h > cfg.object_min_height.max(cfg.noise_sigmas * rms) {
+                self.above.push(i as u32);
+            }
+        }
+
+        self.outline.build(&self.table_points, &frame, view, cfg);
+        let lines = fit_edge_lines(&self.outline.edge_points, self.outline.cell, cfg, &mut rng);
+        let edges: Vec<TableEdge> = lines
+            .iter()
+            .map(|l| TableEdge {
+                start: frame.to_3d(&l.start, 0.0),
+                end: frame.to_3d(&l.end, 0.0),
+                support: l.support,
+                rms: l.rms,
+            })
+            .collect();
+
+        let clusters = euclidean_clusters(&self.cloud.points, &self.above, cfg.cluster_cell);
+        let mut objects = Vec::new();
+        for cluster in clusters
+            .iter()
+            .take_while(|c| c.len() >= cfg.cluster_min_points)
+        {
+            let mean_depth = cluster
+                .iter()
+                .map(|&i| f64::from(self.cloud.depths[i as usize]))
+                .sum::<f64>()
+                / cluster.len() as f64;
+            let fitted = fit_object(
+                &self.cloud,
+                &self.heights,
+                cluster,
+                &frame,
+                (view.width, view.height),
+                mean_depth / fx,
+                cfg,
+            );
+            if let Ok(mut object) = fitted {
+                let centre: Point3<f64> = object.pose.translation.vector.into();
+                let base = centre - plane.normal * object.half_extents.z;
+                object.nearest_edge = edges
+                    .iter()
+                    .enumerate()
+                    .map(|(k, e)| (k, e.distance_to(&base)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                objects.push(object);
+            }
+        }
+
+        Ok(SceneEstimate {
+            capture_time_ns: view.capture_time_ns,
+            sequence: view.sequence,
+            plane: TablePlane {
+                normal: plane.normal,
+                offset: plane.offset,
+                inliers: fit.inliers,
+                rms: fit.rms,
+            },
+            edges,
+            objects,
+        })
+    }
+
+    /// The valid pixels of the last processed frame as base-frame points.
+    pub fn last_cloud(&self) -> &PointCloud {
+        &self.cloud
+    }
+
+    /// Number of table-outline border cells of the last frame that were refused as edges
+    /// because the view or an occluder, not the table, ended the table there.
+    pub fn last_cut_border_cells(&self) -> usize {
+        self.outline.cut_cells
+    }
+}

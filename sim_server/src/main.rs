@@ -1,0 +1,92 @@
+//! orl-sim: serves the simulated Panda cell over iceoryx2 until SIGINT or SIGTERM.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::Context;
+use clap::Parser;
+use sim_server::{ServerConfig, SimServer};
+
+/// Simulated Panda, Franka Hand and in-hand D435, served to the drivers' sim_client backends.
+#[derive(Debug, Parser)]
+#[command(name = "orl-sim", version)]
+struct Cli {
+    /// Scenario file (TOML) to build the world from.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Draw the scene from this seed (object poses per the scenario's ranges); without it the
+    /// scenario's nominal scene is used.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// iceoryx2 service prefix, so that several simulations (or tests) run side by side.
+    #[arg(long, env = "ORL_NAMESPACE", default_value = "")]
+    namespace: String,
+    /// One physics step per received joint command, as fast as the client goes, instead of a
+    /// paced 1 kHz real-time loop.
+    #[arg(long)]
+    lockstep: bool,
+    /// Depth frames per second (of simulated time in lock-step); 0 turns the camera off.
+    /// Default: 30 in real time; 0 in lock-step, where a frame holds up the physics until it
+    /// is rendered (so that every run renders the same frames).
+    #[arg(long)]
+    depth_rate: Option<f64>,
+    /// Real time: ticks (ms) a commanded motion waits for a late command before the arm is
+    /// held (which trips the reflex at speed, as on a robot that lost its controller).
+    #[arg(long, default_value_t = sim_server::LATE_COMMAND_TICKS)]
+    late_command_ticks: u32,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    // iceoryx2 logs its own warnings (e.g. about nodes it cleans up); only errors matter here.
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    let cli = Cli::parse();
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("installing the SIGINT/SIGTERM handler")?;
+    }
+    let config = ServerConfig {
+        scenario: cli.scenario,
+        seed: cli.seed,
+        namespace: cli.namespace,
+        lockstep: cli.lockstep,
+        depth_rate_hz: cli
+            .depth_rate
+            .unwrap_or(if cli.lockstep { 0.0 } else { 30.0 }),
+        late_command_ticks: cli.late_command_ticks,
+    };
+    let mut server = SimServer::new(config).context("starting orl-sim")?;
+    let summary = server.run(&stop).context("serving")?;
+    let us = |p: f64| {
+        summary
+            .periods
+            .percentile_us(p)
+            .map_or("-".to_owned(), |v| v.to_string())
+    };
+    tracing::info!(
+        "stopped after {} steps: {} commands ({} refused), {} reflexes, {} ticks waiting for a \
+         late command, {} depth frames ({} dropped); cycle period p50 {} us, p99 {} us, max {} us, \
+         {} ticks lost to overruns",
+        summary.steps,
+        summary.commands,
+        summary.refused_commands,
+        summary.reflexes,
+        summary.late_command_ticks,
+        summary.frames_published,
+        summary.frames_dropped,
+        us(0.5),
+        us(0.99),
+        summary.periods.max_ns() / 1000,
+        summary.overruns,
+    );
+    Ok(())
+}
