@@ -21,6 +21,9 @@ pub struct PlanArgs {
     /// Planning time limit, s.
     #[arg(long, default_value_t = 60.0)]
     max_time: f64,
+    /// Symbolic search: ff-lazy-wastar3, ff-wastar3 (the authors'), ff-astar, ff-gbfs, ...
+    #[arg(long, default_value = "ff-lazy-wastar3")]
+    search: String,
     /// Write the plan as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -41,8 +44,11 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         Some(path) => Panda::from_urdf_file(path)?,
         None => Panda::new(),
     };
+    let search = planner::search::SearchConfig::from_name(&args.search)
+        .map_err(|e| anyhow::anyhow!("--search {}: {e}", args.search))?;
     let options = PlanningOptions {
         seed: args.seed.unwrap_or(0),
+        search,
         max_time: Duration::from_secs_f64(args.max_time),
         ..PlanningOptions::default()
     };
