@@ -84,6 +84,7 @@ fn render_loop(
     publisher: TopicPublisher<DepthFrame>,
     camera: DepthCamera,
     jobs: Receiver<RenderJob>,
+    pool: rayon::ThreadPool,
 ) -> u64 {
     let mut image = DepthImage::default();
     let mut published = 0;
@@ -91,7 +92,9 @@ fn render_loop(
     loop {
         let stamp = match jobs.recv_timeout(FRAME_REPEAT) {
             Ok(job) => {
-                camera.render_into(&job.shapes, &job.camera_world, job.seed, &mut image);
+                pool.install(|| {
+                    camera.render_into(&job.shapes, &job.camera_world, job.seed, &mut image)
+                });
                 let stamp = FrameStamp {
                     time_ns: job.time_ns,
                     sequence: job.sequence,
@@ -114,13 +117,21 @@ fn render_loop(
 }
 
 impl DepthStream {
-    /// Starts the render thread with its own node in `namespace`; returns once its publisher
-    /// is open (or failed to open).
+    /// Starts the render thread with its own node in `namespace` and a pool of
+    /// `render_threads` ray casters; returns once its publisher is open (or failed to open).
     pub fn spawn(
         namespace: &str,
         camera: DepthCamera,
         blocking: bool,
+        render_threads: usize,
     ) -> Result<Self, ServerError> {
+        // A pool of its own, smaller than the machine: rendering on every core would compete
+        // with the 1 kHz physics thread for each of them.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(render_threads.max(1))
+            .thread_name(|i| format!("orl-sim-ray-{i}"))
+            .build()
+            .map_err(|e| ServerError::DepthStream(format!("render pool: {e}")))?;
         let (jobs_tx, jobs_rx) = sync_channel::<RenderJob>(1);
         let (ready_tx, ready_rx) = sync_channel::<Result<(), String>>(1);
         let namespace = namespace.to_owned();
@@ -134,7 +145,7 @@ impl DepthStream {
                 match opened {
                     Ok((_ipc, publisher)) => {
                         let _ = ready_tx.send(Ok(()));
-                        render_loop(publisher, camera, jobs_rx)
+                        render_loop(publisher, camera, jobs_rx, pool)
                     }
                     Err(e) => {
                         let _ = ready_tx.send(Err(e.to_string()));

@@ -21,4 +21,4 @@ pub use depth_stream::{DepthStream, RenderJob};
 pub use error::ServerError;
 pub use gripper_task::GripperTask;
 pub use robot_state::{arm_command, fill_robot_state, gripper_command};
-pub use server::{LATE_COMMAND_TICKS, RunSummary, ServerConfig, SimServer};
+pub use server::{LATE_COMMAND_TICKS, RunSummary, ServerConfig, SimServer, default_render_threads};

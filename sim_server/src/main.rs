@@ -35,6 +35,9 @@ struct Cli {
     /// held (which trips the reflex at speed, as on a robot that lost its controller).
     #[arg(long, default_value_t = sim_server::LATE_COMMAND_TICKS)]
     late_command_ticks: u32,
+    /// Ray-casting threads of the depth camera (default: every core but one, for physics).
+    #[arg(long)]
+    render_threads: Option<usize>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -63,6 +66,9 @@ fn main() -> anyhow::Result<()> {
             .depth_rate
             .unwrap_or(if cli.lockstep { 0.0 } else { 30.0 }),
         late_command_ticks: cli.late_command_ticks,
+        render_threads: cli
+            .render_threads
+            .unwrap_or_else(sim_server::default_render_threads),
     };
     let mut server = SimServer::new(config).context("starting orl-sim")?;
     let summary = server.run(&stop).context("serving")?;

@@ -59,6 +59,16 @@ pub struct ServerConfig {
     /// Real time: ticks a commanded motion waits for a late command (see
     /// [`LATE_COMMAND_TICKS`]).
     pub late_command_ticks: u32,
+    /// Ray-casting threads of the depth camera.
+    pub render_threads: usize,
+}
+
+/// Every core but one, which the physics thread keeps (at least one).
+pub fn default_render_threads() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .saturating_sub(1)
+        .max(1)
 }
 
 impl ServerConfig {
@@ -70,6 +80,7 @@ impl ServerConfig {
             lockstep: false,
             depth_rate_hz: 30.0,
             late_command_ticks: LATE_COMMAND_TICKS,
+            render_threads: default_render_threads(),
         }
     }
 }
@@ -190,8 +201,12 @@ impl SimServer {
         let commands = ipc.subscriber(&JOINT_COMMAND)?;
         let requests = ipc.subscriber(&SIM_REQUEST)?;
         let (depth, depth_period_steps) = if rate > 0.0 {
-            let stream =
-                DepthStream::spawn(&config.namespace, *world.depth_camera(), config.lockstep)?;
+            let stream = DepthStream::spawn(
+                &config.namespace,
+                *world.depth_camera(),
+                config.lockstep,
+                config.render_threads,
+            )?;
             (Some(stream), ((1000.0 / rate).round() as u64).max(1))
         } else {
             (None, 0)
@@ -293,7 +308,8 @@ impl SimServer {
                 self.take_arm_command(arm_command(&c));
             }
             None => {
-                if self.last_arm.take().is_some() && !self.config.lockstep {
+                let moving = self.arm_in_motion();
+                if self.last_arm.take().is_some() && moving && !self.config.lockstep {
                     tracing::warn!(
                         "no joint command for {} ms during a motion: arm held",
                         self.config.late_command_ticks
@@ -314,6 +330,11 @@ impl SimServer {
         }
         self.summary.steps += 1;
         self.publish_step()
+    }
+
+    /// A commanded motion is under way (a client that left the arm at rest may stop sending).
+    fn arm_in_motion(&self) -> bool {
+        self.last_arm.is_some() && self.world.arm().dq.iter().any(|v| *v != 0.0)
     }
 
     fn take_arm_command(&mut self, command: ArmCommand) {
@@ -451,7 +472,7 @@ impl SimServer {
             // the states sends one per tick; after a late cycle it may queue one more).
             match self.commands.receive()?.map(|s| *s.payload()) {
                 Some(command) => self.step(Some(command))?,
-                None if self.last_arm.is_some()
+                None if self.arm_in_motion()
                     && self.late_ticks < self.config.late_command_ticks =>
                 {
                     self.late_ticks += 1;
