@@ -36,11 +36,23 @@ fn parse_args() -> Result<Options, String> {
     while let Some(a) = args.next() {
         let mut value = |name: &str| args.next().ok_or_else(|| format!("{name} needs a value"));
         match a.as_str() {
-            "--frames" => o.frames = value("--frames")?.parse().map_err(|e| format!("--frames: {e}"))?,
-            "--seed" => o.seed = value("--seed")?.parse().map_err(|e| format!("--seed: {e}"))?,
+            "--frames" => {
+                o.frames = value("--frames")?
+                    .parse()
+                    .map_err(|e| format!("--frames: {e}"))?
+            }
+            "--seed" => {
+                o.seed = value("--seed")?
+                    .parse()
+                    .map_err(|e| format!("--seed: {e}"))?
+            }
             "--scenario" => o.only = Some(value("--scenario")?),
             "--dropout" => {
-                o.dropout = Some(value("--dropout")?.parse().map_err(|e| format!("--dropout: {e}"))?)
+                o.dropout = Some(
+                    value("--dropout")?
+                        .parse()
+                        .map_err(|e| format!("--dropout: {e}"))?,
+                )
             }
             "--with-robot" => o.with_robot = true,
             "--debug-png" => o.debug_dir = Some(PathBuf::from(value("--debug-png")?)),
@@ -80,7 +92,9 @@ fn percentile(v: &[f64], q: f64) -> f64 {
 fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
     let table = frame.low_table();
     let n = est.plane.normal;
-    stats.plane_angle.push(n.z.clamp(-1.0, 1.0).acos().to_degrees());
+    stats
+        .plane_angle
+        .push(n.z.clamp(-1.0, 1.0).acos().to_degrees());
     let top = nalgebra::Point3::new(
         table.pose.translation.x,
         table.pose.translation.y,
@@ -94,12 +108,22 @@ fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
         if common::distance_to_table_side(table, &mid) > 0.02 {
             stats.false_edges += 1;
             if std::env::var_os("EVAL_VERBOSE").is_some() {
-                eprintln!("  false edge {:?} -> {:?} support {} rms {:.4}", e.start.coords.data, e.end.coords.data, e.support, e.rms);
+                eprintln!(
+                    "  false edge {:?} -> {:?} support {} rms {:.4}",
+                    e.start.coords.data, e.end.coords.data, e.support, e.rms
+                );
             }
         } else {
             let err = edge_angle_error(table, &e.direction()).to_degrees();
             if err > 1.0 && std::env::var_os("EVAL_VERBOSE").is_some() {
-                eprintln!("  edge off by {err:.2} deg: {:?} -> {:?} support {} rms {:.4} length {:.3}", e.start.coords.data, e.end.coords.data, e.support, e.rms, e.length());
+                eprintln!(
+                    "  edge off by {err:.2} deg: {:?} -> {:?} support {} rms {:.4} length {:.3}",
+                    e.start.coords.data,
+                    e.end.coords.data,
+                    e.support,
+                    e.rms,
+                    e.length()
+                );
             }
             stats.edge_angle.push(err);
         }
@@ -136,12 +160,27 @@ fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
         let (class, dims, long_yaw, square) = match o.shape {
             Shape::Cuboid { half_extents: h } => {
                 let yaw = yaw_of(&o.pose);
-                let (a, b, yaw) = if h.x >= h.y { (h.x, h.y, yaw) } else { (h.y, h.x, yaw + std::f64::consts::FRAC_PI_2) };
-                (ShapeClass::Box, [2.0 * a, 2.0 * b, 2.0 * h.z], yaw, (a - b).abs() < 0.005)
+                let (a, b, yaw) = if h.x >= h.y {
+                    (h.x, h.y, yaw)
+                } else {
+                    (h.y, h.x, yaw + std::f64::consts::FRAC_PI_2)
+                };
+                (
+                    ShapeClass::Box,
+                    [2.0 * a, 2.0 * b, 2.0 * h.z],
+                    yaw,
+                    (a - b).abs() < 0.005,
+                )
             }
-            Shape::Cylinder { radius, half_height } => {
-                (ShapeClass::Cylinder, [2.0 * radius, 2.0 * radius, 2.0 * half_height], 0.0, true)
-            }
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => (
+                ShapeClass::Cylinder,
+                [2.0 * radius, 2.0 * radius, 2.0 * half_height],
+                0.0,
+                true,
+            ),
         };
         if d.class != class {
             stats.class_wrong += 1;
@@ -150,10 +189,18 @@ fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
         let est_dims = [2.0 * he.x.max(he.y), 2.0 * he.x.min(he.y), 2.0 * he.z];
         let errs: Vec<f64> = (0..3).map(|i| (est_dims[i] - dims[i]).abs()).collect();
         stats.size.extend(&errs);
-        stats.size_max_axis.push(errs.iter().copied().fold(0.0, f64::max));
+        stats
+            .size_max_axis
+            .push(errs.iter().copied().fold(0.0, f64::max));
         if class == ShapeClass::Box && d.class == ShapeClass::Box {
-            let period = if square { std::f64::consts::FRAC_PI_2 } else { std::f64::consts::PI };
-            stats.yaw.push(wrap(yaw_of(&d.pose) - long_yaw, period).abs().to_degrees());
+            let period = if square {
+                std::f64::consts::FRAC_PI_2
+            } else {
+                std::f64::consts::PI
+            };
+            stats
+                .yaw
+                .push(wrap(yaw_of(&d.pose) - long_yaw, period).abs().to_degrees());
         }
     }
     // A detection is a phantom when no real object lies under it (a view-cut object's centre
@@ -165,7 +212,8 @@ fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
         .filter(|(k, d)| {
             !taken[*k]
                 && !frame.scene.objects.iter().any(|o| {
-                    let gap = (d.pose.translation.vector.xy() - o.pose.translation.vector.xy()).norm();
+                    let gap =
+                        (d.pose.translation.vector.xy() - o.pose.translation.vector.xy()).norm();
                     gap < o.shape.footprint_radius() + 0.02
                 })
         })
@@ -173,7 +221,12 @@ fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
             if std::env::var_os("EVAL_VERBOSE").is_some() {
                 eprintln!(
                     "  phantom at {:?} {:?} half extents {:?} truncated {} points {} conf {:.2}",
-                    d.pose.translation.vector.data, d.class, d.half_extents.data, d.truncated, d.point_count, d.confidence
+                    d.pose.translation.vector.data,
+                    d.class,
+                    d.half_extents.data,
+                    d.truncated,
+                    d.point_count,
+                    d.confidence
                 );
             }
         })
@@ -232,7 +285,8 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let mut perception = Perception::new(PerceptionConfig::default()).expect("default config is valid");
+    let mut perception =
+        Perception::new(PerceptionConfig::default()).expect("default config is valid");
     let mut total = Stats::default();
     for (si, name) in SCENARIOS.iter().enumerate() {
         if options.only.as_deref().is_some_and(|o| o != *name) {
@@ -244,7 +298,13 @@ fn main() {
             let scene_seed = options.seed * 100_000 + f as u64;
             let world = common::world(name, scene_seed);
             let pose = common::random_pose_over_objects(world.scene(), &mut rng);
-            let frame = common::render(&world, &pose, scene_seed, options.with_robot, options.dropout);
+            let frame = common::render(
+                &world,
+                &pose,
+                scene_seed,
+                options.with_robot,
+                options.dropout,
+            );
             let view = frame.view(1_000, f as u64);
             match perception.process(&view, 1_000) {
                 Ok(est) => {
@@ -253,7 +313,10 @@ fn main() {
                         let top = frame.low_table().top_z();
                         let h = est.plane.offset / est.plane.normal.z - top;
                         if h.abs() > 0.01 {
-                            eprintln!("{name} frame {f}: plane {h:+.3} m from the low table top, camera {:?}", pose.translation.vector.data);
+                            eprintln!(
+                                "{name} frame {f}: plane {h:+.3} m from the low table top, camera {:?}",
+                                pose.translation.vector.data
+                            );
                         }
                     }
                     score(&frame, &est, &mut stats);

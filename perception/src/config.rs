@@ -170,7 +170,11 @@ impl PerceptionConfig {
         if let Some([lo, hi]) = self.table_height_range
             && !(lo.is_finite() && hi.is_finite() && lo < hi)
         {
-            return bad("table_height_range", hi - lo, "must be finite with low < high");
+            return bad(
+                "table_height_range",
+                hi - lo,
+                "must be finite with low < high",
+            );
         }
         let counts = [
             ("voxel_pixel_stride", self.voxel_pixel_stride),
@@ -193,5 +197,36 @@ impl PerceptionConfig {
             );
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_bad_fields_are_named() {
+        assert!(PerceptionConfig::default().validate().is_ok());
+        let bad = PerceptionConfig {
+            voxel_size: -0.01,
+            ..Default::default()
+        };
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(err.contains("voxel_size") && err.contains("-0.01"), "{err}");
+        let bad = PerceptionConfig {
+            hull_max_vertices: 65,
+            ..Default::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("hull_max_vertices")
+        );
+        let bad = PerceptionConfig {
+            table_height_range: Some([0.5, 0.1]),
+            ..Default::default()
+        };
+        assert!(bad.validate().is_err());
     }
 }

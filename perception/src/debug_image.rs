@@ -103,7 +103,7 @@ pub fn render_debug_image(
     let edges_2d: Vec<(Point2<f64>, Point2<f64>)> = scene
         .edges
         .iter()
-        .map(|e| (frame.to_2d(&e.start), frame.to_2d(&e.end)))
+        .map(|e| (frame.in_plane(&e.start), frame.in_plane(&e.end)))
         .collect();
     let footprints: Vec<Vec<Point2<f64>>> = scene
         .objects
@@ -115,7 +115,7 @@ pub fn render_debug_image(
                     // Footprints are base-frame xy on the plane: lift them back onto it.
                     let z = (plane.offset - plane.normal.x * q.x - plane.normal.y * q.y)
                         / plane.normal.z;
-                    frame.to_2d(&Point3::new(q.x, q.y, z))
+                    frame.in_plane(&Point3::new(q.x, q.y, z))
                 })
                 .collect()
         })
@@ -129,9 +129,12 @@ pub fn render_debug_image(
             let p = view.camera_pose * view.back_project(u, v, raw);
             let z = f64::from(raw) * view.depth_unit;
             let h = plane.height(&p);
-            let q = frame.to_2d(&p);
+            let q = frame.in_plane(&p);
             if h.abs() < plane_threshold(config, z, fx) {
-                if edges_2d.iter().any(|(a, b)| segment_distance(&q, a, b) < EDGE_BAND) {
+                if edges_2d
+                    .iter()
+                    .any(|(a, b)| segment_distance(&q, a, b) < EDGE_BAND)
+                {
                     COLOR_EDGE
                 } else {
                     COLOR_TABLE

@@ -56,7 +56,12 @@ impl<'a> DepthView<'a> {
         if !pose.is_valid(1e-6) {
             return Err(PerceptionError::InvalidView {
                 field: "camera_pose",
-                value: pose.orientation_xyzw.iter().map(|v| v * v).sum::<f64>().sqrt(),
+                value: pose
+                    .orientation_xyzw
+                    .iter()
+                    .map(|v| v * v)
+                    .sum::<f64>()
+                    .sqrt(),
                 reason: "pose must be finite with a unit quaternion",
             });
         }
@@ -85,6 +90,13 @@ impl<'a> DepthView<'a> {
                 "width x height",
                 f64::from(self.width) * f64::from(self.height),
                 "image must have at least one pixel",
+            );
+        }
+        if self.width > u32::from(u16::MAX) || self.height > u32::from(u16::MAX) {
+            return bad(
+                "width x height",
+                f64::from(self.width.max(self.height)),
+                "each side must be at most 65535 pixels",
             );
         }
         let n = self.width as usize * self.height as usize;

@@ -157,7 +157,12 @@ pub fn min_area_rectangle(hull: &[Point2<f64>]) -> Option<Rectangle> {
         }
         let ax = e / len;
         let ay = Vector2::new(-ax.y, ax.x);
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for p in hull {
             let (x, y) = (p.coords.dot(&ax), p.coords.dot(&ay));
             x0 = x0.min(x);

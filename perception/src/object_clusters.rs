@@ -3,7 +3,7 @@
 
 use nalgebra::Point3;
 
-use crate::point_cloud::{VoxelMap, cell_key};
+use crate::point_cloud::{VoxelMap, cell_key, floor_i64};
 
 /// Disjoint sets over cell indices, with path halving and union by size.
 struct UnionFind {
@@ -43,11 +43,7 @@ impl UnionFind {
 
 /// Groups `points` (given by index into `all`) into clusters of touching `cell`-sized cells.
 /// Each cluster lists indices into `all`; clusters come largest first.
-pub(crate) fn euclidean_clusters(
-    all: &[Point3<f64>],
-    members: &[u32],
-    cell: f64,
-) -> Vec<Vec<u32>> {
+pub(crate) fn euclidean_clusters(all: &[Point3<f64>], members: &[u32], cell: f64) -> Vec<Vec<u32>> {
     let inv = 1.0 / cell;
     let mut cells: VoxelMap<u32> = VoxelMap::default();
     let mut coords: Vec<[i64; 3]> = Vec::new();
@@ -56,9 +52,9 @@ pub(crate) fn euclidean_clusters(
     for &i in members {
         let p = &all[i as usize];
         let c = [
-            (p.x * inv).floor() as i64,
-            (p.y * inv).floor() as i64,
-            (p.z * inv).floor() as i64,
+            floor_i64(p.x * inv),
+            floor_i64(p.y * inv),
+            floor_i64(p.z * inv),
         ];
         let key = cell_key(c[0], c[1], c[2]);
         // Points come in pixel order, so runs of them share a cell: skip the lookup then.

@@ -1,7 +1,9 @@
 //! One cluster of above-table points to an object: footprint hull, box or cylinder with pose
 //! and size, 3-D convex hull (parry3d) bounded in vertex count, and a confidence.
 
-use nalgebra::{Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
 use parry3d::math::Vector as ParryVector;
 use parry3d::transformation::try_convex_hull;
 
@@ -22,6 +24,9 @@ const HULL_BIN: f64 = 0.0005;
 const TOP_BAND: f64 = 0.004;
 /// Most points the 3-D hull is computed from.
 const HULL_INPUT_POINTS: usize = 3000;
+
+/// Vertices and counter-clockwise triangles of a convex hull.
+type HullMesh = (Vec<Point3<f64>>, Vec<[u32; 3]>);
 
 /// Why a cluster is not reported as an object.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,10 +55,9 @@ pub(crate) fn fit_object(
     let mut truncated = false;
     for &i in cluster {
         let i = i as usize;
-        flat.push(frame.to_2d(&cloud.points[i]));
+        flat.push(frame.in_plane(&cloud.points[i]));
         hs.push(heights[i]);
-        let pix = cloud.pixels[i];
-        let (u, v) = (pix % w, pix / w);
+        let [u, v] = cloud.pixels[i].map(u32::from);
         truncated |= u < m || v < m || u + m >= w || v + m >= h;
     }
     // Height: median of the top face (the band under a high percentile, so single noisy
@@ -111,10 +115,19 @@ pub(crate) fn fit_object(
             let (mut angle, he) = if half_extents.x >= half_extents.y {
                 (angle, half_extents)
             } else {
-                (angle + std::f64::consts::FRAC_PI_2, Vector2::new(half_extents.y, half_extents.x))
+                (
+                    angle + std::f64::consts::FRAC_PI_2,
+                    Vector2::new(half_extents.y, half_extents.x),
+                )
             };
             angle = wrap_half_turn(angle);
-            (ShapeClass::Box, center, angle, he.add_scalar(grow), rect_residual)
+            (
+                ShapeClass::Box,
+                center,
+                angle,
+                he.add_scalar(grow),
+                rect_residual,
+            )
         }
     };
 
@@ -124,16 +137,22 @@ pub(crate) fn fit_object(
     let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
         Matrix3::from_columns(&[x_axis, y_axis, z_axis]),
     ));
-    let centre = frame.to_3d(&center, 0.5 * height);
+    let centre = frame.lift(&center, 0.5 * height);
     let pose = Isometry3::from_parts(Translation3::from(centre.coords), rotation);
 
     let footprint_2d = decimate_polygon(&hull, messages::scene::HULL_MAX_VERTICES);
     let footprint = footprint_2d
         .iter()
-        .map(|q| frame.to_3d(q, 0.0).xy())
+        .map(|q| frame.lift(q, 0.0).xy())
         .collect();
-    let (hull_vertices, hull_triangles) =
-        object_hull(cloud, cluster, &footprint_2d, frame, &centre, config.hull_max_vertices)?;
+    let (hull_vertices, hull_triangles) = object_hull(
+        cloud,
+        cluster,
+        &footprint_2d,
+        frame,
+        &centre,
+        config.hull_max_vertices,
+    )?;
 
     let support = 1.0 - (-(cluster.len() as f64) / (4.0 * config.cluster_min_points as f64)).exp();
     let fit = (-(residual / 0.004).powi(2)).exp();
@@ -178,7 +197,7 @@ fn object_hull(
     frame: &PlaneFrame,
     centre: &Point3<f64>,
     max_vertices: usize,
-) -> Result<(Vec<Point3<f64>>, Vec<[u32; 3]>), Rejection> {
+) -> Result<HullMesh, Rejection> {
     let step = cluster.len().div_ceil(HULL_INPUT_POINTS).max(1);
     let to_local = |p: &Point3<f64>| {
         let d = p - centre;
@@ -189,7 +208,7 @@ fn object_hull(
         .step_by(step)
         .map(|&i| to_local(&cloud.points[i as usize]))
         .collect();
-    input.extend(footprint.iter().map(|q| to_local(&frame.to_3d(q, 0.0))));
+    input.extend(footprint.iter().map(|q| to_local(&frame.lift(q, 0.0))));
     let (mut vertices, mut triangles) =
         try_convex_hull(&input).map_err(|_| Rejection::Degenerate)?;
     if vertices.len() > max_vertices {
@@ -211,7 +230,11 @@ fn farthest_point_subset(points: &[ParryVector], k: usize) -> Vec<ParryVector> {
     // Start from the point farthest from the centroid: always a hull extreme.
     let mean = points.iter().fold(ParryVector::ZERO, |s, p| s + *p) / points.len() as f32;
     let mut next = (0..points.len())
-        .max_by(|&a, &b| (points[a] - mean).length_squared().total_cmp(&(points[b] - mean).length_squared()))
+        .max_by(|&a, &b| {
+            (points[a] - mean)
+                .length_squared()
+                .total_cmp(&(points[b] - mean).length_squared())
+        })
         .unwrap_or(0);
     for _ in 0..k.min(points.len()) {
         chosen.push(points[next]);

@@ -1,6 +1,6 @@
 //! The whole frame-to-scene pipeline, with its buffers kept between frames.
 
-use nalgebra::{Point2, Point3};
+use nalgebra::{Point2, Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -89,58 +89,43 @@ impl Perception {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         self.plane = None;
 
-        self.cloud.fill(view);
         self.voxels
             .fill(view, cfg.voxel_size, cfg.voxel_pixel_stride);
-        let fit = fit_table_plane(&self.voxels, fx, cfg, &mut rng).map_err(|(inliers, points)| {
-            PerceptionError::NoTablePlane {
-                sequence: view.sequence,
-                inliers,
-                points,
-                min_inliers: cfg.plane_min_inliers,
-            }
-        })?;
+        let fit =
+            fit_table_plane(&self.voxels, fx, cfg, &mut rng).map_err(|(inliers, points)| {
+                PerceptionError::NoTablePlane {
+                    sequence: view.sequence,
+                    inliers,
+                    points,
+                    min_inliers: cfg.plane_min_inliers,
+                }
+            })?;
         let plane = fit.plane;
         self.plane = Some(plane);
         let frame = PlaneFrame::new(&plane);
 
-        // Every pixel: table inlier, object candidate, or neither.
-        self.heights.clear();
-        self.table_points.clear();
+        // Every pixel: table inlier, object candidate, or neither. Only candidates are kept
+        // as 3-D points; the full cloud is never stored (it would cost more memory traffic
+        // than the rest of the frame).
+        classify_pixels(
+            view,
+            &plane,
+            &frame,
+            cfg,
+            &mut self.cloud,
+            &mut self.heights,
+            &mut self.table_points,
+        );
         self.above.clear();
-        let w = view.width as usize;
-        let stride = cfg.outline_pixel_stride;
-        let rms_per_z2 = cfg.depth_rms(1.0, fx);
-        for (i, ((p, &z), &pix)) in self
-            .cloud
-            .points
-            .iter()
-            .zip(&self.cloud.depths)
-            .zip(&self.cloud.pixels)
-            .enumerate()
-        {
-            let h = plane.height(p);
-            self.heights.push(h as f32);
-            let z = f64::from(z);
-            let rms = rms_per_z2 * z * z;
-            if h.abs() < cfg.plane_threshold.max(cfg.noise_sigmas * rms) {
-                let pix = pix as usize;
-                // The outline needs a few inliers per cell, not every pixel.
-                if (pix / w) % stride == 0 && (pix % w) % stride == 0 {
-                    self.table_points.push(frame.to_2d(p));
-                }
-            } else if h > cfg.object_min_height.max(cfg.noise_sigmas * rms) {
-                self.above.push(i as u32);
-            }
-        }
+        self.above.extend(0..self.cloud.len() as u32);
 
         self.outline.build(&self.table_points, &frame, view, cfg);
         let lines = fit_edge_lines(&self.outline.edge_points, self.outline.cell, cfg, &mut rng);
         let edges: Vec<TableEdge> = lines
             .iter()
             .map(|l| TableEdge {
-                start: frame.to_3d(&l.start, 0.0),
-                end: frame.to_3d(&l.end, 0.0),
+                start: frame.lift(&l.start, 0.0),
+                end: frame.lift(&l.end, 0.0),
                 support: l.support,
                 rms: l.rms,
             })
@@ -192,7 +177,7 @@ impl Perception {
         })
     }
 
-    /// The valid pixels of the last processed frame as base-frame points.
+    /// The pixels of the last processed frame above the table, as base-frame points.
     pub fn last_cloud(&self) -> &PointCloud {
         &self.cloud
     }
@@ -201,5 +186,68 @@ impl Perception {
     /// because the view or an occluder, not the table, ended the table there.
     pub fn last_cut_border_cells(&self) -> usize {
         self.outline.cut_cells
+    }
+}
+
+/// One pass over the pixels once the plane is known: table inliers go (every
+/// `outline_pixel_stride`-th row and column) into `table_points` as plane coordinates, points
+/// above the noise-aware object threshold into `above` with their heights.
+fn classify_pixels(
+    view: &DepthView,
+    plane: &Plane,
+    frame: &PlaneFrame,
+    cfg: &PerceptionConfig,
+    above: &mut PointCloud,
+    heights: &mut Vec<f32>,
+    table_points: &mut Vec<Point2<f64>>,
+) {
+    above.points.clear();
+    above.pixels.clear();
+    above.depths.clear();
+    above.sampled.clear();
+    heights.clear();
+    table_points.clear();
+    let k = &view.intrinsics;
+    let m = view.camera_pose.rotation.to_rotation_matrix();
+    let (r0, r1, r2) = (
+        m.matrix().column(0).into_owned(),
+        m.matrix().column(1).into_owned(),
+        m.matrix().column(2).into_owned(),
+    );
+    let t = view.camera_pose.translation.vector;
+    let w = view.width as usize;
+    let stride = cfg.outline_pixel_stride;
+    let rms_per_z2 = cfg.depth_rms(1.0, k.fx);
+    // Height above the plane is affine in the depth along each pixel's ray:
+    // h = n.(t + ray z) - d = (n.t - d) + (n.ray) z, and n.ray is affine in u and v.
+    let n = plane.normal;
+    let h0 = n.dot(&t) - plane.offset;
+    let (nu, nv, n1) = (n.dot(&r0) / k.fx, n.dot(&r1) / k.fy, n.dot(&r2));
+    let col: Vec<Vector3<f64>> = (0..w).map(|u| r0 * ((u as f64 - k.cx) / k.fx)).collect();
+    let col_sampled: Vec<bool> = (0..w).map(|u| u % stride == 0).collect();
+    for (v, row) in view.data.chunks_exact(w).enumerate() {
+        let row_sampled = v % stride == 0;
+        let row_slope = n1 + nv * (v as f64 - k.cy);
+        let row_ray = r1 * ((v as f64 - k.cy) / k.fy) + r2;
+        for (u, &raw) in row.iter().enumerate() {
+            if raw == 0 {
+                continue;
+            }
+            let z = f64::from(raw) * view.depth_unit;
+            let h = h0 + (row_slope + nu * (u as f64 - k.cx)) * z;
+            let noise = cfg.noise_sigmas * rms_per_z2 * z * z;
+            if h.abs() < cfg.plane_threshold.max(noise) {
+                // The outline needs a few inliers per cell, not every pixel.
+                if row_sampled && col_sampled[u] {
+                    let p = Point3::from(t + (row_ray + col[u]) * z);
+                    table_points.push(frame.in_plane(&p));
+                }
+            } else if h > cfg.object_min_height.max(noise) {
+                above.points.push(Point3::from(t + (row_ray + col[u]) * z));
+                above.pixels.push([u as u16, v as u16]);
+                above.depths.push(z as f32);
+                heights.push(h as f32);
+            }
+        }
     }
 }

@@ -11,17 +11,21 @@ use crate::depth_view::DepthView;
 #[derive(Debug, Default, Clone)]
 pub struct PointCloud {
     pub points: Vec<Point3<f64>>,
-    /// Row-major pixel index of each point.
-    pub pixels: Vec<u32>,
+    /// Pixel `(u, v)` of each point.
+    pub pixels: Vec<[u16; 2]>,
+    /// Whether the pixel lies on the lattice of every `sample_stride`-th row and column.
+    pub sampled: Vec<bool>,
     /// Optical depth of each point, m (the noise model is a function of it).
     pub depths: Vec<f32>,
 }
 
 impl PointCloud {
-    /// Refills the cloud from `view`, dropping pixels without a return.
-    pub fn fill(&mut self, view: &DepthView) {
+    /// Refills the cloud from `view`, dropping pixels without a return; pixels on every
+    /// `sample_stride`-th row and column are marked in `sampled`.
+    pub fn fill(&mut self, view: &DepthView, sample_stride: usize) {
         self.points.clear();
         self.pixels.clear();
+        self.sampled.clear();
         self.depths.clear();
         let k = &view.intrinsics;
         let r = view.camera_pose.rotation.to_rotation_matrix();
@@ -33,16 +37,19 @@ impl PointCloud {
         let t = view.camera_pose.translation.vector;
         let w = view.width as usize;
         // World ray per unit depth is linear in (u, v): hoist the row part out of the loop.
+        let col_sampled: Vec<bool> = (0..w).map(|u| u % sample_stride == 0).collect();
         let col: Vec<Vector3<f64>> = (0..w).map(|u| r0 * ((u as f64 - k.cx) / k.fx)).collect();
         for (v, row) in view.data.chunks_exact(w).enumerate() {
             let row_ray = r1 * ((v as f64 - k.cy) / k.fy) + r2;
+            let row_sampled = v % sample_stride == 0;
             for (u, &raw) in row.iter().enumerate() {
                 if raw == 0 {
                     continue;
                 }
                 let z = f64::from(raw) * view.depth_unit;
                 self.points.push(Point3::from(t + (row_ray + col[u]) * z));
-                self.pixels.push((v * w + u) as u32);
+                self.pixels.push([u as u16, v as u16]);
+                self.sampled.push(row_sampled && col_sampled[u]);
                 self.depths.push(z as f32);
             }
         }
@@ -81,12 +88,21 @@ impl Hasher for VoxelKeyHasher {
 
 pub(crate) type VoxelMap<V> = HashMap<u64, V, BuildHasherDefault<VoxelKeyHasher>>;
 
+/// `x.floor() as i64` without the libm call that `f64::floor` is on baseline x86-64.
+#[inline(always)]
+pub(crate) fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from((t as f64) > x)
+}
+
 /// Packs integer cell coordinates (21 bits each, offset to be non-negative) into one key.
 #[inline]
 pub(crate) fn cell_key(x: i64, y: i64, z: i64) -> u64 {
     const OFF: i64 = 1 << 20;
     const MASK: u64 = (1 << 21) - 1;
-    (((x + OFF) as u64) & MASK) | ((((y + OFF) as u64) & MASK) << 21) | ((((z + OFF) as u64) & MASK) << 42)
+    (((x + OFF) as u64) & MASK)
+        | ((((y + OFF) as u64) & MASK) << 21)
+        | ((((z + OFF) as u64) & MASK) << 42)
 }
 
 /// Voxel centroids of a cloud: one point per occupied voxel, with its mean optical depth.
@@ -133,9 +149,9 @@ impl VoxelCloud {
                 let z = f64::from(raw) * view.depth_unit;
                 let p = t + (row_ray + r0 * ((u as f64 - k.cx) / k.fx)) * z;
                 let key = cell_key(
-                    (p.x * inv).floor() as i64,
-                    (p.y * inv).floor() as i64,
-                    (p.z * inv).floor() as i64,
+                    floor_i64(p.x * inv),
+                    floor_i64(p.y * inv),
+                    floor_i64(p.z * inv),
                 );
                 // Neighbouring pixels mostly share a voxel: skip the hash lookup then.
                 let slot = if key == last.0 {

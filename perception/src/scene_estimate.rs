@@ -157,7 +157,8 @@ impl SceneEstimate {
             // The footprint is decimated to the message's capacity when it is built.
             let n = hull.len().min(messages::scene::HULL_MAX_VERTICES);
             m.set_hull(&hull[..n]).expect("hull fits after truncation");
-            out.push_object(m).expect("object count checked against capacity");
+            out.push_object(m)
+                .expect("object count checked against capacity");
         }
         overflow
     }

@@ -36,13 +36,13 @@ impl PlaneFrame {
     }
 
     #[inline]
-    pub fn to_2d(&self, p: &Point3<f64>) -> Point2<f64> {
+    pub fn in_plane(&self, p: &Point3<f64>) -> Point2<f64> {
         let d = p - self.origin;
         Point2::new(d.dot(&self.u), d.dot(&self.v))
     }
 
     #[inline]
-    pub fn to_3d(&self, q: &Point2<f64>, height: f64) -> Point3<f64> {
+    pub fn lift(&self, q: &Point2<f64>, height: f64) -> Point3<f64> {
         self.origin + self.u * q.x + self.v * q.y + self.normal * height
     }
 }
@@ -170,7 +170,8 @@ impl TableOutline {
         for _ in 0..OPENING_STEPS {
             for i in 0..n {
                 next[i] = cur[i]
-                    || (occupied[i] && self.neighbours(i).iter().any(|j| j.is_some_and(|j| cur[j])));
+                    || (occupied[i]
+                        && self.neighbours(i).iter().any(|j| j.is_some_and(|j| cur[j])));
             }
             std::mem::swap(&mut cur, &mut next);
         }
@@ -211,7 +212,8 @@ impl TableOutline {
             }
         }
         self.region.clear();
-        self.region.extend(label.iter().map(|&l| l == best.0 && l != 0));
+        self.region
+            .extend(label.iter().map(|&l| l == best.0 && l != 0));
     }
 
     #[inline]
@@ -241,7 +243,7 @@ impl TableOutline {
                     continue;
                 }
                 if self.beyond[j] == Beyond::Unknown {
-                    let p = frame.to_3d(&self.cell_center(j), 0.0);
+                    let p = frame.lift(&self.cell_center(j), 0.0);
                     self.beyond[j] = look_beyond(&(world_to_camera * p), view, config);
                 }
                 match self.beyond[j] {
@@ -360,7 +362,10 @@ pub(crate) fn fit_edge_lines(
         }
         let run = &along[best_run.0..best_run.1];
         let length = run.last().map_or(0.0, |l| l.0) - run.first().map_or(0.0, |f| f.0);
-        if run.len() < min_support || length < config.edge_min_length {
+        // A real edge has a border cell about every cell along it; a sparse run is a chance
+        // alignment of scattered border cells.
+        let sparse = (run.len() as f64) < 0.5 * length / cell;
+        if run.len() < min_support || length < config.edge_min_length || sparse {
             failures += 1;
             // Drop the points of the failed run so the next draw looks elsewhere.
             let drop: Vec<usize> = run.iter().map(|&(_, i)| i).collect();
@@ -368,8 +373,14 @@ pub(crate) fn fit_edge_lines(
             continue;
         }
         let (p, d, r) = fit_line(run.iter().map(|&(_, i)| &remaining[i]));
-        let t0 = run.iter().map(|&(_, i)| (remaining[i] - p).dot(&d)).fold(f64::INFINITY, f64::min);
-        let t1 = run.iter().map(|&(_, i)| (remaining[i] - p).dot(&d)).fold(f64::NEG_INFINITY, f64::max);
+        let t0 = run
+            .iter()
+            .map(|&(_, i)| (remaining[i] - p).dot(&d))
+            .fold(f64::INFINITY, f64::min);
+        let t1 = run
+            .iter()
+            .map(|&(_, i)| (remaining[i] - p).dot(&d))
+            .fold(f64::NEG_INFINITY, f64::max);
         let _ = line_rms;
         edges.push(EdgeLine {
             start: p + d * t0,
@@ -392,7 +403,9 @@ fn remove_indices(points: &mut Vec<Point2<f64>>, mut indices: Vec<usize>) {
 }
 
 /// Total least-squares line: centroid, unit direction, RMS perpendicular distance.
-fn fit_line<'a>(points: impl Iterator<Item = &'a Point2<f64>> + Clone) -> (Point2<f64>, Vector2<f64>, f64) {
+fn fit_line<'a>(
+    points: impl Iterator<Item = &'a Point2<f64>> + Clone,
+) -> (Point2<f64>, Vector2<f64>, f64) {
     let n = points.clone().count().max(1) as f64;
     let mean = points.clone().fold(Vector2::zeros(), |s, p| s + p.coords) / n;
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
@@ -406,6 +419,8 @@ fn fit_line<'a>(points: impl Iterator<Item = &'a Point2<f64>> + Clone) -> (Point
     let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let dir = Vector2::new(angle.cos(), angle.sin());
     let normal = Vector2::new(-dir.y, dir.x);
-    let var_minor = (sxx * normal.x * normal.x + 2.0 * sxy * normal.x * normal.y + syy * normal.y * normal.y) / n;
+    let var_minor =
+        (sxx * normal.x * normal.x + 2.0 * sxy * normal.x * normal.y + syy * normal.y * normal.y)
+            / n;
     (Point2::from(mean), dir, var_minor.max(0.0).sqrt())
 }

@@ -5,7 +5,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::PerceptionConfig;
-use crate::point_cloud::VoxelCloud;
+use crate::point_cloud::{VoxelCloud, floor_i64};
 
 /// The plane `normal . x = offset` (unit normal pointing up, base frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,7 +129,7 @@ fn inlier_area(voxels: &VoxelCloud, thresholds: &[f64], plane: &Plane, cell: f64
         .iter()
         .zip(thresholds)
         .filter(|(p, t)| plane.height(p).abs() < **t)
-        .map(|(p, _)| crate::point_cloud::cell_key((p.x * inv).floor() as i64, (p.y * inv).floor() as i64, 0))
+        .map(|(p, _)| crate::point_cloud::cell_key(floor_i64(p.x * inv), floor_i64(p.y * inv), 0))
         .collect();
     keys.sort_unstable();
     keys.dedup();
@@ -211,10 +211,7 @@ fn refit_plane(
 ) -> Option<(Plane, usize, f64)> {
     let mut count = 0usize;
     let mut sum = Vector3::zeros();
-    let members = || {
-        free.iter()
-            .map(|&i| (&voxels.points[i], thresholds[i]))
-    };
+    let members = || free.iter().map(|&i| (&voxels.points[i], thresholds[i]));
     for (p, t) in members() {
         if plane.height(p).abs() < t {
             count += 1;

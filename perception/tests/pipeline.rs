@@ -2,7 +2,9 @@
 
 mod common;
 
-use common::{SCENARIOS, SimFrame, camera_looking_down, edge_angle_error, fully_in_view, wrap, yaw_of};
+use common::{
+    SCENARIOS, SimFrame, camera_looking_down, edge_angle_error, fully_in_view, wrap, yaw_of,
+};
 use nalgebra::{Point3, Vector3};
 use perception::{
     DepthView, ObjectTracker, Perception, PerceptionConfig, PerceptionError, SceneEstimate,
@@ -12,14 +14,20 @@ use scenario::Shape;
 
 fn perceive(frame: &SimFrame) -> SceneEstimate {
     let mut p = Perception::new(PerceptionConfig::default()).unwrap();
-    p.process(&frame.view(10, 1), 10).expect("a table is in view")
+    p.process(&frame.view(10, 1), 10)
+        .expect("a table is in view")
 }
 
 /// Every fully visible object found with its centre within `pos_tol` and every full extent
 /// within `size_tol`, and of the right class; returns how many were checked.
 fn check_objects(frame: &SimFrame, est: &SceneEstimate, pos_tol: f64, size_tol: f64) -> usize {
     let mut checked = 0;
-    for o in frame.scene.objects.iter().filter(|o| fully_in_view(frame, o, 3.0)) {
+    for o in frame
+        .scene
+        .objects
+        .iter()
+        .filter(|o| fully_in_view(frame, o, 3.0))
+    {
         let gt = o.pose.translation.vector;
         let d = est
             .objects
@@ -33,31 +41,57 @@ fn check_objects(frame: &SimFrame, est: &SceneEstimate, pos_tol: f64, size_tol: 
         let err = (d.pose.translation.vector - gt).norm();
         assert!(err < pos_tol, "{}: centre off by {err} m", o.name);
         let (class, dims) = match o.shape {
-            Shape::Cuboid { half_extents: h } => {
-                (ShapeClass::Box, [2.0 * h.x.max(h.y), 2.0 * h.x.min(h.y), 2.0 * h.z])
-            }
-            Shape::Cylinder { radius, half_height } => {
-                (ShapeClass::Cylinder, [2.0 * radius, 2.0 * radius, 2.0 * half_height])
-            }
+            Shape::Cuboid { half_extents: h } => (
+                ShapeClass::Box,
+                [2.0 * h.x.max(h.y), 2.0 * h.x.min(h.y), 2.0 * h.z],
+            ),
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => (
+                ShapeClass::Cylinder,
+                [2.0 * radius, 2.0 * radius, 2.0 * half_height],
+            ),
         };
         assert_eq!(d.class, class, "{}: class", o.name);
         let he = d.half_extents;
         let est_dims = [2.0 * he.x.max(he.y), 2.0 * he.x.min(he.y), 2.0 * he.z];
         for k in 0..3 {
             let e = (est_dims[k] - dims[k]).abs();
-            assert!(e < size_tol, "{}: extent {k} is {} m, truth {} m", o.name, est_dims[k], dims[k]);
+            assert!(
+                e < size_tol,
+                "{}: extent {k} is {} m, truth {} m",
+                o.name,
+                est_dims[k],
+                dims[k]
+            );
         }
-        if class == ShapeClass::Box {
-            if let Shape::Cuboid { half_extents: h } = o.shape {
-                let long = if h.x >= h.y { yaw_of(&o.pose) } else { yaw_of(&o.pose) + std::f64::consts::FRAC_PI_2 };
-                let period = if (h.x - h.y).abs() < 0.005 { std::f64::consts::FRAC_PI_2 } else { std::f64::consts::PI };
-                let yaw_err = wrap(yaw_of(&d.pose) - long, period).abs();
-                assert!(yaw_err < 2f64.to_radians(), "{}: yaw off by {yaw_err} rad", o.name);
-            }
+        if let Shape::Cuboid { half_extents: h } = o.shape {
+            let long = if h.x >= h.y {
+                yaw_of(&o.pose)
+            } else {
+                yaw_of(&o.pose) + std::f64::consts::FRAC_PI_2
+            };
+            let period = if (h.x - h.y).abs() < 0.005 {
+                std::f64::consts::FRAC_PI_2
+            } else {
+                std::f64::consts::PI
+            };
+            let yaw_err = wrap(yaw_of(&d.pose) - long, period).abs();
+            assert!(
+                yaw_err < 2f64.to_radians(),
+                "{}: yaw off by {yaw_err} rad",
+                o.name
+            );
         }
         assert!(d.hull_vertices.len() <= 64 && d.hull_vertices.len() >= 4);
         assert!(d.footprint.len() >= 3 && d.footprint.len() <= 64);
-        assert!(d.confidence > 0.5, "{}: confidence {}", o.name, d.confidence);
+        assert!(
+            d.confidence > 0.5,
+            "{}: confidence {}",
+            o.name,
+            d.confidence
+        );
         checked += 1;
     }
     checked
@@ -90,18 +124,33 @@ fn edges_of_a_rotated_table_within_one_degree() {
     for seed in [1u64, 2, 3] {
         let world = common::world("edge-push", seed);
         let table = world.scene().table("low_table").unwrap().clone();
-        assert!(yaw_of(&table.pose).abs() > 1e-4, "edge-push randomises the table's yaw");
+        assert!(
+            yaw_of(&table.pose).abs() > 1e-4,
+            "edge-push randomises the table's yaw"
+        );
         // Over the table's front-left corner, so two edges are in view.
-        let corner = table.pose * Point3::new(-table.half_extents.x + 0.1, table.half_extents.y - 0.1, table.half_extents.z);
+        let corner = table.pose
+            * Point3::new(
+                -table.half_extents.x + 0.1,
+                table.half_extents.y - 0.1,
+                table.half_extents.z,
+            );
         let pose = camera_looking_down(corner, 0.45, 0.4 * seed as f64, 0.04, seed as f64);
         let frame = common::render(&world, &pose, seed, false, None);
         let est = perceive(&frame);
-        assert!(est.edges.len() >= 2, "seed {seed}: {} edges", est.edges.len());
+        assert!(
+            est.edges.len() >= 2,
+            "seed {seed}: {} edges",
+            est.edges.len()
+        );
         for e in &est.edges {
             let err = edge_angle_error(&table, &e.direction()).to_degrees();
             assert!(err < 1.0, "seed {seed}: edge off by {err} deg");
             let mid = nalgebra::center(&e.start, &e.end);
-            assert!(common::distance_to_table_side(&table, &mid) < 0.01, "edge lies on a table side");
+            assert!(
+                common::distance_to_table_side(&table, &mid) < 0.01,
+                "edge lies on a table side"
+            );
             seen += 1;
         }
     }
@@ -143,7 +192,12 @@ fn five_percent_dropout_still_works() {
 fn no_phantom_objects_on_an_empty_table() {
     for (name, seed) in [("pick-place", 2u64), ("retrieve", 3), ("edge-push", 4)] {
         let world = common::world(name, seed);
-        let object_names: Vec<String> = world.scene().objects.iter().map(|o| o.name.clone()).collect();
+        let object_names: Vec<String> = world
+            .scene()
+            .objects
+            .iter()
+            .map(|o| o.name.clone())
+            .collect();
         let mut rng = common::seeded(seed);
         for _ in 0..2 {
             let pose = common::random_pose_over_objects(world.scene(), &mut rng);
@@ -156,9 +210,21 @@ fn no_phantom_objects_on_an_empty_table() {
                 })
                 .collect();
             let image = world.depth_camera().render(&shapes, &pose, seed);
-            let frame = SimFrame { scene: world.scene().clone(), image, intrinsics: common::render(&world, &pose, 0, false, None).intrinsics, camera_pose: pose };
+            let frame = SimFrame {
+                scene: world.scene().clone(),
+                image,
+                intrinsics: common::render(&world, &pose, 0, false, None).intrinsics,
+                camera_pose: pose,
+            };
             let est = perceive(&frame);
-            assert!(est.objects.is_empty(), "{name}: phantom objects {:?}", est.objects.iter().map(|o| o.pose.translation.vector).collect::<Vec<_>>());
+            assert!(
+                est.objects.is_empty(),
+                "{name}: phantom objects {:?}",
+                est.objects
+                    .iter()
+                    .map(|o| o.pose.translation.vector)
+                    .collect::<Vec<_>>()
+            );
         }
     }
 }
@@ -175,7 +241,12 @@ fn stale_and_future_frames_are_refused() {
     let view = frame.view(1_000_000_000, 42);
     let now = 1_000_000_000 + max_age + 1;
     match p.process(&view, now) {
-        Err(PerceptionError::StaleFrame { sequence, age_ns, max_age_ns, .. }) => {
+        Err(PerceptionError::StaleFrame {
+            sequence,
+            age_ns,
+            max_age_ns,
+            ..
+        }) => {
             assert_eq!(sequence, 42);
             assert_eq!(age_ns, max_age + 1);
             assert_eq!(max_age_ns, max_age);
@@ -197,7 +268,13 @@ fn tracker_keeps_ids_across_two_nearby_views() {
     let scene = world.scene();
     let target = Point3::new(0.65, 0.02, scene.table("low_table").unwrap().top_z());
     let a = camera_looking_down(target, 0.55, 0.5, 0.03, 0.0);
-    let b = camera_looking_down(target + Vector3::new(0.015, -0.01, 0.0), 0.53, 0.53, 0.05, 1.0);
+    let b = camera_looking_down(
+        target + Vector3::new(0.015, -0.01, 0.0),
+        0.53,
+        0.53,
+        0.05,
+        1.0,
+    );
     let mut p = Perception::new(PerceptionConfig::default()).unwrap();
     let mut tracker = ObjectTracker::default();
     let fa = common::render(&world, &a, 1, false, None);
@@ -212,7 +289,9 @@ fn tracker_keeps_ids_across_two_nearby_views() {
         let near = |e: &SceneEstimate| {
             e.objects
                 .iter()
-                .find(|d| (d.pose.translation.vector.xy() - o.pose.translation.vector.xy()).norm() < 0.03)
+                .find(|d| {
+                    (d.pose.translation.vector.xy() - o.pose.translation.vector.xy()).norm() < 0.03
+                })
                 .map(|d| d.id)
         };
         if let (Some(ia), Some(ib)) = (near(&ea), near(&eb)) {
@@ -241,13 +320,20 @@ fn robot_in_view_does_not_break_plane_or_objects() {
         .iter()
         .filter(|&&l| world.label_name(l).is_some_and(|n| n.starts_with("panda_")))
         .count();
-    assert!(robot_pixels > 100, "the hand is in view ({robot_pixels} pixels)");
+    assert!(
+        robot_pixels > 100,
+        "the hand is in view ({robot_pixels} pixels)"
+    );
     assert_ne!(with.image.data, without.image.data);
     let est = perceive(&with);
     let clean = perceive(&without);
     assert!((est.plane.offset / est.plane.normal.z - 0.15).abs() < 0.002);
     assert!(check_objects(&with, &est, 0.005, 0.006) >= 1);
-    assert_eq!(est.objects.len(), clean.objects.len(), "no object made of the arm");
+    assert_eq!(
+        est.objects.len(),
+        clean.objects.len(),
+        "no object made of the arm"
+    );
 }
 
 #[test]
@@ -266,7 +352,13 @@ fn scene_estimate_fills_the_message_and_frames_convert() {
     for m in msg.objects() {
         assert!(m.hull().len() >= 3);
         assert!(m.pose.is_valid(1e-9));
-        assert!(est.objects.iter().any(|o| (o.pose.translation.vector - Vector3::from(m.pose.position)).norm() < 1e-12));
+        assert!(
+            est.objects
+                .iter()
+                .any(
+                    |o| (o.pose.translation.vector - Vector3::from(m.pose.position)).norm() < 1e-12
+                )
+        );
     }
 
     // The same pixels through a messages::DepthFrame give the same estimate.
@@ -286,8 +378,23 @@ fn scene_estimate_fills_the_message_and_frames_convert() {
         assert!((a.pose.translation.vector - b.pose.translation.vector).norm() < 1e-9);
     }
 
-    let bad = DepthView::new(10, 10, &frame.image.data[..50], 0.001, frame.intrinsics, pose, 0, 0);
-    assert!(matches!(bad, Err(PerceptionError::InvalidView { field: "data.len()", .. })));
+    let bad = DepthView::new(
+        10,
+        10,
+        &frame.image.data[..50],
+        0.001,
+        frame.intrinsics,
+        pose,
+        0,
+        0,
+    );
+    assert!(matches!(
+        bad,
+        Err(PerceptionError::InvalidView {
+            field: "data.len()",
+            ..
+        })
+    ));
 }
 
 #[test]
@@ -298,7 +405,10 @@ fn debug_image_shows_table_edges_and_objects() {
     let frame = common::render(&world, &pose, 1, false, None);
     let view = frame.view(10, 1);
     let config = PerceptionConfig::default();
-    let est = Perception::new(config.clone()).unwrap().process(&view, 10).unwrap();
+    let est = Perception::new(config.clone())
+        .unwrap()
+        .process(&view, 10)
+        .unwrap();
     let img = render_debug_image(&view, &est, &config);
     let count = |c: [u8; 3]| img.rgb.chunks_exact(3).filter(|p| *p == c).count();
     assert!(count(perception::COLOR_TABLE) > 10_000);

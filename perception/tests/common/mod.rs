@@ -14,7 +14,13 @@ use scenario::{Object, Scenario, SceneInstance, Shape, Table};
 use sim_backend::depth_camera::{DepthImage, RenderShape};
 use sim_backend::{SimConfig, SimWorld};
 
-pub const SCENARIOS: [&str; 5] = ["edge-push", "pick-place", "retrieve", "multi-retrieve", "serving"];
+pub const SCENARIOS: [&str; 5] = [
+    "edge-push",
+    "pick-place",
+    "retrieve",
+    "multi-retrieve",
+    "serving",
+];
 
 /// One rendered frame with what it shows.
 pub struct SimFrame {
@@ -40,7 +46,9 @@ impl SimFrame {
     }
 
     pub fn low_table(&self) -> &Table {
-        self.scene.table("low_table").expect("every scenario has the low table")
+        self.scene
+            .table("low_table")
+            .expect("every scenario has the low table")
     }
 }
 
@@ -77,7 +85,11 @@ pub fn camera_looking_down(
 /// table, any yaw, up to 5 degrees of tilt, aimed within 5 cm of the object.
 pub fn random_pose_over_objects(scene: &SceneInstance, rng: &mut ChaCha8Rng) -> Isometry3<f64> {
     let table = scene.table("low_table").expect("low table");
-    let on_table: Vec<&Object> = scene.objects.iter().filter(|o| o.support == table.name).collect();
+    let on_table: Vec<&Object> = scene
+        .objects
+        .iter()
+        .filter(|o| o.support == table.name)
+        .collect();
     let target: Point3<f64> = if on_table.is_empty() {
         table.pose.translation.vector.into()
     } else {
@@ -110,7 +122,12 @@ pub fn render(
     let shapes: Vec<RenderShape> = world
         .render_shapes()
         .into_iter()
-        .filter(|s| with_robot || !world.label_name(s.label).is_some_and(|n| n.starts_with("panda_")))
+        .filter(|s| {
+            with_robot
+                || !world
+                    .label_name(s.label)
+                    .is_some_and(|n| n.starts_with("panda_"))
+        })
         .collect();
     let mut camera = *world.depth_camera();
     if let Some(p) = dropout {
