@@ -23,4 +23,4 @@ pub use error::{ArmFault, LimitKind, SimError};
 pub use gripper::{GraspOutcome, GripperCommand, STABLE_CONTACT_CYCLES};
 pub use ground_truth::{BodyTruth, ContactTruth, GroundTruth, RobotTruth};
 pub use joint_motion::MinimumJerkMotion;
-pub use world::{BodyKind, CONTROL_PERIOD, FLOOR, ROBOT_LINKS, SimConfig, SimWorld, link_name};
+pub use world::{BodyKind, CONTROL_PERIOD, FLOOR, SimConfig, SimWorld};

@@ -78,29 +78,14 @@ fn groups(member: Group, filter: Group) -> InteractionGroups {
     InteractionGroups::new(member, filter, InteractionTestMode::And)
 }
 
-/// Robot links in the order of `SimWorld::links`.
-pub const ROBOT_LINKS: [LinkId; 11] = [
-    LinkId::Link0,
-    LinkId::Link1,
-    LinkId::Link2,
-    LinkId::Link3,
-    LinkId::Link4,
-    LinkId::Link5,
-    LinkId::Link6,
-    LinkId::Link7,
-    LinkId::Hand,
-    LinkId::LeftFinger,
-    LinkId::RightFinger,
-];
-
 pub struct SimWorld {
     pub(crate) physics: PhysicsWorld,
     pub(crate) panda: Panda,
     pub(crate) scene: SceneInstance,
     pub(crate) config: SimConfig,
     pub(crate) bodies: Vec<Body>,
-    /// Index into `bodies` of each entry of `ROBOT_LINKS`.
-    pub(crate) links: [usize; 11],
+    /// Index into `bodies` of each robot link, in the order of `LinkId::ALL`.
+    pub(crate) links: [usize; LinkId::COUNT],
     pub(crate) arm: ArmState,
     pub(crate) gripper: GripperState,
     pub(crate) pending: Option<ArmCommand>,
@@ -268,8 +253,8 @@ impl SimWorld {
         let poses = panda.link_poses(&scene.robot.home);
         let base = scene.robot.base;
         let fingers = panda.finger_poses(poses.hand(), scene.robot.finger);
-        let mut links = [0usize; 11];
-        for (k, &link) in ROBOT_LINKS.iter().enumerate() {
+        let mut links = [0usize; LinkId::COUNT];
+        for (k, &link) in LinkId::ALL.iter().enumerate() {
             let (pose, shapes, visuals): (Isometry3<f64>, Vec<_>, Vec<_>) = match link {
                 LinkId::LeftFinger | LinkId::RightFinger => {
                     let pad = Isometry3::translation(
@@ -349,7 +334,7 @@ impl SimWorld {
                     .insert_with_parent(collider, handle, &mut physics.bodies);
             links[k] = bodies.len();
             bodies.push(Body {
-                name: format!("panda_{}", link_name(link)),
+                name: link.urdf_name().to_string(),
                 kind: BodyKind::Robot(link),
                 handle,
                 collider,
@@ -505,8 +490,10 @@ impl SimWorld {
     /// The dynamic body both finger pads touch, if the same one. Gaps are measured with
     /// parry at the current poses: rapier's cached manifolds lag behind kinematic motion.
     fn body_between_fingers(&self) -> Option<usize> {
-        let pad = |finger: usize| &self.physics.colliders[self.bodies[self.links[finger]].collider];
-        let (left, right) = (pad(9), pad(10));
+        let pad = |finger: LinkId| {
+            &self.physics.colliders[self.bodies[self.links[finger.index()]].collider]
+        };
+        let (left, right) = (pad(LinkId::LeftFinger), pad(LinkId::RightFinger));
         self.bodies
             .iter()
             .enumerate()
@@ -562,7 +549,7 @@ impl SimWorld {
     }
 
     fn attach(&mut self, body: usize) {
-        let hand = self.bodies[self.links[8]].handle;
+        let hand = self.bodies[self.links[LinkId::Hand.index()]].handle;
         let obj = self.bodies[body].handle;
         let (Some(h), Some(o)) = (self.physics.bodies.get(hand), self.physics.bodies.get(obj))
         else {
@@ -588,11 +575,11 @@ impl SimWorld {
     }
 
     /// World poses of every robot body for configuration `q` and finger opening `finger`.
-    fn robot_poses(&self, q: &JointVector, finger: f64) -> [Isometry3<f64>; 11] {
+    fn robot_poses(&self, q: &JointVector, finger: f64) -> [Isometry3<f64>; LinkId::COUNT] {
         let base = self.scene.robot.base;
         let poses = self.panda.link_poses(q);
         let fingers = self.panda.finger_poses(poses.hand(), finger);
-        std::array::from_fn(|k| match ROBOT_LINKS[k] {
+        std::array::from_fn(|k| match LinkId::ALL[k] {
             LinkId::LeftFinger => base * fingers[0],
             LinkId::RightFinger => base * fingers[1],
             link => base * poses.get(link).expect("arm link"),
@@ -754,22 +741,5 @@ impl SimWorld {
     /// Centre of a body in the world, m.
     pub fn body_position(&self, name: &str) -> Result<Point3<f64>, SimError> {
         self.body_pose(name).map(|p| p.translation.vector.into())
-    }
-}
-
-/// The snake-case name of a robot link, as the URDF names it after `panda_`.
-pub fn link_name(link: LinkId) -> &'static str {
-    match link {
-        LinkId::Link0 => "link0",
-        LinkId::Link1 => "link1",
-        LinkId::Link2 => "link2",
-        LinkId::Link3 => "link3",
-        LinkId::Link4 => "link4",
-        LinkId::Link5 => "link5",
-        LinkId::Link6 => "link6",
-        LinkId::Link7 => "link7",
-        LinkId::Hand => "hand",
-        LinkId::LeftFinger => "leftfinger",
-        LinkId::RightFinger => "rightfinger",
     }
 }
