@@ -124,6 +124,33 @@ fn shape_collider(shape: &Shape) -> ColliderBuilder {
     }
 }
 
+/// Adds one body with its collider and render primitives; the collider's user data is the
+/// body's index, which is how contacts and depth labels name it.
+fn insert_body(
+    physics: &mut PhysicsWorld,
+    bodies: &mut Vec<Body>,
+    name: String,
+    kind: BodyKind,
+    body: RigidBodyBuilder,
+    collider: ColliderBuilder,
+    visuals: Vec<(Isometry3<f64>, Primitive)>,
+) -> usize {
+    let index = bodies.len();
+    let handle = physics.bodies.insert(body.build());
+    let collider = collider.user_data(index as u128).build();
+    let collider = physics
+        .colliders
+        .insert_with_parent(collider, handle, &mut physics.bodies);
+    bodies.push(Body {
+        name,
+        kind,
+        handle,
+        collider,
+        visuals,
+    });
+    index
+}
+
 impl SimWorld {
     /// Builds the world of one scene with the arm at its home configuration.
     pub fn new(scene: &SceneInstance, config: SimConfig) -> Result<Self, SimError> {
@@ -165,86 +192,61 @@ impl SimWorld {
         // The floor the tables stand on (their bottoms are at z = 0): what falls off a table
         // lands there, and the camera sees it beyond a table's edge.
         let floor_half = Vector3::new(FLOOR_HALF_SIZE, FLOOR_HALF_SIZE, 0.05);
-        let floor = physics.bodies.insert(
-            RigidBodyBuilder::fixed()
-                .pose(to_pose(
-                    &(scene.robot.base * Isometry3::translation(0.0, 0.0, -floor_half.z)),
-                ))
-                .build(),
-        );
-        let collider = ColliderBuilder::cuboid(
-            floor_half.x as f32,
-            floor_half.y as f32,
-            floor_half.z as f32,
-        )
-        .friction(0.5)
-        .solver_groups(world_groups)
-        .user_data(0)
-        .build();
-        let collider = physics
-            .colliders
-            .insert_with_parent(collider, floor, &mut physics.bodies);
-        bodies.push(Body {
-            name: FLOOR.to_string(),
-            kind: BodyKind::Floor,
-            handle: floor,
-            collider,
-            visuals: vec![(
+        insert_body(
+            &mut physics,
+            &mut bodies,
+            FLOOR.to_string(),
+            BodyKind::Floor,
+            RigidBodyBuilder::fixed().pose(to_pose(
+                &(scene.robot.base * Isometry3::translation(0.0, 0.0, -floor_half.z)),
+            )),
+            ColliderBuilder::cuboid(
+                floor_half.x as f32,
+                floor_half.y as f32,
+                floor_half.z as f32,
+            )
+            .friction(0.5)
+            .solver_groups(world_groups),
+            vec![(
                 Isometry3::identity(),
                 Primitive::Cuboid {
                     half_extents: floor_half,
                 },
             )],
-        });
+        );
         for t in &scene.tables {
-            let handle = physics
-                .bodies
-                .insert(RigidBodyBuilder::fixed().pose(to_pose(&t.pose)).build());
             let h = t.half_extents;
-            let collider = ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
-                .friction(t.friction as f32)
-                .solver_groups(world_groups)
-                .user_data(bodies.len() as u128)
-                .build();
-            let collider =
-                physics
-                    .colliders
-                    .insert_with_parent(collider, handle, &mut physics.bodies);
-            bodies.push(Body {
-                name: t.name.clone(),
-                kind: BodyKind::Table,
-                handle,
-                collider,
-                visuals: vec![(Isometry3::identity(), Primitive::Cuboid { half_extents: h })],
-            });
+            insert_body(
+                &mut physics,
+                &mut bodies,
+                t.name.clone(),
+                BodyKind::Table,
+                RigidBodyBuilder::fixed().pose(to_pose(&t.pose)),
+                ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
+                    .friction(t.friction as f32)
+                    .solver_groups(world_groups),
+                vec![(Isometry3::identity(), Primitive::Cuboid { half_extents: h })],
+            );
         }
         for o in &scene.objects {
-            let handle = physics.bodies.insert(
+            let kind = match o.role {
+                ObjectRole::Object => BodyKind::Object,
+                ObjectRole::Tool => BodyKind::Tool,
+            };
+            insert_body(
+                &mut physics,
+                &mut bodies,
+                o.name.clone(),
+                kind,
                 RigidBodyBuilder::dynamic()
                     .pose(to_pose(&o.pose))
-                    .can_sleep(true)
-                    .build(),
+                    .can_sleep(true),
+                shape_collider(&o.shape)
+                    .mass(o.mass as f32)
+                    .friction(o.friction as f32)
+                    .solver_groups(world_groups),
+                vec![(Isometry3::identity(), shape_primitive(&o.shape))],
             );
-            let collider = shape_collider(&o.shape)
-                .mass(o.mass as f32)
-                .friction(o.friction as f32)
-                .solver_groups(world_groups)
-                .user_data(bodies.len() as u128)
-                .build();
-            let collider =
-                physics
-                    .colliders
-                    .insert_with_parent(collider, handle, &mut physics.bodies);
-            bodies.push(Body {
-                name: o.name.clone(),
-                kind: match o.role {
-                    ObjectRole::Object => BodyKind::Object,
-                    ObjectRole::Tool => BodyKind::Tool,
-                },
-                handle,
-                collider,
-                visuals: vec![(Isometry3::identity(), shape_primitive(&o.shape))],
-            });
         }
 
         // Robot links: kinematic bodies whose colliders are the sphere model (fingers: pads).
@@ -315,31 +317,20 @@ impl SimWorld {
                     "robot link {link:?} has no collision spheres"
                 )));
             }
-            let handle = physics.bodies.insert(
-                RigidBodyBuilder::kinematic_position_based()
-                    .pose(to_pose(&pose))
-                    .build(),
-            );
-            let collider = ColliderBuilder::compound(shapes)
-                .friction(1.0)
-                .solver_groups(robot_groups)
-                .active_collision_types(
-                    ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
-                )
-                .user_data(bodies.len() as u128)
-                .build();
-            let collider =
-                physics
-                    .colliders
-                    .insert_with_parent(collider, handle, &mut physics.bodies);
-            links[k] = bodies.len();
-            bodies.push(Body {
-                name: link.urdf_name().to_string(),
-                kind: BodyKind::Robot(link),
-                handle,
-                collider,
+            links[k] = insert_body(
+                &mut physics,
+                &mut bodies,
+                link.urdf_name().to_string(),
+                BodyKind::Robot(link),
+                RigidBodyBuilder::kinematic_position_based().pose(to_pose(&pose)),
+                ColliderBuilder::compound(shapes)
+                    .friction(1.0)
+                    .solver_groups(robot_groups)
+                    .active_collision_types(
+                        ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
+                    ),
                 visuals,
-            });
+            );
         }
 
         let k = &scene.camera;
