@@ -128,6 +128,17 @@ impl<'a> DepthView<'a> {
         Ok(())
     }
 
+    /// The camera's x, y, z axes and its origin in the base frame: a pixel's ray per unit
+    /// depth is `r0 (u - cx) / fx + r1 (v - cy) / fy + r2`, which the pixel loops hoist.
+    pub fn camera_axes(&self) -> ([nalgebra::Vector3<f64>; 3], nalgebra::Vector3<f64>) {
+        let m = self.camera_pose.rotation.to_rotation_matrix();
+        let column = |i: usize| m.matrix().column(i).into_owned();
+        (
+            [column(0), column(1), column(2)],
+            self.camera_pose.translation.vector,
+        )
+    }
+
     /// Camera-frame point seen at pixel `(u, v)` with raw depth `raw`.
     #[inline]
     pub fn back_project(&self, u: f64, v: f64, raw: u16) -> Point3<f64> {

@@ -208,13 +208,7 @@ fn classify_pixels(
     heights.clear();
     table_points.clear();
     let k = &view.intrinsics;
-    let m = view.camera_pose.rotation.to_rotation_matrix();
-    let (r0, r1, r2) = (
-        m.matrix().column(0).into_owned(),
-        m.matrix().column(1).into_owned(),
-        m.matrix().column(2).into_owned(),
-    );
-    let t = view.camera_pose.translation.vector;
+    let ([r0, r1, r2], t) = view.camera_axes();
     let w = view.width as usize;
     let stride = cfg.outline_pixel_stride;
     let rms_per_z2 = cfg.depth_rms(1.0, k.fx);

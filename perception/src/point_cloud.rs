@@ -1,9 +1,9 @@
-//! Back-projection of every valid pixel to the base frame, and voxel down-sampling.
+//! Points of a frame in the base frame, and voxel down-sampling.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 
 use crate::depth_view::DepthView;
 
@@ -13,48 +13,13 @@ pub struct PointCloud {
     pub points: Vec<Point3<f64>>,
     /// Pixel `(u, v)` of each point.
     pub pixels: Vec<[u16; 2]>,
-    /// Whether the pixel lies on the lattice of every `sample_stride`-th row and column.
+    /// Whether the pixel lies on the lattice of every `outline_pixel_stride`-th row and column.
     pub sampled: Vec<bool>,
     /// Optical depth of each point, m (the noise model is a function of it).
     pub depths: Vec<f32>,
 }
 
 impl PointCloud {
-    /// Refills the cloud from `view`, dropping pixels without a return; pixels on every
-    /// `sample_stride`-th row and column are marked in `sampled`.
-    pub fn fill(&mut self, view: &DepthView, sample_stride: usize) {
-        self.points.clear();
-        self.pixels.clear();
-        self.sampled.clear();
-        self.depths.clear();
-        let k = &view.intrinsics;
-        let r = view.camera_pose.rotation.to_rotation_matrix();
-        let (r0, r1, r2) = (
-            r.matrix().column(0).into_owned(),
-            r.matrix().column(1).into_owned(),
-            r.matrix().column(2).into_owned(),
-        );
-        let t = view.camera_pose.translation.vector;
-        let w = view.width as usize;
-        // World ray per unit depth is linear in (u, v): hoist the row part out of the loop.
-        let col_sampled: Vec<bool> = (0..w).map(|u| u % sample_stride == 0).collect();
-        let col: Vec<Vector3<f64>> = (0..w).map(|u| r0 * ((u as f64 - k.cx) / k.fx)).collect();
-        for (v, row) in view.data.chunks_exact(w).enumerate() {
-            let row_ray = r1 * ((v as f64 - k.cy) / k.fy) + r2;
-            let row_sampled = v % sample_stride == 0;
-            for (u, &raw) in row.iter().enumerate() {
-                if raw == 0 {
-                    continue;
-                }
-                let z = f64::from(raw) * view.depth_unit;
-                self.points.push(Point3::from(t + (row_ray + col[u]) * z));
-                self.pixels.push([u as u16, v as u16]);
-                self.sampled.push(row_sampled && col_sampled[u]);
-                self.depths.push(z as f32);
-            }
-        }
-    }
-
     pub fn len(&self) -> usize {
         self.points.len()
     }
@@ -130,13 +95,7 @@ impl VoxelCloud {
         let inv = 1.0 / size;
         let (w, h) = (view.width as usize, view.height as usize);
         let (wq, hq) = (w / 4, h / 4);
-        let m = view.camera_pose.rotation.to_rotation_matrix();
-        let (r0, r1, r2) = (
-            m.matrix().column(0).into_owned(),
-            m.matrix().column(1).into_owned(),
-            m.matrix().column(2).into_owned(),
-        );
-        let t = view.camera_pose.translation.vector;
+        let ([r0, r1, r2], t) = view.camera_axes();
         let mut last = (u64::MAX, 0usize);
         for v in (0..h).step_by(stride) {
             let row_ray = r1 * ((v as f64 - k.cy) / k.fy) + r2;
