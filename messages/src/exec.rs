@@ -21,6 +21,8 @@ pub enum ExecEventKind {
     Stopped = 5,
     /// A periodic input missed its deadline.
     Watchdog = 6,
+    /// Every action of the plan is done and the arm is at rest.
+    Finished = 7,
 }
 
 /// One executive event.

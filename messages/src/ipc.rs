@@ -8,6 +8,7 @@
 use core::fmt::Debug;
 use core::time::Duration;
 
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -399,6 +400,14 @@ impl<T: Payload> TopicPublisher<T> {
         let mut sample = self.loan()?;
         fill(sample.payload_mut());
         self.send(sample)
+    }
+
+    /// Connects subscribers that appeared since the last send, so that a history sample
+    /// reaches a late subscriber without waiting for the next publication.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| self.transfer_error("update_connections", e))
     }
 
     /// Sends a copy of a small value.

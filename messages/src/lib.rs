@@ -13,6 +13,7 @@ pub mod clock;
 pub mod depth;
 pub mod exec;
 pub mod fixed_string;
+pub mod heartbeat;
 pub mod ipc;
 pub mod placement;
 pub mod plan;
@@ -27,6 +28,7 @@ pub use depth::{
 };
 pub use exec::{ExecEvent, ExecEventKind};
 pub use fixed_string::{FixedString, FixedStringError};
+pub use heartbeat::Heartbeat;
 pub use ipc::{Ipc, IpcError, TopicPublisher, TopicSubscriber};
 pub use placement::boxed_default;
 pub use plan::{Plan, PlanOutcome, PlanRequest, PlannedAction};

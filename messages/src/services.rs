@@ -9,6 +9,7 @@ use core::time::Duration;
 
 use crate::depth::DepthFrame;
 use crate::exec::ExecEvent;
+use crate::heartbeat::Heartbeat;
 use crate::plan::{Plan, PlanRequest};
 use crate::robot::{JointCommand, RobotState};
 use crate::scene::SceneEstimate;
@@ -110,6 +111,16 @@ pub const PLAN: Topic<Plan> = Topic::new("orl/plan", None, 1, 2, 1, 2);
 /// Executive events.
 pub const EXEC_EVENT: Topic<ExecEvent> = Topic::new("orl/exec_event", None, 0, 64, 1, 4);
 
+/// The launcher's heartbeat at 20 Hz; the executive stops the arm when it misses 200 ms.
+pub const LAUNCHER_HEARTBEAT: Topic<Heartbeat> = Topic::new(
+    "orl/launcher/heartbeat",
+    Some(Duration::from_millis(200)),
+    1,
+    4,
+    1,
+    8,
+);
+
 /// Name and deadline of one service, for listings and monitors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ServiceSummary {
@@ -127,7 +138,7 @@ fn summary<T>(topic: &Topic<T>) -> ServiceSummary {
 }
 
 /// Every service of the stack.
-pub fn all() -> [ServiceSummary; 7] {
+pub fn all() -> [ServiceSummary; 8] {
     [
         summary(&ROBOT_STATE),
         summary(&JOINT_COMMAND),
@@ -136,6 +147,7 @@ pub fn all() -> [ServiceSummary; 7] {
         summary(&PLAN_REQUEST),
         summary(&PLAN),
         summary(&EXEC_EVENT),
+        summary(&LAUNCHER_HEARTBEAT),
     ]
 }
 

@@ -8,7 +8,7 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use messages::services::DEPTH_FRAME;
+use drivers::sim_client::protocol::SIM_DEPTH_FRAME;
 use messages::{CameraIntrinsics, DepthFrame, Ipc, Pose, TopicPublisher};
 use nalgebra::Isometry3;
 use sim_backend::depth_camera::{DepthCamera, DepthImage, RenderShape};
@@ -42,7 +42,7 @@ pub struct DepthStream {
 
 /// An idle render thread repeats its newest frame (same sequence) this often: iceoryx2 hands a
 /// late subscriber the history only when the publisher next sends, and a lock-step server may
-/// not render again for a long time. Half the 100 ms deadline of `orl/depth_frame`.
+/// not render again for a long time. Half the 100 ms deadline of `orl/sim/depth_frame`.
 const FRAME_REPEAT: Duration = Duration::from_millis(50);
 
 /// What a frame carries besides its pixels.
@@ -141,7 +141,7 @@ impl DepthStream {
                 let opened = Ipc::builder("orl-sim-camera")
                     .namespace(&namespace)
                     .open()
-                    .and_then(|ipc| ipc.publisher(&DEPTH_FRAME).map(|p| (ipc, p)));
+                    .and_then(|ipc| ipc.publisher(&SIM_DEPTH_FRAME).map(|p| (ipc, p)));
                 match opened {
                     Ok((_ipc, publisher)) => {
                         let _ = ready_tx.send(Ok(()));

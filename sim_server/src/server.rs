@@ -7,9 +7,9 @@ use std::time::Duration;
 use drivers::sim_client::protocol::{
     ArmReflex, ReflexLimit, SIM_REQUEST, SIM_STATUS, STATUS_PERIOD_STEPS, SimRequest,
     SimRequestKind, SimStatus,
+    SIM_JOINT_COMMAND, SIM_ROBOT_STATE,
 };
 use messages::clock::monotonic_ns;
-use messages::services::{JOINT_COMMAND, ROBOT_STATE};
 use messages::{
     FixedString, GripperAction, Ipc, JointCommand, RobotState, TopicPublisher, TopicSubscriber,
 };
@@ -27,14 +27,14 @@ const PERIOD_NS: u64 = 1_000_000;
 
 /// Real time: default ticks a commanded motion waits for a late command before the world
 /// steps without one (which holds the arm, braking it as a robot that lost its controller; at
-/// speed that trips the reflex). Five ticks: the deadline of `orl/joint_command`. The wait
+/// speed that trips the reflex). Five ticks: the deadline of `orl/sim/joint_command`. The wait
 /// keeps a client on a non-real-time host from tripping the reflex by a few late samples.
 pub const LATE_COMMAND_TICKS: u32 = 5;
 
 /// Lock-step: an idle server repeats the state of its current step (same sequence) this
 /// often, so that a client connecting late receives it (iceoryx2 hands a late subscriber the
 /// history only when the publisher next sends) and can tell an idle server from a dead one.
-/// Inside the 5 ms deadline of `orl/robot_state`.
+/// Inside the 5 ms deadline of `orl/sim/robot_state`.
 const LOCKSTEP_HEARTBEAT: Duration = Duration::from_millis(2);
 
 /// Lock-step: how long the loop sleeps on the command listener before looking at requests
@@ -196,9 +196,9 @@ impl SimServer {
         for (node, reason) in &report.failed {
             tracing::warn!("could not clean up dead node {node:?}: {reason}");
         }
-        let states = ipc.publisher(&ROBOT_STATE)?;
+        let states = ipc.publisher(&SIM_ROBOT_STATE)?;
         let status_out = ipc.publisher(&SIM_STATUS)?;
-        let commands = ipc.subscriber(&JOINT_COMMAND)?;
+        let commands = ipc.subscriber(&SIM_JOINT_COMMAND)?;
         let requests = ipc.subscriber(&SIM_REQUEST)?;
         let (depth, depth_period_steps) = if rate > 0.0 {
             let stream = DepthStream::spawn(

@@ -1,14 +1,16 @@
 //! [`SimArm`]: orl-sim's arm behind [`ArmDriver`].
 
 use messages::clock::monotonic_ns;
-use messages::services::{JOINT_COMMAND, ROBOT_STATE};
 use messages::{
     CommandMode, GripperCommand, Ipc, IpcError, JointCommand, RobotState, TopicPublisher,
     TopicSubscriber,
 };
 use robot_model::limits::{DOF, JointLimits};
 
-use super::protocol::{ArmReflex, SIM_REQUEST, SIM_STATUS, SimRequest, SimRequestKind, SimStatus};
+use super::protocol::{
+    ArmReflex, SIM_JOINT_COMMAND, SIM_REQUEST, SIM_ROBOT_STATE, SIM_STATUS, SimRequest, SimRequestKind,
+    SimStatus,
+};
 use super::{SimClientConfig, next_sample, silent};
 use crate::arm::{ArmCommand, ArmDriver, ArmError, CYCLE_S};
 use crate::control_log::ControlLog;
@@ -67,8 +69,8 @@ impl SimArm {
             .namespace(&config.namespace)
             .open()
             .map_err(ipc_error)?;
-        let commands = ipc.publisher(&JOINT_COMMAND).map_err(ipc_error)?;
-        let states = ipc.subscriber(&ROBOT_STATE).map_err(ipc_error)?;
+        let commands = ipc.publisher(&SIM_JOINT_COMMAND).map_err(ipc_error)?;
+        let states = ipc.subscriber(&SIM_ROBOT_STATE).map_err(ipc_error)?;
         let status = ipc.subscriber(&SIM_STATUS).map_err(ipc_error)?;
         let requests = ipc.publisher(&SIM_REQUEST).map_err(ipc_error)?;
         let first = next_sample(&states, config.connect_timeout, |_| true)

@@ -1,7 +1,7 @@
 //! [`SimCamera`]: orl-sim's in-hand D435 behind [`DepthCameraDriver`].
 
 use messages::ipc::Received;
-use messages::services::DEPTH_FRAME;
+use super::protocol::SIM_DEPTH_FRAME;
 use messages::{CameraIntrinsics, DepthFrame, Ipc, IpcError, Pose, TopicSubscriber};
 
 use super::SimClientConfig;
@@ -37,7 +37,7 @@ impl SimCamera {
             .namespace(&config.namespace)
             .open()
             .map_err(ipc_error)?;
-        let frames = ipc.subscriber(&DEPTH_FRAME).map_err(ipc_error)?;
+        let frames = ipc.subscriber(&SIM_DEPTH_FRAME).map_err(ipc_error)?;
         let first = frames
             .wait_for_sample(config.connect_timeout)
             .map_err(ipc_error)?

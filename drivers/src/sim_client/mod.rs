@@ -1,13 +1,13 @@
 //! The simulator backend of the driver traits: [`SimArm`], [`SimGripper`] and [`SimCamera`]
 //! are iceoryx2 clients of `orl-sim` (crate `sim_server`), so the executive runs against the
-//! simulator through the same traits, and the same topics, as against the Panda.
+//! simulator through the same traits as against the Panda and the D435.
 //!
-//! - The arm publishes one [`messages::JointCommand`] per cycle on `orl/joint_command` and reads
-//!   `orl/robot_state`. In lock-step (`orl-sim --lockstep`) each command advances the world by
+//! - The arm publishes one [`messages::JointCommand`] per cycle on `orl/sim/joint_command` and reads
+//!   `orl/sim/robot_state`. In lock-step (`orl-sim --lockstep`) each command advances the world by
 //!   one step and `send` waits for the state of that step; in real time `send` returns at once
 //!   and the server steps on its own 1 kHz clock.
 //! - The gripper asks through `orl/sim/request` and follows `orl/sim/status`
-//!   ([`protocol`]); the camera reads `orl/depth_frame`.
+//!   ([`protocol`]); the camera reads `orl/sim/depth_frame`.
 //!
 //! A server that stops answering is reported within the topic's deadline (or the timeout set
 //! in [`SimClientConfig`]) as a backend error naming the service, never waited on forever.
@@ -23,7 +23,6 @@ pub use arm::SimArm;
 pub use camera::SimCamera;
 pub use gripper::SimGripper;
 
-use messages::services::{DEPTH_FRAME, ROBOT_STATE};
 
 pub use protocol::{ArmReflex, GripperPhase, GripperStatus, SimStatus};
 
@@ -34,11 +33,11 @@ pub struct SimClientConfig {
     pub namespace: String,
     /// Must match `orl-sim --lockstep`.
     pub lockstep: bool,
-    /// Longest wait for a robot state (the deadline of `orl/robot_state` by default).
+    /// Longest wait for a robot state (the deadline of `orl/sim/robot_state` by default).
     pub state_timeout: Duration,
     /// Longest wait for a status sample (the deadline of `orl/sim/status` by default).
     pub status_timeout: Duration,
-    /// Longest wait for a depth frame (the deadline of `orl/depth_frame` by default).
+    /// Longest wait for a depth frame (the deadline of `orl/sim/depth_frame` by default).
     pub frame_timeout: Duration,
     /// Longest wait for the first sample when connecting (orl-sim may still be starting).
     pub connect_timeout: Duration,
@@ -50,11 +49,11 @@ impl SimClientConfig {
         Self {
             namespace: namespace.to_owned(),
             lockstep,
-            state_timeout: ROBOT_STATE.deadline.unwrap_or(Duration::from_millis(5)),
+            state_timeout: protocol::SIM_ROBOT_STATE.deadline.unwrap_or(Duration::from_millis(5)),
             status_timeout: protocol::SIM_STATUS
                 .deadline
                 .unwrap_or(Duration::from_millis(50)),
-            frame_timeout: DEPTH_FRAME.deadline.unwrap_or(Duration::from_millis(100)),
+            frame_timeout: protocol::SIM_DEPTH_FRAME.deadline.unwrap_or(Duration::from_millis(100)),
             connect_timeout: Duration::from_secs(1),
         }
     }

@@ -1,6 +1,12 @@
-//! The simulator's own services, beside the stack's `orl/robot_state`, `orl/joint_command` and
-//! `orl/depth_frame`: requests to orl-sim (gripper motions, reflex recovery) and its status
-//! (the arm's reflex, the gripper's progress), which a real Panda reports through libfranka.
+//! The simulator's own services: the wire between the simulated devices and their drivers.
+//!
+//! orl-sim stands where the Panda and the D435 stand, so what it speaks is private to it and its
+//! driver clients, exactly as FCI's UDP packets are private to the Franka backend: joint
+//! commands in, robot states and depth frames out (on `orl/sim/...` names, the stack's own
+//! `orl/robot_state`, `orl/joint_command` and `orl/depth_frame` being published by the
+//! executive and orl-camera whatever the backend), plus requests (gripper motions, reflex
+//! recovery) and a status (the arm's reflex, the gripper's progress) that a real Panda reports
+//! through libfranka.
 //!
 //! They live here, not in `messages`, because only the simulator and its clients speak them;
 //! orl-sim depends on this module so both ends build the same payloads.
@@ -8,7 +14,37 @@
 use core::time::Duration;
 
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
-use messages::{FixedString, GripperCommand, Topic};
+use messages::{DepthFrame, FixedString, GripperCommand, JointCommand, RobotState, Topic};
+
+/// The simulated arm's measured state, one per step (deadline of the stack's `orl/robot_state`).
+pub const SIM_ROBOT_STATE: Topic<RobotState> = Topic::new(
+    "orl/sim/robot_state",
+    messages::services::ROBOT_STATE.deadline,
+    1,
+    4,
+    1,
+    4,
+);
+
+/// Joint commands to the simulated arm, one per cycle, from the executive's [`super::SimArm`].
+pub const SIM_JOINT_COMMAND: Topic<JointCommand> = Topic::new(
+    "orl/sim/joint_command",
+    messages::services::JOINT_COMMAND.deadline,
+    0,
+    4,
+    1,
+    2,
+);
+
+/// Frames of the simulated D435, read by orl-camera's [`super::SimCamera`].
+pub const SIM_DEPTH_FRAME: Topic<DepthFrame> = Topic::new(
+    "orl/sim/depth_frame",
+    messages::services::DEPTH_FRAME.deadline,
+    1,
+    2,
+    1,
+    4,
+);
 
 /// Requests to orl-sim from any client (arm, gripper), handled in arrival order.
 pub const SIM_REQUEST: Topic<SimRequest> = Topic::new("orl/sim/request", None, 0, 16, 4, 4);

@@ -24,9 +24,9 @@ fn lonely_config(test: &str) -> SimClientConfig {
 #[test]
 fn default_waits_are_the_topic_deadlines() {
     let config = SimClientConfig::new("ns", true);
-    assert_eq!(Some(config.state_timeout), ROBOT_STATE.deadline);
+    assert_eq!(Some(config.state_timeout), protocol::SIM_ROBOT_STATE.deadline);
     assert_eq!(Some(config.status_timeout), protocol::SIM_STATUS.deadline);
-    assert_eq!(Some(config.frame_timeout), DEPTH_FRAME.deadline);
+    assert_eq!(Some(config.frame_timeout), protocol::SIM_DEPTH_FRAME.deadline);
     assert!(config.lockstep);
     assert_eq!(SimClientConfig::default().namespace, "");
 }
@@ -50,7 +50,7 @@ fn an_absent_server_is_named_within_the_connect_timeout() {
     assert!(waited < Duration::from_secs(2), "{waited:?}");
     assert!(err.contains("orl-sim silent"), "{err}");
     assert!(
-        err.contains(&format!("{}/orl/robot_state", config.namespace)),
+        err.contains(&format!("{}/orl/sim/robot_state", config.namespace)),
         "{err}"
     );
 
