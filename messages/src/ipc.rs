@@ -10,7 +10,7 @@ use core::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::node::{NodeState, NodeView};
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -506,9 +506,13 @@ impl<T: Payload> TopicSubscriber<T> {
             if left.is_zero() {
                 return Ok(None);
             }
-            self.listener
-                .timed_wait(|_| {}, left)
-                .map_err(|e| self.transfer_error("wait", e))?;
+            match self.listener.timed_wait(|_| {}, left) {
+                Ok(_) => {}
+                // A signal (SIGTERM, SIGINT) woke the wait: hand control back so the caller
+                // can look at its stop flag instead of failing on a clean shutdown.
+                Err(ListenerWaitError::InterruptSignal) => return self.receive(),
+                Err(e) => return Err(self.transfer_error("wait", e)),
+            }
         }
     }
 }

@@ -8,8 +8,8 @@ use messages::{
 use robot_model::limits::{DOF, JointLimits};
 
 use super::protocol::{
-    ArmReflex, SIM_JOINT_COMMAND, SIM_REQUEST, SIM_ROBOT_STATE, SIM_STATUS, SimRequest, SimRequestKind,
-    SimStatus,
+    ArmReflex, SIM_JOINT_COMMAND, SIM_REQUEST, SIM_ROBOT_STATE, SIM_STATUS, SimRequest,
+    SimRequestKind, SimStatus,
 };
 use super::{SimClientConfig, next_sample, silent};
 use crate::arm::{ArmCommand, ArmDriver, ArmError, CYCLE_S};

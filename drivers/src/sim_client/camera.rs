@@ -1,7 +1,7 @@
 //! [`SimCamera`]: orl-sim's in-hand D435 behind [`DepthCameraDriver`].
 
-use messages::ipc::Received;
 use super::protocol::SIM_DEPTH_FRAME;
+use messages::ipc::Received;
 use messages::{CameraIntrinsics, DepthFrame, Ipc, IpcError, Pose, TopicSubscriber};
 
 use super::SimClientConfig;

@@ -4,8 +4,8 @@
 //!
 //! - The arm publishes one [`messages::JointCommand`] per cycle on `orl/sim/joint_command` and reads
 //!   `orl/sim/robot_state`. In lock-step (`orl-sim --lockstep`) each command advances the world by
-//!   one step and `send` waits for the state of that step; in real time `send` returns at once
-//!   and the server steps on its own 1 kHz clock.
+//!   one step and `send` waits for the state of that step; in real time the server steps on its
+//!   own 1 kHz clock and `send` waits for its next state, which paces the caller's loop.
 //! - The gripper asks through `orl/sim/request` and follows `orl/sim/status`
 //!   ([`protocol`]); the camera reads `orl/sim/depth_frame`.
 //!
@@ -22,7 +22,6 @@ use core::time::Duration;
 pub use arm::SimArm;
 pub use camera::SimCamera;
 pub use gripper::SimGripper;
-
 
 pub use protocol::{ArmReflex, GripperPhase, GripperStatus, SimStatus};
 
@@ -49,11 +48,15 @@ impl SimClientConfig {
         Self {
             namespace: namespace.to_owned(),
             lockstep,
-            state_timeout: protocol::SIM_ROBOT_STATE.deadline.unwrap_or(Duration::from_millis(5)),
+            state_timeout: protocol::SIM_ROBOT_STATE
+                .deadline
+                .unwrap_or(Duration::from_millis(5)),
             status_timeout: protocol::SIM_STATUS
                 .deadline
                 .unwrap_or(Duration::from_millis(50)),
-            frame_timeout: protocol::SIM_DEPTH_FRAME.deadline.unwrap_or(Duration::from_millis(100)),
+            frame_timeout: protocol::SIM_DEPTH_FRAME
+                .deadline
+                .unwrap_or(Duration::from_millis(100)),
             connect_timeout: Duration::from_secs(1),
         }
     }

@@ -24,9 +24,15 @@ fn lonely_config(test: &str) -> SimClientConfig {
 #[test]
 fn default_waits_are_the_topic_deadlines() {
     let config = SimClientConfig::new("ns", true);
-    assert_eq!(Some(config.state_timeout), protocol::SIM_ROBOT_STATE.deadline);
+    assert_eq!(
+        Some(config.state_timeout),
+        protocol::SIM_ROBOT_STATE.deadline
+    );
     assert_eq!(Some(config.status_timeout), protocol::SIM_STATUS.deadline);
-    assert_eq!(Some(config.frame_timeout), protocol::SIM_DEPTH_FRAME.deadline);
+    assert_eq!(
+        Some(config.frame_timeout),
+        protocol::SIM_DEPTH_FRAME.deadline
+    );
     assert!(config.lockstep);
     assert_eq!(SimClientConfig::default().namespace, "");
 }
