@@ -1,6 +1,7 @@
 //! `orl`: the command line of the orl stack.
 
 mod plan_command;
+mod run_command;
 mod sim_command;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,10 @@ enum Command {
     /// Plan a scenario (task and motion) and print the plan with the time spent in search
     /// and in each stream.
     Plan(plan_command::PlanArgs),
+    /// Start the process graph of a backend (processes/sim.toml starts orl-sim itself), plan
+    /// and execute the scenario's goal, and check it against perception's final estimate.
+    /// Exits 0 when the goal was reached, 1 with the reason otherwise.
+    Run(run_command::RunArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -37,6 +42,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Sim(args) => sim_command::run(args),
         Command::Plan(args) => plan_command::run(args),
+        Command::Run(args) => run_command::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
