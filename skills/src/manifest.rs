@@ -1,0 +1,599 @@
+//! `skill.toml`, the manifest of a skill bundle: what the skill is symbolically (name,
+//! arguments, PDDL operator), its spaces, its models and its data. See `docs/skills.md` for an
+//! annotated example.
+//!
+//! Loading validates every value and that every named file exists; an error names
+//! `file:line:column`, the dotted field and what is wrong.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::error::{toml_error, toml_parse_error};
+use crate::{SkillError, Space};
+
+/// The file name of a bundle's manifest inside its folder.
+pub const MANIFEST_FILE: &str = "skill.toml";
+
+/// The bundle format this crate reads (`format` in the manifest).
+pub const BUNDLE_FORMAT: u32 = 1;
+
+/// The largest state dimension the sub-goal generator's KD-tree is built for.
+pub const MAX_STATE_DIM: usize = 16;
+
+/// A validated skill manifest.
+#[derive(Debug, Clone)]
+pub struct SkillManifest {
+    /// The manifest file.
+    pub file: PathBuf,
+    /// The bundle folder (the manifest's folder); relative paths are resolved against it.
+    pub dir: PathBuf,
+    /// Skill name, e.g. `retrieve`; the PDDL action's name.
+    pub name: String,
+    /// PDDL parameters of the operator, e.g. `["?a", "?o", "?p", "?x_0", "?x_g"]`.
+    pub arguments: Vec<String>,
+    /// The PDDL operator text (inline, or read from `operator_file`).
+    pub operator: String,
+    /// Goal tolerance: an episode succeeded when `||x_g - x̂_g|| <= epsilon`.
+    pub epsilon: f64,
+    /// Number of nearest initial states the sub-goal generator looks at.
+    pub k: usize,
+    /// Versions the bundle was made with.
+    pub versions: Versions,
+    /// The four spaces.
+    pub spaces: Spaces,
+    /// The policy model and its tensor names.
+    pub policy: PolicySpec,
+    /// The state discriminator model and its tensor names.
+    pub discriminator: DiscriminatorSpec,
+    /// The sub-goal dataset folder (see [`crate::dataset`]).
+    pub dataset: PathBuf,
+}
+
+/// Versions recorded in a bundle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Versions {
+    /// orl version that wrote the bundle.
+    pub orl: String,
+    /// ONNX opset the models were exported with.
+    pub opset: u32,
+    /// ONNX Runtime version the models were checked with.
+    pub ort: String,
+}
+
+/// The spaces of a skill.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spaces {
+    /// X of the paper: initial states x0 and effect states x̂g (a vector, bounded).
+    pub state: Space,
+    /// Sub-goals x_g (a vector).
+    pub goal: Space,
+    /// What the policy observes (a vector or an image).
+    pub observation: Space,
+    /// What the policy outputs (a vector, bounded).
+    pub action: Space,
+}
+
+/// How a policy's raw output relates to the action space.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionScaling {
+    /// The model outputs values in [-1, 1] (tanh-squashed, as Stable-Baselines3's SAC actor);
+    /// they are mapped affinely onto [low, high] and clipped.
+    Normalized,
+    /// The model outputs actions in the action space's units; they are clipped to [low, high].
+    Bounded,
+}
+
+/// The policy model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicySpec {
+    /// The .onnx file.
+    pub file: PathBuf,
+    /// Input tensor fed the observation, `[batch, ..observation.shape]`.
+    pub observation_input: String,
+    /// Input tensor fed the sub-goal, `[batch, goal.len]`; `None` for a policy without goal.
+    pub goal_input: Option<String>,
+    /// Output tensor holding the action, `[batch, action.len]`.
+    pub action_output: String,
+    /// How the output maps onto the action space.
+    pub action_scaling: ActionScaling,
+}
+
+/// Which space the discriminator reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DiscriminatorInput {
+    /// The state x0 (the paper's χ = x0), for vector states.
+    State,
+    /// The observation, for image-based skills (EdgePush's CNN).
+    Observation,
+}
+
+/// What the discriminator outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProbabilityKind {
+    /// A probability in [0, 1] (the model ends in a sigmoid).
+    Probability,
+    /// A logit; the sigmoid is applied here (models trained with BCE-with-logits).
+    Logit,
+}
+
+/// The state discriminator model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiscriminatorSpec {
+    /// The .onnx file.
+    pub file: PathBuf,
+    /// Input tensor name.
+    pub input: String,
+    /// Which space feeds the input, `[batch, ..space.shape]`.
+    pub input_space: DiscriminatorInput,
+    /// Output tensor name, `[batch, 1]` or `[batch]`.
+    pub output: String,
+    /// Probability or logit.
+    pub output_kind: ProbabilityKind,
+    /// Success probability at and above which a state is accepted (the paper uses 0.5).
+    pub threshold: f64,
+}
+
+// ---- the TOML as written ---------------------------------------------------------------------
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawManifest {
+    format: Spanned<u32>,
+    name: Spanned<String>,
+    arguments: Spanned<Vec<String>>,
+    operator: Option<Spanned<String>>,
+    operator_file: Option<Spanned<String>>,
+    epsilon: Spanned<f64>,
+    k: Spanned<i64>,
+    versions: RawVersions,
+    spaces: RawSpaces,
+    policy: RawPolicy,
+    discriminator: RawDiscriminator,
+    dataset: RawDataset,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawVersions {
+    orl: Spanned<String>,
+    opset: Spanned<i64>,
+    ort: Spanned<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpaces {
+    state: RawSpace,
+    goal: RawSpace,
+    observation: RawSpace,
+    action: RawSpace,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawBound {
+    All(f64),
+    Each(Vec<f64>),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpace {
+    shape: Spanned<Vec<i64>>,
+    low: Spanned<RawBound>,
+    high: Spanned<RawBound>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPolicy {
+    file: Spanned<String>,
+    #[serde(default = "default_observation_input")]
+    observation_input: String,
+    goal_input: Option<String>,
+    #[serde(default = "default_action_output")]
+    action_output: String,
+    action_scaling: ActionScaling,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDiscriminator {
+    file: Spanned<String>,
+    #[serde(default = "default_discriminator_input")]
+    input: String,
+    #[serde(default = "default_input_space")]
+    input_space: DiscriminatorInput,
+    #[serde(default = "default_discriminator_output")]
+    output: String,
+    #[serde(default = "default_output_kind")]
+    output_kind: ProbabilityKind,
+    #[serde(default = "default_threshold")]
+    threshold: Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDataset {
+    dir: Spanned<String>,
+}
+
+fn default_observation_input() -> String {
+    "observation".into()
+}
+fn default_action_output() -> String {
+    "action".into()
+}
+fn default_discriminator_input() -> String {
+    "state".into()
+}
+fn default_input_space() -> DiscriminatorInput {
+    DiscriminatorInput::State
+}
+fn default_discriminator_output() -> String {
+    "success_probability".into()
+}
+fn default_output_kind() -> ProbabilityKind {
+    ProbabilityKind::Probability
+}
+fn default_threshold() -> Spanned<f64> {
+    Spanned::new(0..0, 0.5)
+}
+
+/// Errors at spans of one manifest text.
+struct Locator<'a> {
+    file: &'a Path,
+    text: &'a str,
+}
+
+impl Locator<'_> {
+    fn error(&self, span: Range<usize>, field: &str, message: impl Into<String>) -> SkillError {
+        let span = (span != (0..0)).then_some(span);
+        toml_error(self.file, self.text, span, field, message)
+    }
+
+    /// A file named relative to the bundle folder, which must exist (as a file or a folder).
+    fn existing(
+        &self,
+        dir: &Path,
+        name: &Spanned<String>,
+        field: &str,
+        folder: bool,
+    ) -> Result<PathBuf, SkillError> {
+        let path = dir.join(name.get_ref());
+        let ok = if folder {
+            path.is_dir()
+        } else {
+            path.is_file()
+        };
+        if ok {
+            Ok(path)
+        } else {
+            let kind = if folder { "folder" } else { "file" };
+            Err(self.error(
+                name.span(),
+                field,
+                format!("no such {kind}: {}", path.display()),
+            ))
+        }
+    }
+
+    fn space(&self, raw: &RawSpace, field: &str) -> Result<Space, SkillError> {
+        let shape_field = format!("{field}.shape");
+        let mut shape = Vec::with_capacity(raw.shape.get_ref().len());
+        for &d in raw.shape.get_ref() {
+            if d < 1 {
+                return Err(self.error(
+                    raw.shape.span(),
+                    &shape_field,
+                    format!("dimension {d} must be at least 1"),
+                ));
+            }
+            shape.push(d as usize);
+        }
+        if shape.is_empty() {
+            return Err(self.error(raw.shape.span(), &shape_field, "shape is empty"));
+        }
+        let len: usize = shape.iter().product();
+        let expand = |bound: &Spanned<RawBound>, name: &str| match bound.get_ref() {
+            RawBound::All(v) => Ok(vec![*v; len]),
+            RawBound::Each(values) if values.len() == len => Ok(values.clone()),
+            RawBound::Each(values) => Err(self.error(
+                bound.span(),
+                &format!("{field}.{name}"),
+                format!(
+                    "{} values for shape {shape:?} ({len} elements); give {len} or one number",
+                    values.len()
+                ),
+            )),
+        };
+        let low = expand(&raw.low, "low")?;
+        let high = expand(&raw.high, "high")?;
+        Space::new(shape.clone(), low, high).map_err(|message| {
+            let (span, name) = if message.starts_with("high") {
+                (raw.high.span(), "high")
+            } else {
+                (raw.low.span(), "low")
+            };
+            self.error(span, &format!("{field}.{name}"), message)
+        })
+    }
+
+    fn tensor_name(&self, name: &str, span: Range<usize>, field: &str) -> Result<(), SkillError> {
+        if name.trim().is_empty() {
+            return Err(self.error(span, field, "tensor name is empty"));
+        }
+        Ok(())
+    }
+}
+
+impl SkillManifest {
+    /// Loads and validates the manifest of the bundle folder `dir` (its `skill.toml`).
+    pub fn load(dir: &Path) -> Result<Self, SkillError> {
+        Self::load_file(&dir.join(MANIFEST_FILE))
+    }
+
+    /// Loads and validates a manifest file; relative paths in it are resolved against its folder.
+    pub fn load_file(file: &Path) -> Result<Self, SkillError> {
+        let text = std::fs::read_to_string(file).map_err(|e| SkillError::io(file, &e))?;
+        Self::parse(file, &text)
+    }
+
+    /// Validates manifest `text` as if read from `file`.
+    pub fn parse(file: &Path, text: &str) -> Result<Self, SkillError> {
+        let dir = file.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let raw: RawManifest =
+            toml::from_str(text).map_err(|e| toml_parse_error(file, text, &e))?;
+        let at = Locator { file, text };
+
+        if *raw.format.get_ref() != BUNDLE_FORMAT {
+            return Err(at.error(
+                raw.format.span(),
+                "format",
+                format!(
+                    "bundle format {} is not the supported {BUNDLE_FORMAT}",
+                    raw.format.get_ref()
+                ),
+            ));
+        }
+        let name = raw.name.get_ref().trim().to_string();
+        if name.is_empty() || name.contains(char::is_whitespace) {
+            return Err(at.error(raw.name.span(), "name", "must be one non-empty PDDL name"));
+        }
+        let arguments = raw.arguments.get_ref().clone();
+        if let Some(bad) = arguments
+            .iter()
+            .find(|a| !a.starts_with('?') || a.len() < 2)
+        {
+            return Err(at.error(
+                raw.arguments.span(),
+                "arguments",
+                format!("`{bad}` is not a PDDL variable (`?name`)"),
+            ));
+        }
+
+        let (operator, span, field) = match (&raw.operator, &raw.operator_file) {
+            (Some(text), None) => (text.get_ref().clone(), text.span(), "operator"),
+            (None, Some(path)) => {
+                let path = at.existing(&dir, path, "operator_file", false)?;
+                let body = std::fs::read_to_string(&path).map_err(|e| SkillError::io(&path, &e))?;
+                let span = raw.operator_file.as_ref().map_or(0..0, Spanned::span);
+                (body, span, "operator_file")
+            }
+            _ => {
+                return Err(at.error(
+                    0..0,
+                    "operator",
+                    "give exactly one of `operator` (PDDL text) and `operator_file`",
+                ));
+            }
+        };
+        check_operator(&operator, &name, &arguments).map_err(|m| at.error(span, field, m))?;
+
+        let epsilon = *raw.epsilon.get_ref();
+        if !(epsilon.is_finite() && epsilon > 0.0) {
+            return Err(at.error(
+                raw.epsilon.span(),
+                "epsilon",
+                format!("{epsilon} must be positive and finite"),
+            ));
+        }
+        let k = *raw.k.get_ref();
+        if k < 1 {
+            return Err(at.error(raw.k.span(), "k", format!("{k} must be at least 1")));
+        }
+
+        let versions = &raw.versions;
+        for (value, field) in [
+            (&versions.orl, "versions.orl"),
+            (&versions.ort, "versions.ort"),
+        ] {
+            if !is_version(value.get_ref()) {
+                return Err(at.error(
+                    value.span(),
+                    field,
+                    format!("`{}` is not a version like 1.32.0", value.get_ref()),
+                ));
+            }
+        }
+        let opset = *versions.opset.get_ref();
+        if !(1..=u32::MAX as i64).contains(&opset) {
+            return Err(at.error(
+                versions.opset.span(),
+                "versions.opset",
+                format!("opset {opset} must be a positive integer"),
+            ));
+        }
+
+        let spaces = Spaces {
+            state: at.space(&raw.spaces.state, "spaces.state")?,
+            goal: at.space(&raw.spaces.goal, "spaces.goal")?,
+            observation: at.space(&raw.spaces.observation, "spaces.observation")?,
+            action: at.space(&raw.spaces.action, "spaces.action")?,
+        };
+        let state = &raw.spaces.state;
+        if spaces.state.shape().len() != 1 || spaces.state.len() > MAX_STATE_DIM {
+            return Err(at.error(
+                state.shape.span(),
+                "spaces.state.shape",
+                format!(
+                    "the state is searched by a KD-tree: it must be a vector of 1 to \
+                     {MAX_STATE_DIM} elements, not {:?}",
+                    spaces.state.shape()
+                ),
+            ));
+        }
+        if !spaces.state.is_bounded() {
+            return Err(at.error(
+                state.low.span(),
+                "spaces.state",
+                "bounds must be finite: nearest neighbours are searched in bounds-normalised units",
+            ));
+        }
+        if spaces.goal.shape().len() != 1 {
+            return Err(at.error(
+                raw.spaces.goal.shape.span(),
+                "spaces.goal.shape",
+                "a sub-goal is a vector",
+            ));
+        }
+        let action = &raw.spaces.action;
+        if spaces.action.shape().len() != 1 || !spaces.action.is_bounded() {
+            return Err(at.error(
+                action.shape.span(),
+                "spaces.action",
+                "an action is a vector with finite bounds",
+            ));
+        }
+
+        let p = &raw.policy;
+        let policy = PolicySpec {
+            file: at.existing(&dir, &p.file, "policy.file", false)?,
+            observation_input: p.observation_input.clone(),
+            goal_input: p.goal_input.clone(),
+            action_output: p.action_output.clone(),
+            action_scaling: p.action_scaling,
+        };
+        let span = p.file.span();
+        at.tensor_name(
+            &policy.observation_input,
+            span.clone(),
+            "policy.observation_input",
+        )?;
+        at.tensor_name(&policy.action_output, span.clone(), "policy.action_output")?;
+        if let Some(goal) = &policy.goal_input {
+            at.tensor_name(goal, span, "policy.goal_input")?;
+        }
+
+        let d = &raw.discriminator;
+        let threshold = *d.threshold.get_ref();
+        if !(0.0..=1.0).contains(&threshold) {
+            return Err(at.error(
+                d.threshold.span(),
+                "discriminator.threshold",
+                format!("{threshold} is not a probability"),
+            ));
+        }
+        let discriminator = DiscriminatorSpec {
+            file: at.existing(&dir, &d.file, "discriminator.file", false)?,
+            input: d.input.clone(),
+            input_space: d.input_space,
+            output: d.output.clone(),
+            output_kind: d.output_kind,
+            threshold,
+        };
+        at.tensor_name(&discriminator.input, d.file.span(), "discriminator.input")?;
+        at.tensor_name(&discriminator.output, d.file.span(), "discriminator.output")?;
+
+        for (model, field) in [
+            (&policy.file, "policy.file"),
+            (&discriminator.file, "discriminator.file"),
+        ] {
+            let bytes = std::fs::read(model).map_err(|e| SkillError::io(model, &e))?;
+            let model_opset = crate::onnx_file::default_opset(&bytes)
+                .map_err(|m| SkillError::model(model, format!("{field}: {m}")))?;
+            if model_opset != opset {
+                return Err(at.error(
+                    versions.opset.span(),
+                    "versions.opset",
+                    format!(
+                        "{opset}, but {} ({field}) imports opset {model_opset}",
+                        model.display()
+                    ),
+                ));
+            }
+        }
+
+        let dataset = at.existing(&dir, &raw.dataset.dir, "dataset.dir", true)?;
+
+        Ok(Self {
+            file: file.to_path_buf(),
+            dir,
+            name,
+            arguments,
+            operator,
+            epsilon,
+            k: k as usize,
+            versions: Versions {
+                orl: versions.orl.get_ref().clone(),
+                opset: opset as u32,
+                ort: versions.ort.get_ref().clone(),
+            },
+            spaces,
+            policy,
+            discriminator,
+            dataset,
+        })
+    }
+}
+
+fn is_version(s: &str) -> bool {
+    let parts: Vec<&str> = s.split('.').collect();
+    (2..=3).contains(&parts.len())
+        && parts
+            .iter()
+            .all(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// A light check of the operator text; the planner's PDDL parser does the full one.
+fn check_operator(text: &str, name: &str, arguments: &[String]) -> Result<(), String> {
+    let lower = text.to_ascii_lowercase();
+    let header = format!("(:action {}", name.to_ascii_lowercase());
+    if !lower
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+        .contains(&header)
+    {
+        return Err(format!("the PDDL text holds no `(:action {name}`"));
+    }
+    let mut depth = 0i64;
+    for c in text.chars() {
+        depth += match c {
+            '(' => 1,
+            ')' => -1,
+            _ => 0,
+        };
+        if depth < 0 {
+            return Err("unbalanced parentheses: a `)` closes nothing".into());
+        }
+    }
+    if depth != 0 {
+        return Err(format!("unbalanced parentheses: {depth} left open"));
+    }
+    if let Some(missing) = arguments
+        .iter()
+        .find(|a| !lower.contains(&a.to_ascii_lowercase()))
+    {
+        return Err(format!(
+            "argument `{missing}` does not occur in the operator"
+        ));
+    }
+    Ok(())
+}

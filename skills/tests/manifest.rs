@@ -1,0 +1,175 @@
+//! Manifest validation: every bad value is refused with file:line:column and the field.
+
+mod common;
+
+use common::*;
+use skills::{ActionScaling, DiscriminatorInput, SkillError, SkillManifest};
+
+fn load(test: &str, text: &str) -> Result<SkillManifest, SkillError> {
+    let dir = scratch(test);
+    write_bundle(&dir, text);
+    SkillManifest::load(&dir)
+}
+
+/// Loads an edited manifest and returns (line, field, message) of its error.
+fn error(test: &str, text: String) -> (usize, String, String) {
+    match load(test, &text) {
+        Err(SkillError::Manifest {
+            file,
+            line,
+            field,
+            message,
+            ..
+        }) => {
+            assert!(file.ends_with("skill.toml"), "{}", file.display());
+            (line, field, message)
+        }
+        other => panic!("{test}: {other:?}"),
+    }
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text[..text.find(needle).expect(needle)]
+        .matches('\n')
+        .count()
+        + 1
+}
+
+#[test]
+fn a_valid_manifest_loads_with_its_values() {
+    let m = load("valid", MANIFEST).unwrap();
+    assert_eq!(m.name, "retrieve");
+    assert_eq!(m.arguments, ["?a", "?o", "?p", "?x_0", "?x_g"]);
+    assert!(m.operator.contains("(Around ?o ?x_g)"));
+    assert_eq!((m.epsilon, m.k), (0.05, 10));
+    assert_eq!((m.versions.opset, m.versions.ort.as_str()), (17, "1.32.0"));
+    assert_eq!(m.spaces.state.shape(), [5]);
+    assert_eq!(m.spaces.action.high(), ACTION_HIGH);
+    assert_eq!(m.policy.goal_input.as_deref(), Some("goal"));
+    assert_eq!(m.policy.action_scaling, ActionScaling::Normalized);
+    assert_eq!(m.discriminator.input_space, DiscriminatorInput::State);
+    assert!(m.policy.file.is_file() && m.dataset.is_dir());
+}
+
+#[test]
+fn scalar_bounds_broadcast_and_operator_files_are_read() {
+    let text = MANIFEST
+        .replace(
+            "[spaces.observation]\nshape = [5]\nlow = [0.0, -1.2, -0.5, -1.2, -3.1416]\nhigh = [1.2, 1.2, 1.2, 1.2, 3.1416]",
+            "[spaces.observation]\nshape = [1, 48, 64]\nlow = 0\nhigh = 2",
+        );
+    let start = text.find("operator = \"\"\"").unwrap();
+    let end = text[start + 14..].find("\"\"\"").unwrap() + start + 17;
+    let operator = &text[start + 14..end - 3];
+    let text = format!(
+        "{}operator_file = \"retrieve.pddl\"{}",
+        &text[..start],
+        &text[end..]
+    );
+    let dir = scratch("operator_file");
+    write_bundle(&dir, &text);
+    std::fs::write(dir.join("retrieve.pddl"), operator).unwrap();
+    let m = SkillManifest::load(&dir).unwrap();
+    assert_eq!(m.spaces.observation.len(), 48 * 64);
+    assert_eq!(m.spaces.observation.high()[3071], 2.0);
+    assert_eq!(m.operator, operator);
+}
+
+#[test]
+fn bad_values_name_line_and_field() {
+    let cases: Vec<(&str, String, &str, &str, &str)> = vec![
+        (
+            "missing_policy",
+            MANIFEST.replace("file = \"policy.onnx\"", "file = \"nope.onnx\""),
+            "file = \"nope.onnx\"",
+            "policy.file",
+            "no such file",
+        ),
+        (
+            "bound_count",
+            MANIFEST.replace("low = [-1.2, -1.2]", "low = [-1.2]"),
+            "low = [-1.2]",
+            "spaces.goal.low",
+            "1 values",
+        ),
+        (
+            "low_above_high",
+            MANIFEST.replace("high = [0.6, 0.4, 1.5]", "high = [0.6, -0.5, 1.5]"),
+            "high = [0.6, -0.5, 1.5]",
+            "spaces.action.high",
+            "is below",
+        ),
+        (
+            "k_zero",
+            MANIFEST.replace("k = 10", "k = 0"),
+            "k = 0",
+            "k",
+            "at least 1",
+        ),
+        (
+            "epsilon",
+            MANIFEST.replace("epsilon = 0.05", "epsilon = -1.0"),
+            "epsilon = -1.0",
+            "epsilon",
+            "positive",
+        ),
+        (
+            "unknown_field",
+            MANIFEST.replace("k = 10", "k = 10\nkk = 3"),
+            "kk = 3",
+            "kk",
+            "unknown field",
+        ),
+        (
+            "argument_missing_from_operator",
+            MANIFEST.replace("\"?x_g\"]", "\"?x_g\", \"?y\"]"),
+            "arguments",
+            "arguments",
+            "",
+        ),
+        (
+            "bad_scaling",
+            MANIFEST.replace("\"normalized\"", "\"squashed\""),
+            "action_scaling",
+            "(syntax)",
+            "squashed",
+        ),
+        (
+            "state_image",
+            MANIFEST.replacen("shape = [5]", "shape = [5, 1]", 1),
+            "shape = [5, 1]",
+            "spaces.state.shape",
+            "KD-tree",
+        ),
+        (
+            "opset_mismatch",
+            MANIFEST.replace("opset = 17", "opset = 18"),
+            "opset = 18",
+            "versions.opset",
+            "imports opset 17",
+        ),
+        (
+            "bad_version",
+            MANIFEST.replace("ort = \"1.32.0\"", "ort = \"latest\""),
+            "ort = \"latest\"",
+            "versions.ort",
+            "not a version",
+        ),
+    ];
+    for (test, text, at, field, message) in cases {
+        let (line, got_field, got_message) = error(test, text.clone());
+        if test == "argument_missing_from_operator" {
+            assert_eq!(got_field, "operator", "{test}");
+            assert!(
+                got_message.contains("`?y` does not occur"),
+                "{test}: {got_message}"
+            );
+            continue;
+        }
+        assert_eq!(line, line_of(&text, at), "{test}: {got_message}");
+        if field != "(syntax)" {
+            assert_eq!(got_field, field, "{test}: {got_message}");
+        }
+        assert!(got_message.contains(message), "{test}: {got_message}");
+    }
+}
