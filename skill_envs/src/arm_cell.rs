@@ -1,0 +1,246 @@
+//! The arm execution mode: the whole Panda in `sim_backend::SimWorld`, driven at 1 kHz.
+//!
+//! Straight lines are tracked every cycle by damped least squares from the current
+//! configuration (three Gauss-Newton iterations on the cycle's target), timed by
+//! [`LineProfile`]; transits between poses are joint-space minimum-jerk motions at half
+//! the joint limits, checked against the scene (`motion_planning`) first. Every command goes through the simulator's Franka-style limit checks,
+//! so a motion that would trip the real robot's reflexes fails here too.
+
+use motion_planning::{CollisionOptions, CollisionWorld, segment_samples};
+use nalgebra::{Isometry3, Matrix6, Translation3, Vector3, Vector6};
+use robot_model::{IkOptions, JointVector};
+use scenario::SceneInstance;
+use sim_backend::{
+    ArmCommand, GraspOutcome, GripperCommand, MinimumJerkMotion, SimConfig, SimWorld,
+};
+
+use crate::env::EnvError;
+use crate::line_profile::LineProfile;
+
+/// Share of the joint limits transits use.
+const TRANSIT_SCALE: f64 = 0.5;
+/// Finger speed, m/s of total opening (the Franka Hand's 0.2 m/s of REFERENCE.md halved).
+const FINGER_SPEED: f64 = 0.1;
+/// Longest wait for the fingers, s.
+const FINGER_TIMEOUT: f64 = 2.0;
+
+/// Why the arm could not carry out a motion.
+pub(crate) type ExecutionFailure = String;
+
+pub(crate) struct ArmCell {
+    pub world: SimWorld,
+    /// The scene for checking transits, its objects moved to where the simulator has them
+    /// before each check.
+    collision: CollisionWorld,
+}
+
+/// Joint step between collision-checked samples of a transit, rad.
+const TRANSIT_RESOLUTION: f64 = 0.02;
+
+impl ArmCell {
+    pub fn new(scene: &SceneInstance) -> Result<Self, EnvError> {
+        let world = SimWorld::new(scene, SimConfig::default())?;
+        let collision =
+            CollisionWorld::from_scene(scene, world.panda(), &CollisionOptions::default())
+                .map_err(|e| EnvError::Scene {
+                    scenario: scene.scenario.clone(),
+                    message: e.to_string(),
+                })?;
+        Ok(Self { world, collision })
+    }
+
+    /// Refuses a transit whose joint-space segment would run the arm into a table or an
+    /// object where they are now: transits are not the skill's motion, and knocking the
+    /// object on the way would fake the skill's effect.
+    fn check_transit(&mut self, goal: &JointVector) -> Result<(), ExecutionFailure> {
+        for o in &self.world.scene().objects {
+            if let Ok(pose) = self.world.body_pose(&o.name) {
+                self.collision
+                    .set_obstacle_pose(&o.name, pose)
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        self.collision
+            .set_finger(0.5 * self.world.gripper_width())
+            .map_err(|e| e.to_string())?;
+        let start = self.world.arm().q;
+        let samples = segment_samples(&start, goal, TRANSIT_RESOLUTION).collect::<Vec<_>>();
+        let total = samples.len();
+        match samples
+            .into_iter()
+            .enumerate()
+            .find(|(_, q)| !self.collision.is_free(q))
+        {
+            None => Ok(()),
+            Some((k, blocked)) => Err(format!(
+                "transit would collide at sample {} of {total} ({blocked:.3?}): {}",
+                k + 1,
+                self.collision
+                    .contacts(&blocked)
+                    .iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        }
+    }
+
+    fn dt(&self) -> f64 {
+        self.world.config().dt
+    }
+
+    fn step(&mut self) -> Result<(), ExecutionFailure> {
+        self.world.step();
+        match self.world.arm().fault {
+            Some(f) => Err(format!("reflex: {f}")),
+            None => Ok(()),
+        }
+    }
+
+    fn command(&mut self, q: JointVector) -> Result<(), ExecutionFailure> {
+        self.world
+            .command_arm(ArmCommand::Position(q))
+            .map_err(|e| e.to_string())?;
+        self.step()
+    }
+
+    /// IK of a world TCP pose, nearest the current configuration.
+    pub fn ik(&self, tcp: &Isometry3<f64>) -> Result<JointVector, ExecutionFailure> {
+        let base = self.world.scene().robot.base;
+        let opts = IkOptions {
+            seed: Some(self.world.arm().q),
+            ..IkOptions::default()
+        };
+        self.world
+            .panda()
+            .inverse_kinematics(&(base.inverse() * tcp), &opts)
+            .map(|s| s[0])
+            .map_err(|e| format!("TCP pose at {} unreachable: {e}", tcp.translation.vector))
+    }
+
+    /// Joint-space minimum-jerk motion to `goal`.
+    pub fn move_joints(&mut self, goal: JointVector) -> Result<(), ExecutionFailure> {
+        self.check_transit(&goal)?;
+        let motion = MinimumJerkMotion::new(
+            self.world.arm().q,
+            goal,
+            self.world.arm().limits(),
+            TRANSIT_SCALE,
+        );
+        let dt = self.dt();
+        let steps = (motion.duration / dt).ceil() as u64;
+        for k in 1..=steps {
+            self.command(motion.position(k as f64 * dt))?;
+        }
+        Ok(())
+    }
+
+    /// Moves the TCP to `tcp` through free space.
+    pub fn move_to(&mut self, tcp: &Isometry3<f64>) -> Result<(), ExecutionFailure> {
+        let q = self.ik(tcp)?;
+        self.move_joints(q)
+    }
+
+    /// Back to the scene's home configuration.
+    pub fn go_home(&mut self) -> Result<(), ExecutionFailure> {
+        self.move_joints(self.world.scene().robot.home)
+    }
+
+    /// The TCP along the straight line (position lerp, orientation slerp) from where it is
+    /// to `target`, timed by `profile`.
+    pub fn line(
+        &mut self,
+        target: &Isometry3<f64>,
+        profile: &LineProfile,
+    ) -> Result<(), ExecutionFailure> {
+        let start = self.world.tcp_pose();
+        let base_inv = self.world.scene().robot.base.inverse();
+        let dt = self.dt();
+        let limits = self.world.arm().limits().clone();
+        for k in 1..=profile.cycles(dt) {
+            let s = profile.progress(k as f64 * dt);
+            let p = start.translation.vector.lerp(&target.translation.vector, s);
+            let r = start.rotation.slerp(&target.rotation, s);
+            let want = base_inv * Isometry3::from_parts(Translation3::from(p), r);
+            let mut q = self.world.arm().q;
+            for _ in 0..3 {
+                let now = self.world.panda().tcp_pose(&q);
+                let dp = want.translation.vector - now.translation.vector;
+                let dr = (want.rotation * now.rotation.inverse()).scaled_axis();
+                let err = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+                let j = self.world.panda().jacobian(&q);
+                let jjt = j * j.transpose() + Matrix6::identity() * 1e-6;
+                let Some(inv) = jjt.try_inverse() else {
+                    return Err("singular Jacobian on the line".into());
+                };
+                let dq = j.transpose() * inv * err;
+                for (qi, d) in q.iter_mut().zip(dq.iter()) {
+                    *qi += d;
+                }
+            }
+            if let Some((joint, value)) = limits.first_violation(&q) {
+                return Err(format!(
+                    "line leaves joint {} range at {value:.3} rad (TCP target {})",
+                    joint + 1,
+                    target.translation.vector
+                ));
+            }
+            self.command(q)?;
+        }
+        Ok(())
+    }
+
+    /// A straight TCP line by `offset` (world frame), orientation kept, in `duration` s.
+    pub fn shift(&mut self, offset: Vector3<f64>, speed: f64, ramp: f64) -> Result<(), String> {
+        let now = self.world.tcp_pose();
+        let target = Isometry3::from_parts(
+            Translation3::from(now.translation.vector + offset),
+            now.rotation,
+        );
+        self.line(&target, &LineProfile::new(&[(offset.norm(), speed)], ramp))
+    }
+
+    /// Opens or closes the fingers to `width` without grasping, waiting until they get there.
+    pub fn move_fingers(&mut self, width: f64) -> Result<(), ExecutionFailure> {
+        self.world
+            .command_gripper(GripperCommand::Move {
+                width,
+                speed: FINGER_SPEED,
+            })
+            .map_err(|e| e.to_string())?;
+        let cycles = (FINGER_TIMEOUT / self.dt()) as u64;
+        for _ in 0..cycles {
+            if (self.world.gripper_width() - width).abs() < 1e-6 {
+                return Ok(());
+            }
+            self.step()?;
+        }
+        Err(format!(
+            "fingers stuck at {:.4} m on their way to {width} m",
+            self.world.gripper_width()
+        ))
+    }
+
+    /// Closes on what is between the fingers; succeeds once `body` is held.
+    pub fn grasp(&mut self, body: &str) -> Result<(), ExecutionFailure> {
+        self.world
+            .command_gripper(GripperCommand::Grasp {
+                width: 0.0,
+                speed: FINGER_SPEED,
+                force: 20.0,
+            })
+            .map_err(|e| e.to_string())?;
+        let cycles = (FINGER_TIMEOUT / self.dt()) as u64;
+        for _ in 0..cycles {
+            self.step()?;
+            match self.world.grasp_outcome() {
+                Some(GraspOutcome::Holding { body: held, .. }) if held == body => return Ok(()),
+                Some(GraspOutcome::Closing) | None => {}
+                other => return Err(format!("grasp of `{body}` failed: {other:?}")),
+            }
+        }
+        Err(format!(
+            "grasp of `{body}` did not close in {FINGER_TIMEOUT} s"
+        ))
+    }
+}

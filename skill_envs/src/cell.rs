@@ -1,0 +1,322 @@
+//! One skill execution, in either mode: the effector's straight-line motion, settling, and
+//! the poses and render shapes of what the effector moved.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use robot_model::LinkId;
+use scenario::SceneInstance;
+use sim_backend::depth_camera::RenderShape;
+
+use crate::arm_cell::{ArmCell, ExecutionFailure};
+use crate::env::{EnvError, ExecutionMode};
+use crate::line_profile::LineProfile;
+use crate::tabletop_cell::TabletopCell;
+
+/// How fast the effector moves along a line.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EffectorSpeed {
+    /// Cruise speed along the line, m/s.
+    pub linear: f64,
+    /// Cruise yaw rate, rad/s.
+    pub yaw: f64,
+    /// Duration of each speed ramp, s.
+    pub ramp: f64,
+}
+
+impl EffectorSpeed {
+    /// Refuses a speed, yaw rate or ramp that is not finite and positive.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        for (field, v) in [
+            ("speed.linear", self.linear),
+            ("speed.yaw", self.yaw),
+            ("speed.ramp", self.ramp),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(EnvError::Config {
+                    field,
+                    value: v.to_string(),
+                    reason: "must be finite and > 0".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Settling after a motion: the skill's bodies slower than these for `quiet_cycles` in a
+/// row, or `max_time` elapsed.
+const SETTLE_LINEAR: f64 = 2e-3;
+const SETTLE_ANGULAR: f64 = 2e-2;
+const SETTLE_QUIET_CYCLES: u32 = 20;
+
+/// Height of the bar above its resting place while the hand slides it ([`ExecutionMode::Arm`]):
+/// dragged along the table it would twist in the fingers.
+const SLIDE_LIFT: f64 = 0.003;
+/// The fingertips' distance below the TCP (finger pads of `sim_backend`: centre 0.028 m and
+/// half length 0.025 m on fingers 0.0584 m down the hand; TCP at 0.1034 m).
+const FINGERTIP_BELOW_TCP: f64 = 0.008;
+/// Straight lift after a slide or push, m: the joint-space transit home that follows dips
+/// below the straight line it replaces.
+const RETREAT: f64 = 0.2;
+/// Opening before a grasp, m.
+const OPEN_WIDTH: f64 = 0.08;
+
+/// The TCP pointing straight down, its closing axis turned by `yaw`.
+fn top_down(position: Vector3<f64>, yaw: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(position),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    )
+}
+
+/// Yaw of a pose's x axis in the table plane.
+pub(crate) fn yaw_of(pose: &Isometry3<f64>) -> f64 {
+    let x = pose.rotation * Vector3::x();
+    x.y.atan2(x.x)
+}
+
+pub(crate) enum Cell {
+    Kinematic(Box<TabletopCell>),
+    Arm(Box<ArmCell>),
+}
+
+impl Cell {
+    pub fn new(
+        scene: &SceneInstance,
+        mode: ExecutionMode,
+        kinematic_dt: f64,
+    ) -> Result<Self, EnvError> {
+        Ok(match mode {
+            ExecutionMode::Kinematic => Cell::Kinematic(Box::new(TabletopCell::new(
+                scene,
+                kinematic_dt,
+                sim_backend::SimConfig::default().solver_iterations,
+            ))),
+            ExecutionMode::Arm => Cell::Arm(Box::new(ArmCell::new(scene)?)),
+        })
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        match self {
+            Cell::Kinematic(c) => c.time(),
+            Cell::Arm(a) => a.world.time(),
+        }
+    }
+
+    pub fn body_pose(&self, name: &str) -> Isometry3<f64> {
+        match self {
+            Cell::Kinematic(c) => c.body_pose(name),
+            Cell::Arm(a) => a.world.body_pose(name).ok(),
+        }
+        .unwrap_or_else(|| panic!("body `{name}` checked at reset"))
+    }
+
+    /// Slides the tool from where it is to `target` (its pose on the table; z and tilt are
+    /// the tool's own) in a straight line at constant speed, the yaw turned uniformly.
+    pub fn slide_tool(
+        &mut self,
+        scene: &SceneInstance,
+        tool: &str,
+        target_xy: [f64; 2],
+        target_yaw: f64,
+        speed: &EffectorSpeed,
+    ) -> Result<(), ExecutionFailure> {
+        let start = self.body_pose(tool);
+        let target = Isometry3::from_parts(
+            Translation3::new(target_xy[0], target_xy[1], start.translation.z),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), target_yaw),
+        );
+        let distance = (target.translation.vector - start.translation.vector).norm();
+        let turn = start.rotation.angle_to(&target.rotation);
+        let profile = LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp);
+        match self {
+            Cell::Kinematic(cell) => {
+                cell.set_held(tool, true);
+                let dt = cell.dt();
+                for k in 1..=profile.cycles(dt) {
+                    let s = profile.progress(k as f64 * dt);
+                    let pose = Isometry3::from_parts(
+                        Translation3::from(
+                            start.translation.vector.lerp(&target.translation.vector, s),
+                        ),
+                        start.rotation.slerp(&target.rotation, s),
+                    );
+                    cell.set_kinematic_target(tool, &pose);
+                    cell.step();
+                }
+                cell.set_held(tool, false);
+                Ok(())
+            }
+            Cell::Arm(arm) => {
+                let shape = scene
+                    .object(tool)
+                    .map(|o| o.shape)
+                    .ok_or_else(|| format!("no tool `{tool}` in the scene"))?;
+                let tcp = arm.world.tcp_pose();
+                let grasp = manipulation::grasp::grasps(
+                    &shape,
+                    &manipulation::grasp::HandGeometry::default(),
+                )
+                .into_iter()
+                .filter(|g| g.kind == manipulation::values::GraspKind::Top)
+                // Grasp where the hand (0.2 m wide along its closing axis, and lower than
+                // a cup's top) keeps farthest from the other objects, then nearest the
+                // wrist's current yaw.
+                .map(|g| {
+                    let at = g.tcp_pose(&start).translation.vector.xy();
+                    let clearance = scene
+                        .objects
+                        .iter()
+                        .filter(|o| o.name != tool)
+                        .map(|o| {
+                            let p = arm.world.body_pose(&o.name).map_or(o.pose, |p| p);
+                            (p.translation.vector.xy() - at).norm()
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    let turn = g.tcp_pose(&start).rotation.angle_to(&tcp.rotation);
+                    (g, (clearance * 100.0).round(), turn)
+                })
+                .min_by(|a, b| b.1.total_cmp(&a.1).then(a.2.total_cmp(&b.2)))
+                .map(|(g, _, _)| g)
+                .ok_or_else(|| format!("`{tool}` has no top grasp"))?;
+                let approach = grasp.approach;
+                let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
+                arm.move_fingers(OPEN_WIDTH).map_err(phase("opening"))?;
+                arm.move_to(&grasp.pregrasp_pose(&start))
+                    .map_err(phase("transit to the bar"))?;
+                arm.line(
+                    &grasp.tcp_pose(&start),
+                    &LineProfile::new(&[(approach, speed.linear)], speed.ramp),
+                )
+                .map_err(phase("approach"))?;
+                arm.grasp(tool).map_err(phase("grasp"))?;
+                arm.shift(Vector3::z() * SLIDE_LIFT, speed.linear, speed.ramp)
+                    .map_err(phase("lift"))?;
+                let held = arm.world.body_pose(tool).map_err(|e| e.to_string())?;
+                let tool_to_tcp = held.inverse() * arm.world.tcp_pose();
+                let lifted = Translation3::new(0.0, 0.0, held.translation.z - start.translation.z);
+                arm.line(&(lifted * target * tool_to_tcp), &profile)
+                    .map_err(phase("slide"))?;
+                arm.shift(-Vector3::z() * SLIDE_LIFT, speed.linear, speed.ramp)
+                    .map_err(phase("lower"))?;
+                arm.move_fingers(OPEN_WIDTH).map_err(phase("release"))?;
+                arm.shift(Vector3::z() * RETREAT, speed.linear, speed.ramp)
+                    .map_err(phase("retreat"))?;
+                arm.go_home().map_err(phase("transit home"))
+            }
+        }
+    }
+
+    /// Pushes with the closed fingers: their box's centre moves from `start` to `end` in a
+    /// straight line at constant speed (the box's bottom at `start.z - 0.025`).
+    pub fn push(
+        &mut self,
+        start: Point3<f64>,
+        end: Point3<f64>,
+        speed: &EffectorSpeed,
+    ) -> Result<(), ExecutionFailure> {
+        let line = end - start;
+        let yaw = line.y.atan2(line.x);
+        let profile = LineProfile::new(&[(line.norm(), speed.linear)], speed.ramp);
+        match self {
+            Cell::Kinematic(cell) => {
+                let at = |p: Point3<f64>| {
+                    Isometry3::from_parts(
+                        Translation3::from(p.coords),
+                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+                    )
+                };
+                cell.place_pusher(Some(&at(start)));
+                let dt = cell.dt();
+                let name = cell.pusher_name().to_string();
+                for k in 1..=profile.cycles(dt) {
+                    let s = profile.progress(k as f64 * dt);
+                    cell.set_kinematic_target(&name, &at(start + line * s));
+                    cell.step();
+                }
+                cell.place_pusher(None);
+                Ok(())
+            }
+            Cell::Arm(arm) => {
+                let half_height = crate::tabletop_cell::PUSHER_HALF_EXTENTS[2];
+                let tcp_z = -half_height + FINGERTIP_BELOW_TCP;
+                // The closed fingers are square (as the kinematic pusher): of the four yaws
+                // that present the same face to the push, take the one nearest the wrist's
+                // yaw at home, so that the transit stays a small turn of the arm.
+                let scene = arm.world.scene();
+                let home =
+                    yaw_of(&(scene.robot.base * arm.world.panda().tcp_pose(&scene.robot.home)));
+                let hand_yaw = home + ((yaw - home + PI / 4.0).rem_euclid(PI / 2.0) - PI / 4.0);
+                let approach = 0.1;
+                let tcp_start = top_down(start.coords + Vector3::z() * tcp_z, hand_yaw);
+                let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
+                arm.move_fingers(0.0).map_err(phase("closing"))?;
+                arm.move_to(&(Translation3::new(0.0, 0.0, approach) * tcp_start))
+                    .map_err(phase("transit to the push"))?;
+                arm.line(
+                    &tcp_start,
+                    &LineProfile::new(&[(approach, speed.linear)], speed.ramp),
+                )
+                .map_err(phase("descent"))?;
+                arm.line(&(Translation3::from(line) * tcp_start), &profile)
+                    .map_err(phase("push"))?;
+                arm.shift(Vector3::z() * RETREAT, speed.linear, speed.ramp)
+                    .map_err(phase("retreat"))?;
+                arm.go_home().map_err(phase("transit home"))
+            }
+        }
+    }
+
+    /// Runs the physics until `bodies` have come to rest, or for `max_time` seconds.
+    pub fn settle(&mut self, bodies: &[&str], max_time: f64) {
+        let mut quiet = 0;
+        let start = self.time();
+        while self.time() - start < max_time && quiet < SETTLE_QUIET_CYCLES {
+            let still = match self {
+                Cell::Kinematic(cell) => {
+                    cell.step();
+                    let (v, w) = cell.max_speeds();
+                    v < SETTLE_LINEAR && w < SETTLE_ANGULAR
+                }
+                Cell::Arm(arm) => {
+                    arm.world.step();
+                    bodies.iter().all(|b| {
+                        arm.world
+                            .body_velocity(b)
+                            .is_ok_and(|v| v.norm() < SETTLE_LINEAR)
+                    })
+                }
+            };
+            quiet = if still { quiet + 1 } else { 0 };
+        }
+    }
+
+    /// The floor, tables and objects as render primitives (no robot, no pusher: the
+    /// observing camera looks down from above them).
+    pub fn render_shapes(&self) -> Vec<RenderShape> {
+        match self {
+            Cell::Kinematic(c) => c.render_shapes(),
+            Cell::Arm(a) => a
+                .world
+                .render_shapes()
+                .into_iter()
+                .filter(|s| {
+                    a.world
+                        .label_name(s.label)
+                        .is_some_and(|n| !LinkId::ALL.iter().any(|l| l.urdf_name() == n))
+                })
+                .collect(),
+        }
+    }
+
+    /// Name of the body a render label stands for.
+    pub fn label_name(&self, label: u16) -> Option<&str> {
+        match self {
+            Cell::Kinematic(c) => c.label_name(label),
+            Cell::Arm(a) => a.world.label_name(label),
+        }
+    }
+}

@@ -1,0 +1,120 @@
+//! The environment interface the learners and the data generator use.
+
+use nalgebra::Isometry3;
+use serde::{Deserialize, Serialize};
+
+use crate::space::BoxSpace;
+
+/// How the manipulator that slides or pushes is simulated. The objects and tables are
+/// always rapier bodies; only the effector differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExecutionMode {
+    /// The effector is one kinematic rapier body moved along the straight line at constant
+    /// speed: the held bar (Retrieve) or the closed fingers' box (EdgePush). No arm, no IK.
+    /// For training: tens of times faster than [`ExecutionMode::Arm`].
+    #[default]
+    Kinematic,
+    /// The whole Panda in `sim_backend::SimWorld`: the arm follows the same straight line
+    /// through differential IK at 1 kHz under the Franka's joint-limit reflexes, grasps the
+    /// bar with the simulated hand (a real grasp, not an attachment by fiat) and goes home
+    /// between actions. For evaluating policies trained kinematically.
+    Arm,
+}
+
+/// The state a skill leaves behind: what the dataset generator records as the effect
+/// state `x̂_g` (poses straight from the simulator, never set by hand).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EffectState {
+    /// World pose of the manipulated object (the cup of Retrieve, the plate of EdgePush).
+    pub object: Isometry3<f64>,
+    /// World pose of the tool (the bar of Retrieve); `None` for EdgePush.
+    pub tool: Option<Isometry3<f64>>,
+    /// The sub-goal `x_g` of the episode: the object's goal position in the table plane.
+    pub goal: Option<[f64; 2]>,
+}
+
+/// What one step reports besides the observation and reward.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepInfo {
+    /// The skill's effect was achieved (Retrieve: the object within the goal tolerance;
+    /// EdgePush: an edge grasp is collision free, and the goal reached if one is set).
+    pub success: bool,
+    /// The object or the tool left the table (fell below its top).
+    pub off_table: bool,
+    /// Why the arm could not carry out the action ([`ExecutionMode::Arm`] only: an
+    /// unreachable pose, a reflex, a failed grasp). The episode is truncated.
+    pub execution_failure: Option<String>,
+    /// Steps taken in this episode, this one included.
+    pub episode_step: u32,
+    /// Simulated time of this step's motion and settling, s.
+    pub sim_time: f64,
+    /// The state after this step.
+    pub effect: EffectState,
+}
+
+/// One transition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Step {
+    /// Flat observation after the action (see [`Env::observation_space`]).
+    pub observation: Vec<f32>,
+    /// The reward of this transition.
+    pub reward: f32,
+    /// The episode ended in the MDP: success or failure.
+    pub terminated: bool,
+    /// The episode was cut: step limit reached, or the arm failed to execute.
+    pub truncated: bool,
+    /// Success, failure causes and the effect state.
+    pub info: StepInfo,
+}
+
+/// Why an environment refused a call.
+#[derive(Debug, thiserror::Error)]
+#[allow(missing_docs)] // The messages say what each variant and field is.
+pub enum EnvError {
+    #[error("action has {got} elements, the action space has {expected}")]
+    ActionLength { expected: usize, got: usize },
+    #[error("action element {index} = {value} is outside [{low}, {high}] or not finite")]
+    ActionOutOfBounds {
+        index: usize,
+        value: f32,
+        low: f32,
+        high: f32,
+    },
+    #[error("step called before reset, or after the episode ended")]
+    NotRunning,
+    #[error("configuration field `{field}` = {value}: {reason}")]
+    Config {
+        field: &'static str,
+        value: String,
+        reason: String,
+    },
+    #[error("scenario `{scenario}`: {message}")]
+    Scene { scenario: String, message: String },
+    #[error(transparent)]
+    Scenario(#[from] scenario::ScenarioError),
+    #[error("simulator: {0}")]
+    Sim(#[from] sim_backend::SimError),
+    #[error("vectorised environments disagree: {0}")]
+    Mismatch(String),
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
+}
+
+/// A skill environment with Gymnasium's contract, over flat `f32` vectors.
+///
+/// `reset(seed)` draws a whole episode (scene from the scenario's randomisation ranges,
+/// sub-goal, sensor noise) from `seed` alone: the same seed gives a bit-identical
+/// trajectory for the same actions, on any thread.
+pub trait Env: Send {
+    /// Shape and bounds of the observation (flat, row-major).
+    fn observation_space(&self) -> &BoxSpace;
+    /// Shape and bounds of the action; actions outside them are refused.
+    fn action_space(&self) -> &BoxSpace;
+    /// Starts an episode drawn from `seed`; returns its first observation.
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError>;
+    /// Carries out one action of the running episode.
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+    /// The current state, as the effect state of the dataset; `None` before a reset.
+    fn effect_state(&self) -> Option<EffectState>;
+}

@@ -1,0 +1,223 @@
+//! EdgePush: the graspable criterion on constructed overhangs, pushes that reach it or
+//! drop the plate, and the labelled depth observation.
+
+mod support;
+
+use nalgebra::{Isometry3, Point3};
+use skill_envs::depth_observation::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE};
+use skill_envs::{
+    BoxObstacle, EdgeGraspCheck, EdgePushConfig, EdgePushEnv, Env, ExecutionMode, LabelSource,
+    TopDownDepth,
+};
+use support::*;
+
+fn env(labels: LabelSource) -> EdgePushEnv {
+    EdgePushEnv::new(
+        scenario("edge-push"),
+        EdgePushConfig {
+            labels,
+            ..EdgePushConfig::default()
+        },
+    )
+    .unwrap()
+}
+
+fn plate_scene(y: f64) -> scenario::SceneInstance {
+    let mut scene = scenario("edge-push").nominal();
+    place(&mut scene, "plate", 0.6, y, 0.0);
+    scene
+}
+
+fn pose_of(scene: &scenario::SceneInstance) -> Isometry3<f64> {
+    scene.object("plate").unwrap().pose
+}
+
+#[test]
+fn a_plate_half_over_the_edge_is_graspable_and_one_in_the_middle_is_not() {
+    let env = env(LabelSource::GroundTruth);
+    // The low table's +y side is at y = 0.25; the plate has radius 0.08.
+    let half_over = plate_scene(0.25);
+    assert!(
+        env.graspable(&half_over, &pose_of(&half_over), None)
+            .unwrap()
+    );
+    let middle = plate_scene(0.0);
+    assert!(!env.graspable(&middle, &pose_of(&middle), None).unwrap());
+    let flush = plate_scene(0.17);
+    assert!(!env.graspable(&flush, &pose_of(&flush), None).unwrap());
+    // Only grasps from beyond the edge are free, and a pusher standing there blocks some.
+    let check = EdgeGraspCheck::new(&half_over.objects[0].shape, &robot_model::Panda::new());
+    assert_eq!(check.len(), 16);
+    let tables: Vec<BoxObstacle> = half_over.tables.iter().map(BoxObstacle::table).collect();
+    let free = check.free_grasps(&pose_of(&half_over), &tables);
+    assert!(!free.is_empty());
+    for &k in &free {
+        let approach = check.grasps()[k].object_to_tcp.translation.vector;
+        assert!(
+            approach.y > 0.0,
+            "grasp {k} from {approach} is over the table"
+        );
+    }
+    let mut with_pusher = tables.clone();
+    with_pusher.push(BoxObstacle {
+        pose: Isometry3::translation(0.6, 0.25 + 0.1, 0.15 + 0.03),
+        half_extents: nalgebra::Vector3::from(skill_envs::PUSHER_HALF_EXTENTS),
+    });
+    let left = check.free_grasps(&pose_of(&half_over), &with_pusher);
+    assert!(left.len() < free.len(), "{left:?} vs {free:?}");
+    let pusher = Point3::new(0.6, 0.35, 0.18);
+    assert_eq!(
+        env.graspable(&half_over, &pose_of(&half_over), Some(pusher))
+            .unwrap(),
+        !left.is_empty()
+    );
+    // Box plates too.
+    let mut boxed = scenario("edge-push").nominal();
+    boxed.objects[0].shape = scenario::Shape::Cuboid {
+        half_extents: nalgebra::Vector3::new(0.08, 0.08, 0.015),
+    };
+    place(&mut boxed, "plate", 0.6, 0.25, 0.0);
+    assert!(env.graspable(&boxed, &pose_of(&boxed), None).unwrap());
+    place(&mut boxed, "plate", 0.6, 0.0, 0.0);
+    assert!(!env.graspable(&boxed, &pose_of(&boxed), None).unwrap());
+}
+
+#[test]
+fn pushing_the_plate_off_the_table_is_penalised() {
+    let mut env = env(LabelSource::GroundTruth);
+    env.reset_to(plate_scene(0.17), None, 1).unwrap();
+    // From the -y side (angle 3 pi / 2), straight at the centre, the full 0.2 m.
+    let step = env.step(&[0.75, 0.5, 1.0]).unwrap();
+    assert!(
+        step.info.off_table,
+        "plate at {}",
+        step.info.effect.object.translation.vector
+    );
+    assert_eq!(step.reward, -5.0);
+    assert!(step.terminated && !step.info.success);
+}
+
+#[test]
+fn pushing_the_plate_over_the_edge_far_enough_makes_it_graspable() {
+    push_to_graspable(ExecutionMode::Kinematic);
+}
+
+#[test]
+fn the_arm_pushes_the_plate_with_its_closed_fingers_too() {
+    push_to_graspable(ExecutionMode::Arm);
+}
+
+fn push_to_graspable(mode: ExecutionMode) {
+    let mut env = EdgePushEnv::new(
+        scenario("edge-push"),
+        EdgePushConfig {
+            mode,
+            ..EdgePushConfig::default()
+        },
+    )
+    .unwrap();
+    let first = env.reset_to(plate_scene(0.1), None, 1).unwrap();
+    // A short push first: still on the table, not graspable, -5.
+    let step = env.step(&[0.75, 0.5, 0.5]).unwrap();
+    let y = step.info.effect.object.translation.y;
+    assert!(
+        step.info.execution_failure.is_none(),
+        "{:?}",
+        step.info.execution_failure
+    );
+    assert!(
+        !step.info.success && !step.terminated && !step.truncated,
+        "plate at y = {y}"
+    );
+    assert_eq!(step.reward, -5.0);
+    assert!(y > 0.1 + 0.02, "the plate moved: y = {y}");
+    assert_ne!(first, step.observation, "the image shows the move");
+    // Then until about 6 cm overhang.
+    let push = ((0.24 - y) + 0.15 - 0.08 - 0.01) / 0.2;
+    let step = env.step(&[0.75, 0.5, push as f32]).unwrap();
+    let p = step.info.effect.object.translation.vector;
+    assert!(
+        step.info.execution_failure.is_none(),
+        "{:?}",
+        step.info.execution_failure
+    );
+    assert!(step.info.success, "plate at {p}");
+    assert!(!step.info.off_table);
+    assert_eq!(step.reward, 10.0);
+    assert!(step.terminated);
+}
+
+#[test]
+fn initial_states_are_never_graspable_and_observations_are_label_images() {
+    let mut env = env(LabelSource::GroundTruth);
+    assert_eq!(
+        env.observation_space().shape,
+        vec![TopDownDepth::HEIGHT, TopDownDepth::WIDTH]
+    );
+    assert_eq!(env.observation_space().len(), 64 * 48);
+    assert_eq!(env.action_space().shape, vec![3]);
+    for seed in 0..10 {
+        let obs = env.reset(seed).unwrap();
+        assert!(env.observation_space().contains(&obs));
+        assert!(obs.iter().all(|&l| l == 0.0 || l == 1.0 || l == 2.0));
+        // The camera is centred on the object.
+        assert_eq!(obs[24 * 64 + 32], 2.0, "seed {seed}");
+        let scene = env.scene().unwrap().clone();
+        let pose = env.effect_state().unwrap().object;
+        assert!(!env.graspable(&scene, &pose, None).unwrap());
+    }
+    // A start that is graspable already is refused.
+    let err = env.reset_to(plate_scene(0.25), None, 0).unwrap_err();
+    assert!(err.to_string().contains("graspable"), "{err}");
+}
+
+#[test]
+fn depth_labels_match_the_bodies_seen() {
+    let mut env = env(LabelSource::Depth);
+    // Near the +y edge: the top of the image (rows of +y) sees past the edge.
+    env.reset_to(plate_scene(0.16), None, 3).unwrap();
+    let (labels, frame) = env.label_frame().unwrap();
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    assert_eq!((w, h), (128, 96));
+    let scene = env.scene().unwrap();
+    let truth = |l: u16| match frame_name(&env, l).as_deref() {
+        Some("plate") => LABEL_OBJECT,
+        Some("low_table") => LABEL_TABLE,
+        _ => LABEL_BEYOND_EDGE,
+    };
+    let agree = labels
+        .iter()
+        .zip(&frame.labels)
+        .filter(|(a, b)| **a == truth(**b))
+        .count();
+    assert!(
+        agree as f64 >= 0.97 * (w * h) as f64,
+        "{agree} of {}",
+        w * h
+    );
+    assert_eq!(labels[(h / 2) * w + w / 2], LABEL_OBJECT);
+    assert_eq!(labels[w / 2], LABEL_BEYOND_EDGE, "top row is past the edge");
+    assert_eq!(
+        labels[(h - 1) * w + w / 2],
+        LABEL_TABLE,
+        "bottom row is table"
+    );
+    let _ = scene;
+    // The downsampled observation keeps the layout.
+    let obs = TopDownDepth::downsample(&labels, w, h);
+    assert_eq!(obs.len(), 64 * 48);
+    assert_eq!(obs[32], 0.0);
+    assert_eq!(obs[47 * 64 + 32], 1.0);
+}
+
+fn frame_name(env: &EdgePushEnv, label: u16) -> Option<String> {
+    // Label k + 1 is body k: the floor, then the tables and the objects in scene order.
+    let scene = env.scene()?;
+    let names: Vec<String> = std::iter::once(sim_backend::FLOOR.to_string())
+        .chain(scene.tables.iter().map(|t| t.name.clone()))
+        .chain(scene.objects.iter().map(|o| o.name.clone()))
+        .collect();
+    (label as usize)
+        .checked_sub(1)
+        .and_then(|i| names.get(i).cloned())
+}
