@@ -320,7 +320,9 @@ fn spawn_heartbeat(
                     }
                     Ok(None) => {}
                     Err(e) => {
-                        tracing::error!("heartbeat subscriber failed: {e}; the watchdog will stop the arm");
+                        tracing::error!(
+                            "heartbeat subscriber failed: {e}; the watchdog will stop the arm"
+                        );
                         return;
                     }
                 }

@@ -8,12 +8,12 @@
 use core::fmt::Debug;
 use core::time::Duration;
 
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
