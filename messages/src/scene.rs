@@ -45,6 +45,10 @@ pub enum ShapeClass {
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 pub struct ObjectEstimate {
+    /// Track identity from perception's tracker: the same physical object keeps its id from
+    /// frame to frame while it stays in view (or is hidden only briefly); ids are never
+    /// reused within one perception process. 0 means "not tracked".
+    pub id: u32,
     pub shape: ShapeClass,
     hull_len: u32,
     /// Object frame in the robot base frame.
@@ -60,6 +64,7 @@ pub struct ObjectEstimate {
 impl Default for ObjectEstimate {
     fn default() -> Self {
         Self {
+            id: 0,
             shape: ShapeClass::Unknown,
             hull_len: 0,
             pose: Pose::IDENTITY,
@@ -174,6 +179,7 @@ mod tests {
         let mut scene = SceneEstimate::default();
         for i in 0..SCENE_MAX_OBJECTS {
             let mut o = ObjectEstimate {
+                id: i as u32 + 1,
                 confidence: i as f64 / 16.0,
                 ..Default::default()
             };
@@ -185,6 +191,8 @@ mod tests {
         assert_eq!(err.requested, 17);
         assert_eq!(scene.objects().len(), 16);
         assert_eq!(scene.objects()[3].hull()[1], [0.1, 0.0]);
+        assert_eq!(scene.objects()[3].id, 4);
+        assert_eq!(ObjectEstimate::default().id, 0);
         let too_many = vec![[0.0; 2]; 65];
         assert!(ObjectEstimate::default().set_hull(&too_many).is_err());
     }

@@ -1,6 +1,10 @@
 //! Scores perception against the simulator's ground truth over randomised frames of every
 //! scenario: `cargo run --release -p perception --example evaluate -- --frames 200`.
 //!
+//! Build it with `--profile bench` (or `--release`) for the time per frame it prints: the CPU
+//! time of the one thread that runs the pipeline (no threads are spawned anywhere in it), which
+//! other load on the machine does not inflate, and the wall time beside it.
+//!
 //! Options: `--frames N` per scenario (default 200), `--seed S`, `--scenario NAME` (only
 //! that one), `--dropout P`, `--with-robot`, `--debug-png DIR` (writes a debug image of every
 //! frame there).
@@ -78,6 +82,22 @@ struct Stats {
     frames_without_plane: usize,
     plane_height: Vec<f64>,
     plane_angle: Vec<f64>,
+    /// Per frame: CPU time of the calling thread in `process`, ms.
+    cpu_ms: Vec<f64>,
+    /// Per frame: wall-clock time of `process`, ms.
+    wall_ms: Vec<f64>,
+}
+
+/// CPU time consumed by the calling thread, s: unlike wall time, it does not count the time
+/// other processes on a shared machine hold the core.
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the thread CPU clock exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -152,6 +172,12 @@ fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
         stats.expected += 1;
         let Some((k, _)) = best else {
             stats.missed += 1;
+            if std::env::var_os("EVAL_VERBOSE").is_some() {
+                eprintln!(
+                    "  missed {} at {:?}",
+                    o.name, o.pose.translation.vector.data
+                );
+            }
             continue;
         };
         stats.found += 1;
@@ -235,6 +261,14 @@ fn score(frame: &SimFrame, est: &SceneEstimate, stats: &mut Stats) {
 
 fn print_stats(name: &str, frames: usize, s: &Stats) {
     let mm = |v: &[f64], q: f64| percentile(v, q) * 1000.0;
+    let timing = format!(
+        "  time per frame, one thread: CPU median {:.2} ms  p95 {:.2} ms  max {:.2} ms;  wall median {:.2} ms  p95 {:.2} ms",
+        percentile(&s.cpu_ms, 0.5),
+        percentile(&s.cpu_ms, 0.95),
+        percentile(&s.cpu_ms, 1.0),
+        percentile(&s.wall_ms, 0.5),
+        percentile(&s.wall_ms, 0.95),
+    );
     println!("== {name}: {frames} frames");
     println!(
         "  objects fully in view {}  found {}  missed {}  phantom {}  wrong class {}",
@@ -275,6 +309,7 @@ fn print_stats(name: &str, frames: usize, s: &Stats) {
         percentile(&s.plane_angle, 0.95),
         s.frames_without_plane
     );
+    println!("{timing}");
 }
 
 fn main() {
@@ -306,7 +341,11 @@ fn main() {
                 options.dropout,
             );
             let view = frame.view(1_000, f as u64);
-            match perception.process(&view, 1_000) {
+            let (cpu0, wall0) = (thread_cpu_s(), std::time::Instant::now());
+            let result = perception.process(&view, 1_000);
+            stats.cpu_ms.push((thread_cpu_s() - cpu0) * 1e3);
+            stats.wall_ms.push(wall0.elapsed().as_secs_f64() * 1e3);
+            match result {
                 Ok(est) => {
                     if std::env::var_os("EVAL_VERBOSE").is_some() {
                         eprintln!("-- {name} frame {f}");
@@ -349,6 +388,8 @@ fn main() {
         total.edge_angle.extend(stats.edge_angle);
         total.plane_height.extend(stats.plane_height);
         total.plane_angle.extend(stats.plane_angle);
+        total.cpu_ms.extend(stats.cpu_ms);
+        total.wall_ms.extend(stats.wall_ms);
     }
     print_stats("all scenarios", options.frames, &total);
 }

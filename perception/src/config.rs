@@ -5,9 +5,15 @@ use crate::error::PerceptionError;
 
 /// All parameters of [`crate::Perception`]. The defaults suit the in-hand D435 at 0.3 to 0.7 m
 /// above a table.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Deserialises from a table of any subset of its fields (the rest keep their defaults;
+/// unknown keys are refused). `max_frame_age_ns` is not read from files: how old a frame may be
+/// is the running process's decision (`orl-perception --max-frame-age-ms`).
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PerceptionConfig {
     /// Frames older than this (capture time to `now`) are refused, ns.
+    #[serde(skip)]
     pub max_frame_age_ns: u64,
     /// Frames up to this far in the future of `now` are accepted (clock jitter), ns.
     pub future_tolerance_ns: u64,
@@ -58,8 +64,17 @@ pub struct PerceptionConfig {
     /// Narrowest footprint of an object (full width), m: thinner clusters are walls seen
     /// edge-on (the side of a neighbouring table), not objects on this one.
     pub object_min_width: f64,
+    /// Least share of an object's footprint its top face must cover, 0 to 1: less is a
+    /// surface seen from the side (a wall), not something resting on the table.
+    pub object_min_top_coverage: f64,
     /// Clusters fitted worse than this confidence are dropped, 0 to 1.
     pub object_min_confidence: f64,
+    /// A cluster whose footprint strays further than this from its best primitive (RMS, m)
+    /// is examined for touching objects.
+    pub split_min_residual: f64,
+    /// Touching objects are told apart where each one's footprint rises this much (distance
+    /// to the footprint's outline) above the neck between them, m.
+    pub split_min_persistence: f64,
     /// Cell of the clustering grid: points in touching cells belong to one object, m.
     pub cluster_cell: f64,
     /// Fewest pixels of an object.
@@ -96,7 +111,10 @@ impl Default for PerceptionConfig {
             object_max_height: 0.2,
             object_max_extent: 0.45,
             object_min_width: 0.01,
+            object_min_top_coverage: 0.4,
             object_min_confidence: 0.05,
+            split_min_residual: 0.0015,
+            split_min_persistence: 0.006,
             cluster_cell: 0.01,
             cluster_min_points: 150,
             border_margin_px: 2,
@@ -132,6 +150,8 @@ impl PerceptionConfig {
             ("object_max_extent", self.object_max_extent),
             ("object_min_width", self.object_min_width),
             ("cluster_cell", self.cluster_cell),
+            ("split_min_residual", self.split_min_residual),
+            ("split_min_persistence", self.split_min_persistence),
         ];
         for (field, v) in lengths {
             if !(v.is_finite() && v > 0.0) {
@@ -151,6 +171,13 @@ impl PerceptionConfig {
                 "plane_max_tilt",
                 self.plane_max_tilt,
                 "must lie in (0, pi/2) rad",
+            );
+        }
+        if !(0.0..=1.0).contains(&self.object_min_top_coverage) {
+            return bad(
+                "object_min_top_coverage",
+                self.object_min_top_coverage,
+                "must lie in [0, 1]",
             );
         }
         if !(0.0..=1.0).contains(&self.object_min_confidence) {

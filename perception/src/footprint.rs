@@ -72,7 +72,6 @@ pub fn convex_hull_2d_binned(points: &[Point2<f64>], bin: f64) -> Vec<Point2<f64
 }
 
 /// Area of a counter-clockwise polygon.
-#[cfg(test)]
 pub fn polygon_area(poly: &[Point2<f64>]) -> f64 {
     let n = poly.len();
     (0..n)

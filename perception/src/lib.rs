@@ -5,9 +5,12 @@
 //! The frame becomes a base-frame point cloud; a voxel grid of it gives the table plane by
 //! seeded RANSAC and a least-squares refit; the plane's inliers give the table outline and,
 //! where the table really ends (not where the view or an occluder cuts it), its straight
-//! edges. Points above the plane are clustered into objects, each fitted with a convex hull,
-//! a box or cylinder with pose and size, and a confidence; a tracker keeps their ids across
-//! frames. Everything is deterministic in the frame and the configuration.
+//! edges, each then re-measured to the pixel in the image. Points above the plane are
+//! clustered into objects (a cluster no single primitive explains is split where its
+//! footprint has necks: touching objects), each fitted with a convex hull, a box or cylinder
+//! with pose and size, and a confidence; a cluster that shows no top face is a wall seen from
+//! the side, not an object. A tracker keeps object ids across frames. Everything is
+//! deterministic in the frame and the configuration.
 //!
 //! This crate must never depend on the simulator, the planner or IPC transport: it reads a
 //! borrowed depth image and writes plain data (or a `messages::SceneEstimate`), so the
@@ -16,8 +19,10 @@
 mod config;
 mod debug_image;
 mod depth_view;
+mod edge_refine;
 mod error;
 mod footprint;
+mod footprint_split;
 mod object_clusters;
 mod object_fit;
 mod pipeline;

@@ -84,17 +84,21 @@ pub(crate) fn euclidean_clusters(all: &[Point3<f64>], members: &[u32], cell: f64
             }
         }
     }
-    let mut root_cluster: VoxelMap<usize> = VoxelMap::default();
+    // Per cell: the index of its cluster (roots are cell indices, so a table, not a map).
     let mut clusters: Vec<Vec<u32>> = Vec::new();
-    let roots: Vec<u32> = (0..coords.len() as u32).map(|c| sets.find(c)).collect();
+    let mut cluster_of_root = vec![u32::MAX; coords.len()];
+    let cell_cluster: Vec<u32> = (0..coords.len() as u32)
+        .map(|c| {
+            let root = sets.find(c) as usize;
+            if cluster_of_root[root] == u32::MAX {
+                cluster_of_root[root] = clusters.len() as u32;
+                clusters.push(Vec::new());
+            }
+            cluster_of_root[root]
+        })
+        .collect();
     for (&i, &c) in members.iter().zip(&point_cell) {
-        let root = u64::from(roots[c as usize]);
-        let next = clusters.len();
-        let k = *root_cluster.entry(root).or_insert(next);
-        if k == next {
-            clusters.push(Vec::new());
-        }
-        clusters[k].push(i);
+        clusters[cell_cluster[c as usize] as usize].push(i);
     }
     clusters.sort_by_key(|c| std::cmp::Reverse(c.len()));
     clusters
@@ -118,5 +122,6 @@ mod tests {
         assert_eq!(clusters.len(), 2);
         assert_eq!(clusters[0].len(), 100);
         assert_eq!(clusters[1].len(), 100);
+        assert!(euclidean_clusters(&pts, &[], 0.01).is_empty());
     }
 }

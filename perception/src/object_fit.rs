@@ -10,7 +10,7 @@ use parry3d::transformation::try_convex_hull;
 use crate::config::PerceptionConfig;
 use crate::footprint::{
     Circle, Rectangle, convex_hull_2d_binned, decimate_polygon, fit_circle, min_area_rectangle,
-    rms, sample_perimeter,
+    polygon_area, rms, sample_perimeter,
 };
 use crate::point_cloud::PointCloud;
 use crate::scene_estimate::{ObjectEstimate, ShapeClass};
@@ -22,6 +22,9 @@ const OUTLINE_SPACING: f64 = 0.002;
 const HULL_BIN: f64 = 0.0005;
 /// Points above the highest percentile minus this are the object's top face, m.
 const TOP_BAND: f64 = 0.004;
+/// Cell of the grid on which the top face's area is measured, m (at least 1.5 pixel
+/// footprints, so that the pixel lattice leaves no empty cells on a face).
+const TOP_CELL: f64 = 0.002;
 /// Most points the 3-D hull is computed from.
 const HULL_INPUT_POINTS: usize = 3000;
 
@@ -34,6 +37,7 @@ pub(crate) enum Rejection {
     TooTall(f64),
     TooWide(f64),
     TooThin(f64),
+    NoTopFace(f64),
     PoorFit(f64),
     Degenerate,
 }
@@ -67,17 +71,28 @@ pub(crate) fn fit_object(
     if p99 > config.object_max_height {
         return Err(Rejection::TooTall(p99));
     }
-    let mut top: Vec<f32> = hs
-        .iter()
-        .copied()
-        .filter(|&z| f64::from(z) > p99 - TOP_BAND)
-        .collect();
+    let top_floor = (p99 - TOP_BAND) as f32;
+    let mut top: Vec<f32> = hs.iter().copied().filter(|&z| z > top_floor).collect();
     let mid = top.len() / 2;
     let height = f64::from(*top.select_nth_unstable_by(mid, f32::total_cmp).1);
 
     let hull = convex_hull_2d_binned(&flat, HULL_BIN);
     if hull.len() < 3 {
         return Err(Rejection::Degenerate);
+    }
+    // The camera looks down on whatever rests on the table, so an object shows its top face
+    // over most of its footprint. A surface seen from the side (a neighbouring table's wall or
+    // corner standing at this table's edge, cut off by the image border below the height
+    // limit) has only a line of points at its highest level.
+    let top_points = cluster
+        .iter()
+        .zip(&flat)
+        .filter(|&(&i, _)| heights[i as usize] > top_floor)
+        .map(|(_, q)| *q);
+    let coverage = area_covered(top_points, &hull, TOP_CELL.max(1.5 * pixel_footprint))
+        / polygon_area(&hull).max(1e-9);
+    if coverage < config.object_min_top_coverage {
+        return Err(Rejection::NoTopFace(coverage));
     }
     let outline = sample_perimeter(&hull, OUTLINE_SPACING);
     let rect = min_area_rectangle(&hull).ok_or(Rejection::Degenerate)?;
@@ -174,6 +189,29 @@ pub(crate) fn fit_object(
         truncated,
         nearest_edge: None,
     })
+}
+
+/// Area of the `cell`-sized grid cells that hold at least one of `points`, m^2; `hull` bounds
+/// the points (a bitmap over its box costs less than hashing every point).
+fn area_covered(points: impl Iterator<Item = Point2<f64>>, hull: &[Point2<f64>], cell: f64) -> f64 {
+    let (mut lo, mut hi) = (hull[0], hull[0]);
+    for q in hull {
+        lo = lo.inf(q);
+        hi = hi.sup(q);
+    }
+    let inv = 1.0 / cell;
+    let nx = ((hi.x - lo.x) * inv) as usize + 1;
+    let ny = ((hi.y - lo.y) * inv) as usize + 1;
+    let mut occupied = vec![false; nx * ny];
+    let mut count = 0usize;
+    for q in points {
+        let ix = (((q.x - lo.x) * inv) as usize).min(nx - 1);
+        let iy = (((q.y - lo.y) * inv) as usize).min(ny - 1);
+        let slot = &mut occupied[iy * nx + ix];
+        count += usize::from(!*slot);
+        *slot = true;
+    }
+    count as f64 * cell * cell
 }
 
 fn wrap_half_turn(mut a: f64) -> f64 {

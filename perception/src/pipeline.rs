@@ -6,11 +6,13 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::config::PerceptionConfig;
 use crate::depth_view::DepthView;
+use crate::edge_refine::refine_edge;
 use crate::error::PerceptionError;
+use crate::footprint_split::split_at_necks;
 use crate::object_clusters::euclidean_clusters;
-use crate::object_fit::fit_object;
+use crate::object_fit::{Rejection, fit_object};
 use crate::point_cloud::{PointCloud, VoxelCloud};
-use crate::scene_estimate::{SceneEstimate, TableEdge, TablePlane};
+use crate::scene_estimate::{ObjectEstimate, SceneEstimate, TableEdge, TablePlane};
 use crate::table_edges::{PlaneFrame, TableOutline, fit_edge_lines};
 use crate::table_plane::{Plane, fit_table_plane};
 
@@ -120,7 +122,14 @@ impl Perception {
         self.above.extend(0..self.cloud.len() as u32);
 
         self.outline.build(&self.table_points, &frame, view, cfg);
-        let lines = fit_edge_lines(&self.outline.edge_points, self.outline.cell, cfg, &mut rng);
+        let mut lines = fit_edge_lines(&self.outline.edge_points, self.outline.cell, cfg, &mut rng);
+        if let Some(centre) = self.outline.table_centre() {
+            for line in &mut lines {
+                if let Some(refined) = refine_edge(line, &centre, &plane, &frame, view, cfg) {
+                    *line = refined;
+                }
+            }
+        }
         let edges: Vec<TableEdge> = lines
             .iter()
             .map(|l| TableEdge {
@@ -132,35 +141,29 @@ impl Perception {
             .collect();
 
         let clusters = euclidean_clusters(&self.cloud.points, &self.above, cfg.cluster_cell);
+        let fitter = ClusterFitter {
+            cloud: &self.cloud,
+            heights: &self.heights,
+            frame: &frame,
+            image_size: (view.width, view.height),
+            fx,
+            config: cfg,
+        };
         let mut objects = Vec::new();
         for cluster in clusters
             .iter()
             .take_while(|c| c.len() >= cfg.cluster_min_points)
         {
-            let mean_depth = cluster
+            fitter.fit_or_split(cluster, MAX_SPLIT_DEPTH, &mut objects);
+        }
+        for object in &mut objects {
+            let centre: Point3<f64> = object.pose.translation.vector.into();
+            let base = centre - plane.normal * object.half_extents.z;
+            object.nearest_edge = edges
                 .iter()
-                .map(|&i| f64::from(self.cloud.depths[i as usize]))
-                .sum::<f64>()
-                / cluster.len() as f64;
-            let fitted = fit_object(
-                &self.cloud,
-                &self.heights,
-                cluster,
-                &frame,
-                (view.width, view.height),
-                mean_depth / fx,
-                cfg,
-            );
-            if let Ok(mut object) = fitted {
-                let centre: Point3<f64> = object.pose.translation.vector.into();
-                let base = centre - plane.normal * object.half_extents.z;
-                object.nearest_edge = edges
-                    .iter()
-                    .enumerate()
-                    .map(|(k, e)| (k, e.distance_to(&base)))
-                    .min_by(|a, b| a.1.total_cmp(&b.1));
-                objects.push(object);
-            }
+                .enumerate()
+                .map(|(k, e)| (k, e.distance_to(&base)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
         }
 
         Ok(SceneEstimate {
@@ -189,9 +192,82 @@ impl Perception {
     }
 }
 
+/// Clusters are split at most this many times over (three objects in a row need two).
+const MAX_SPLIT_DEPTH: u32 = 2;
+
+/// Fits clusters of one frame, splitting those that hold several touching objects.
+struct ClusterFitter<'a> {
+    cloud: &'a PointCloud,
+    heights: &'a [f32],
+    frame: &'a PlaneFrame,
+    image_size: (u32, u32),
+    fx: f64,
+    config: &'a PerceptionConfig,
+}
+
+impl ClusterFitter<'_> {
+    /// Fits `cluster` as one object; when no primitive explains it (a poor fit, or too wide
+    /// for one object) and its footprint has necks, fits each part instead.
+    fn fit_or_split(&self, cluster: &[u32], depth: u32, out: &mut Vec<ObjectEstimate>) {
+        let cfg = self.config;
+        let mean_depth = cluster
+            .iter()
+            .map(|&i| f64::from(self.cloud.depths[i as usize]))
+            .sum::<f64>()
+            / cluster.len() as f64;
+        let pixel_footprint = mean_depth / self.fx;
+        let fitted = fit_object(
+            self.cloud,
+            self.heights,
+            cluster,
+            self.frame,
+            self.image_size,
+            pixel_footprint,
+            cfg,
+        );
+        let explained = match &fitted {
+            Ok(o) => o.fit_residual <= cfg.split_min_residual,
+            Err(Rejection::PoorFit(_) | Rejection::TooWide(_)) => false,
+            // Walls, tall things and slivers are not made of touching objects.
+            Err(_) => true,
+        };
+        if !explained && depth > 0 {
+            let flat: Vec<Point2<f64>> = cluster
+                .iter()
+                .map(|&i| self.frame.in_plane(&self.cloud.points[i as usize]))
+                .collect();
+            let parts = split_at_necks(
+                &flat,
+                SPLIT_CELL.max(2.0 * pixel_footprint),
+                cfg.split_min_persistence,
+                0.5 * cfg.object_min_width,
+            );
+            if parts.len() > 1 {
+                for part in parts {
+                    if part.len() >= cfg.cluster_min_points {
+                        let points: Vec<u32> = part.iter().map(|&k| cluster[k as usize]).collect();
+                        self.fit_or_split(&points, depth - 1, out);
+                    }
+                }
+                return;
+            }
+        }
+        if let Ok(object) = fitted {
+            out.push(object);
+        }
+    }
+}
+
+/// Height band above `object_max_height` kept in the cloud, m.
+const TALL_BAND: f64 = 0.02;
+
+/// Grid cell of the neck analysis, m (coarsened to two pixel footprints far away).
+const SPLIT_CELL: f64 = 0.003;
+
 /// One pass over the pixels once the plane is known: table inliers go (every
 /// `outline_pixel_stride`-th row and column) into `table_points` as plane coordinates, points
-/// above the noise-aware object threshold into `above` with their heights.
+/// above the noise-aware object threshold (and below the height limit plus a band) into
+/// `above` with their heights.
 fn classify_pixels(
     view: &DepthView,
     plane: &Plane,
@@ -219,6 +295,10 @@ fn classify_pixels(
     let (nu, nv, n1) = (n.dot(&r0) / k.fx, n.dot(&r1) / k.fy, n.dot(&r2));
     let col: Vec<Vector3<f64>> = (0..w).map(|u| r0 * ((u as f64 - k.cx) / k.fx)).collect();
     let col_sampled: Vec<bool> = (0..w).map(|u| u % stride == 0).collect();
+    // Points well above the tallest object (a higher table's top, the arm) are never part of
+    // one; a band above the limit is kept so that whatever reaches into it is still refused
+    // as too tall as a whole.
+    let too_tall = cfg.object_max_height + TALL_BAND;
     for (v, row) in view.data.chunks_exact(w).enumerate() {
         let row_sampled = v % stride == 0;
         let row_slope = n1 + nv * (v as f64 - k.cy);
@@ -236,7 +316,7 @@ fn classify_pixels(
                     let p = Point3::from(t + (row_ray + col[u]) * z);
                     table_points.push(frame.in_plane(&p));
                 }
-            } else if h > cfg.object_min_height.max(noise) {
+            } else if h > cfg.object_min_height.max(noise) && h < too_tall {
                 above.points.push(Point3::from(t + (row_ray + col[u]) * z));
                 above.pixels.push([u as u16, v as u16]);
                 above.depths.push(z as f32);

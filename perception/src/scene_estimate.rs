@@ -65,7 +65,7 @@ impl From<ShapeClass> for messages::ShapeClass {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObjectEstimate {
     /// Track id from [`crate::ObjectTracker`]; 0 until a tracker has seen it.
-    pub id: u64,
+    pub id: u32,
     pub class: ShapeClass,
     /// Centre of the fitted primitive; its z axis is the table normal and, for a box, its x
     /// axis the longer footprint side.
@@ -149,6 +149,7 @@ impl SceneEstimate {
         });
         for o in objects {
             let mut m = messages::ObjectEstimate::default();
+            m.id = o.id;
             m.shape = o.class.into();
             m.pose = pose_from_isometry(&o.pose);
             m.half_extents = o.half_extents.into();

@@ -138,6 +138,17 @@ impl TableOutline {
         self.classify_border(frame, view, config);
     }
 
+    /// Mean of the table region's cells: on the table side of every edge of a convex top.
+    pub fn table_centre(&self) -> Option<Point2<f64>> {
+        let mut sum = Vector2::zeros();
+        let mut n = 0usize;
+        for (i, _) in self.region.iter().enumerate().filter(|(_, r)| **r) {
+            sum += self.cell_center(i).coords;
+            n += 1;
+        }
+        (n > 0).then(|| Point2::from(sum / n as f64))
+    }
+
     #[inline]
     fn index_of(&self, p: &Point2<f64>) -> usize {
         let ix = ((p.x - self.origin.x) / self.cell) as usize;
@@ -403,7 +414,7 @@ fn remove_indices(points: &mut Vec<Point2<f64>>, mut indices: Vec<usize>) {
 }
 
 /// Total least-squares line: centroid, unit direction, RMS perpendicular distance.
-fn fit_line<'a>(
+pub(crate) fn fit_line<'a>(
     points: impl Iterator<Item = &'a Point2<f64>> + Clone,
 ) -> (Point2<f64>, Vector2<f64>, f64) {
     let n = points.clone().count().max(1) as f64;

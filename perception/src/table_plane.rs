@@ -95,9 +95,12 @@ pub(crate) fn fit_table_plane(
                 continue;
             }
         }
-        // A plane no larger than an object is an object's top (a plate), not a table.
+        // A plane no larger than an object is an object's top (a plate), not a table; unless it
+        // holds most of what the camera sees: close above a table (the hand just placed
+        // something) the visible patch of table is small, while an object's top fills the
+        // view only from a distance no observation pose takes.
         let area = inlier_area(voxels, &thresholds, &fit.plane, config.voxel_size);
-        if area <= 0.5 * config.object_max_extent.powi(2) {
+        if area <= 0.5 * config.object_max_extent.powi(2) && 2 * fit.inliers < n {
             continue;
         }
         // Pixels, not voxels: a far floor has more voxels per pixel than a near table.

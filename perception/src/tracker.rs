@@ -8,7 +8,7 @@ use crate::scene_estimate::{SceneEstimate, ShapeClass};
 /// One object followed over frames.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track {
-    pub id: u64,
+    pub id: u32,
     /// Centre at its last sighting, base frame.
     pub position: Point3<f64>,
     pub class: ShapeClass,
@@ -26,7 +26,7 @@ pub struct ObjectTracker {
     /// Frames a track survives unseen (an object hidden by the arm keeps its id).
     pub max_missed_frames: u32,
     tracks: Vec<Track>,
-    next_id: u64,
+    next_id: u32,
 }
 
 impl ObjectTracker {
@@ -57,7 +57,7 @@ impl ObjectTracker {
         }
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut track_taken = vec![false; self.tracks.len()];
-        let mut object_id = vec![0u64; scene.objects.len()];
+        let mut object_id = vec![0u32; scene.objects.len()];
         for (_, t, o) in pairs {
             if track_taken[t] || object_id[o] != 0 {
                 continue;

@@ -119,7 +119,7 @@ fn table_plane_within_2_mm_and_half_a_degree() {
 }
 
 #[test]
-fn edges_of_a_rotated_table_within_one_degree() {
+fn edges_of_a_rotated_table_within_half_a_degree() {
     let mut seen = 0;
     for seed in [1u64, 2, 3] {
         let world = common::world("edge-push", seed);
@@ -145,7 +145,7 @@ fn edges_of_a_rotated_table_within_one_degree() {
         );
         for e in &est.edges {
             let err = edge_angle_error(&table, &e.direction()).to_degrees();
-            assert!(err < 1.0, "seed {seed}: edge off by {err} deg");
+            assert!(err < 0.5, "seed {seed}: edge off by {err} deg");
             let mid = nalgebra::center(&e.start, &e.end);
             assert!(
                 common::distance_to_table_side(&table, &mid) < 0.01,
@@ -301,7 +301,7 @@ fn tracker_keeps_ids_across_two_nearby_views() {
         }
     }
     assert!(matched >= 2);
-    let mut ids: Vec<u64> = eb.objects.iter().map(|o| o.id).collect();
+    let mut ids: Vec<u32> = eb.objects.iter().map(|o| o.id).collect();
     ids.sort_unstable();
     ids.dedup();
     assert_eq!(ids.len(), eb.objects.len(), "ids are unique");
@@ -420,4 +420,113 @@ fn debug_image_shows_table_edges_and_objects() {
     let reader = decoder.read_info().unwrap();
     assert_eq!(reader.info().width, 848);
     assert_eq!(reader.info().height, 480);
+}
+
+/// Frame `f` of `scenario` in `cargo run --example evaluate` (its default seed 1): the same
+/// scene and the same camera pose, redrawn without building the earlier worlds.
+fn evaluation_frame(name: &str, f: u64) -> SimFrame {
+    let si = SCENARIOS.iter().position(|s| *s == name).unwrap() as u64;
+    let scenario = scenario::Scenario::load(common::scenario_path(name)).unwrap();
+    let mut rng = common::seeded(1000 + si);
+    let mut pose = None;
+    for k in 0..=f {
+        let scene = scenario.instantiate(100_000 + k).unwrap();
+        pose = Some(common::random_pose_over_objects(&scene, &mut rng));
+    }
+    let world = common::world(name, 100_000 + f);
+    common::render(&world, &pose.unwrap(), 100_000 + f, false, None)
+}
+
+/// Detections with no real object under them.
+fn phantoms(frame: &SimFrame, est: &SceneEstimate) -> usize {
+    est.objects
+        .iter()
+        .filter(|d| {
+            !frame.scene.objects.iter().any(|o| {
+                let gap = (d.pose.translation.vector.xy() - o.pose.translation.vector.xy()).norm();
+                gap < o.shape.footprint_radius() + 0.02
+            })
+        })
+        .count()
+}
+
+#[test]
+fn walls_of_the_neighbouring_table_are_no_objects() {
+    // Serving frames whose view cuts the high table's wall and corner, standing on the low
+    // table's edge, below the height limit: once taken for boxes.
+    for f in [91, 152] {
+        let frame = evaluation_frame("serving", f);
+        let est = perceive(&frame);
+        assert_eq!(phantoms(&frame, &est), 0, "frame {f}");
+        check_objects(&frame, &est, 0.005, 0.006);
+        let no_top_check = PerceptionConfig {
+            object_min_top_coverage: 0.0,
+            ..Default::default()
+        };
+        let est = Perception::new(no_top_check)
+            .unwrap()
+            .process(&frame.view(10, 1), 10)
+            .unwrap();
+        assert_eq!(phantoms(&frame, &est), 1, "frame {f} shows the wall");
+    }
+}
+
+#[test]
+fn touching_cups_are_told_apart() {
+    // Multi-retrieve frames whose two cups are closer than a clustering cell.
+    for f in [15, 19, 167] {
+        let frame = evaluation_frame("multi-retrieve", f);
+        let est = perceive(&frame);
+        let cups: Vec<_> = frame
+            .scene
+            .objects
+            .iter()
+            .filter(|o| o.name.starts_with("cup"))
+            .collect();
+        assert!(
+            cups.iter().all(|c| fully_in_view(&frame, c, 3.0)),
+            "frame {f}"
+        );
+        assert!(check_objects(&frame, &est, 0.005, 0.006) >= 2, "frame {f}");
+        let near_cups = |est: &SceneEstimate| {
+            est.objects
+                .iter()
+                .filter(|d| {
+                    cups.iter().any(|c| {
+                        (d.pose.translation.vector.xy() - c.pose.translation.vector.xy()).norm()
+                            < 0.05
+                    })
+                })
+                .count()
+        };
+        assert_eq!(near_cups(&est), 2, "frame {f}");
+        let no_split = PerceptionConfig {
+            split_min_residual: 1.0,
+            ..Default::default()
+        };
+        let merged = Perception::new(no_split)
+            .unwrap()
+            .process(&frame.view(10, 1), 10)
+            .unwrap();
+        assert_eq!(
+            near_cups(&merged),
+            1,
+            "frame {f}: one cluster without the split"
+        );
+    }
+}
+
+#[test]
+fn short_table_edges_within_half_a_degree() {
+    // The frames whose 5 to 7 cm edges were 1.9 to 2.3 degrees off when fitted on the outline
+    // grid alone.
+    for (name, f) in [("edge-push", 130), ("retrieve", 160), ("pick-place", 105)] {
+        let frame = evaluation_frame(name, f);
+        let est = perceive(&frame);
+        assert!(!est.edges.is_empty(), "{name} frame {f}");
+        for e in &est.edges {
+            let err = edge_angle_error(frame.low_table(), &e.direction()).to_degrees();
+            assert!(err < 0.5, "{name} frame {f}: edge off by {err} deg");
+        }
+    }
 }

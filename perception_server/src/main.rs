@@ -1,0 +1,123 @@
+//! orl-perception: depth frames in, scene estimates out, until SIGINT or SIGTERM.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use clap::Parser;
+use perception_server::{ConfigFile, Overrides, PerceptionServer, ServerConfig};
+use tracing::{error, info};
+
+/// Table plane, edges and objects from the in-hand depth camera, published for the planner
+/// and the executive.
+#[derive(Debug, Parser)]
+#[command(name = "orl-perception", version)]
+struct Cli {
+    /// iceoryx2 service prefix; every process of one run uses the same.
+    #[arg(long, env = "ORL_NAMESPACE", default_value = "")]
+    namespace: String,
+    /// Frames captured longer ago than this are refused (logged, never used). Default: the
+    /// config file's `max_frame_age_ms`, else 100.
+    #[arg(long)]
+    max_frame_age_ms: Option<u64>,
+    /// TOML file with `max_frame_age_ms`, `[pipeline]` (any perception::PerceptionConfig
+    /// field) and `[tracker]` (`max_match_distance`, `max_missed_frames`).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Seconds between throughput log lines.
+    #[arg(long, default_value_t = 5.0)]
+    report_interval_s: f64,
+    /// Lock-step simulation (orl-sim --lockstep): frames carry simulated time, so their age
+    /// is measured against the newest ROBOT_STATE time instead of the monotonic clock.
+    #[arg(long)]
+    lockstep: bool,
+    /// Rewrite this PNG with the debug image of a processed frame once per report interval.
+    #[arg(long)]
+    debug_png: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        // Colour codes only for a person watching; logs captured to files stay plain.
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+    // iceoryx2's own notes (e.g. about the nodes it cleans up) are noise; errors still show.
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    let cli = Cli::parse();
+    let config = match resolve_config(&cli) {
+        Ok(c) => c,
+        Err(e) => {
+            error!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    match serve(config) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            error!("{e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn resolve_config(cli: &Cli) -> Result<ServerConfig, String> {
+    if !(cli.report_interval_s.is_finite() && cli.report_interval_s > 0.0) {
+        return Err(format!(
+            "--report-interval-s {} must be a positive number of seconds",
+            cli.report_interval_s
+        ));
+    }
+    let (file, source) = match &cli.config {
+        Some(path) => (
+            ConfigFile::load(path).map_err(|e| e.to_string())?,
+            path.display().to_string(),
+        ),
+        None => (ConfigFile::default(), "command line".to_owned()),
+    };
+    let overrides = Overrides {
+        namespace: cli.namespace.clone(),
+        max_frame_age_ms: cli.max_frame_age_ms,
+        report_interval: Some(Duration::from_secs_f64(cli.report_interval_s)),
+        debug_png: cli.debug_png.clone(),
+        lockstep: cli.lockstep,
+    };
+    ServerConfig::resolve(file, &source, overrides).map_err(|e| e.to_string())
+}
+
+fn serve(config: ServerConfig) -> Result<(), String> {
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .map_err(|e| format!("installing the SIGINT/SIGTERM handler: {e}"))?;
+    }
+    let max_age_ms = config.pipeline.max_frame_age_ns / 1_000_000;
+    let lockstep = config.lockstep;
+    let mut server =
+        PerceptionServer::new(config).map_err(|e| format!("starting orl-perception: {e}"))?;
+    let (frames, estimates) = server.services();
+    info!(
+        frames,
+        estimates,
+        max_frame_age_ms = max_age_ms,
+        lockstep,
+        "orl-perception ready"
+    );
+    let summary = server.run(&stop).map_err(|e| format!("serving: {e}"))?;
+    info!(
+        published = summary.published,
+        skipped = summary.skipped,
+        stale = summary.stale,
+        failed = summary.failed,
+        "orl-perception stopped"
+    );
+    Ok(())
+}
