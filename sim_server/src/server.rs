@@ -5,9 +5,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use drivers::sim_client::protocol::{
-    ArmReflex, ReflexLimit, SIM_REQUEST, SIM_STATUS, STATUS_PERIOD_STEPS, SimRequest,
-    SimRequestKind, SimStatus,
-    SIM_JOINT_COMMAND, SIM_ROBOT_STATE,
+    ArmReflex, ReflexLimit, SIM_JOINT_COMMAND, SIM_REQUEST, SIM_ROBOT_STATE, SIM_STATUS,
+    STATUS_PERIOD_STEPS, SimRequest, SimRequestKind, SimStatus,
 };
 use messages::clock::monotonic_ns;
 use messages::{
@@ -30,6 +29,9 @@ const PERIOD_NS: u64 = 1_000_000;
 /// speed that trips the reflex). Five ticks: the deadline of `orl/sim/joint_command`. The wait
 /// keeps a client on a non-real-time host from tripping the reflex by a few late samples.
 pub const LATE_COMMAND_TICKS: u32 = 5;
+
+/// Real time: most ticks stepped at shut-down to bring a still-moving arm to rest.
+const SETTLE_TICKS: u32 = 2000;
 
 /// Lock-step: an idle server repeats the state of its current step (same sequence) this
 /// often, so that a client connecting late receives it (iceoryx2 hands a late subscriber the
@@ -437,6 +439,15 @@ impl SimServer {
             self.run_lockstep(stop)?;
         } else {
             self.run_real_time(stop)?;
+            // The world does not vanish under a moving arm: stopped mid-motion (its commander
+            // died and the launcher is shutting the run down), it holds the arm as a Panda that
+            // lost its controller and steps until the arm is at rest, so the last state every
+            // client sees is the arm at rest, not frozen in motion.
+            let mut settle = 0;
+            while self.world.arm().dq.iter().any(|v| *v != 0.0) && settle < SETTLE_TICKS {
+                self.step(None)?;
+                settle += 1;
+            }
         }
         let mut summary = std::mem::take(&mut self.summary);
         if let Some(depth) = self.depth.as_mut() {
