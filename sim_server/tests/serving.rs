@@ -209,7 +209,8 @@ fn a_killed_server_is_reported_silent_and_a_restart_needs_no_cleanup() {
     let waited = t.elapsed();
     assert!(err.to_string().contains("orl-sim silent"), "{err}");
     assert!(
-        err.to_string().contains(&format!("{ns}/orl/sim/robot_state")),
+        err.to_string()
+            .contains(&format!("{ns}/orl/sim/robot_state")),
         "{err}"
     );
     assert!(
