@@ -209,12 +209,9 @@ impl StateRecorder {
                         }
                     };
                     while !stop.load(Ordering::Relaxed) {
-                        let first = match states.wait_for_sample(Duration::from_millis(50)) {
-                            Ok(first) => first,
-                            // A signal's wake-up, not a failure (see the capture loop).
-                            Err(e) if e.to_string().contains("InterruptSignal") => continue,
-                            Err(e) => return Err(e.to_string()),
-                        };
+                        let first = states
+                            .wait_for_sample(Duration::from_millis(50))
+                            .map_err(|e| e.to_string())?;
                         let Some(first) = first else { continue };
                         let mut h = history.lock().map_err(|e| e.to_string())?;
                         h.push(*first.payload());
@@ -492,9 +489,6 @@ fn capture<C: CaptureDevice>(
                 }
                 continue;
             }
-            // A signal (SIGTERM among them, before its handler has set `stop`) interrupts
-            // the driver's iceoryx2 wait; that is a wake-up, not a camera failure.
-            Err(CameraError::Backend(reason)) if reason.contains("InterruptSignal") => continue,
             Err(e) => return Err(e.into()),
         }
         let frame = sample.payload_mut();

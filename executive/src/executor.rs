@@ -28,7 +28,7 @@ use robot_model::limits::{DOF, JointLimits};
 
 use crate::brake::{Brake, brake_envelopes};
 use crate::plan::PreparedPlan;
-use crate::realtime::sleep_until_ns;
+use messages::clock::sleep_until_ns;
 
 /// Control period, ns.
 pub const PERIOD_NS: u64 = 1_000_000;

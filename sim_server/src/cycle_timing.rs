@@ -1,28 +1,5 @@
-//! The real-time loop's clock: sleeping to absolute deadlines (so errors do not accumulate as
-//! they would with relative sleeps) and a histogram of the measured cycle periods.
-
-/// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (the clock of `messages::clock`).
-pub fn sleep_until_ns(deadline_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-    };
-    loop {
-        // SAFETY: `ts` is a valid timespec; with TIMER_ABSTIME the remainder is not written.
-        let rc = unsafe {
-            libc::clock_nanosleep(
-                libc::CLOCK_MONOTONIC,
-                libc::TIMER_ABSTIME,
-                &ts,
-                core::ptr::null_mut(),
-            )
-        };
-        // A signal interrupts the sleep; the absolute deadline makes resuming exact.
-        if rc != libc::EINTR {
-            return;
-        }
-    }
-}
+//! The real-time loop's clock: a histogram of the measured cycle periods (the loop sleeps to
+//! absolute deadlines with `messages::clock::sleep_until_ns`).
 
 /// Periods are binned by the microsecond up to this many microseconds; longer ones count as
 /// overflow (with their maximum kept).
@@ -88,6 +65,7 @@ impl PeriodHistogram {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use messages::clock::sleep_until_ns;
 
     #[test]
     fn percentiles_follow_the_recorded_periods() {

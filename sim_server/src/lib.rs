@@ -16,7 +16,7 @@ mod gripper_task;
 mod robot_state;
 mod server;
 
-pub use cycle_timing::{PeriodHistogram, sleep_until_ns};
+pub use cycle_timing::PeriodHistogram;
 pub use depth_stream::{DepthStream, RenderJob};
 pub use error::ServerError;
 pub use gripper_task::GripperTask;
