@@ -15,11 +15,12 @@ use messages::{
 use scenario::Scenario;
 use sim_backend::{ArmCommand, ArmFault, LimitKind, SimConfig, SimWorld};
 
-use crate::cycle_timing::{PeriodHistogram, sleep_until_ns};
+use crate::cycle_timing::PeriodHistogram;
 use crate::depth_stream::{DepthStream, RenderJob};
 use crate::error::ServerError;
 use crate::gripper_task::GripperTask;
 use crate::robot_state::{arm_command, fill_robot_state, gripper_command, pose_message};
+use messages::clock::sleep_until_ns;
 
 /// The control period, ns.
 const PERIOD_NS: u64 = 1_000_000;
@@ -30,7 +31,7 @@ const PERIOD_NS: u64 = 1_000_000;
 /// keeps a client on a non-real-time host from tripping the reflex by a few late samples.
 pub const LATE_COMMAND_TICKS: u32 = 5;
 
-/// Real time: most ticks stepped at shut-down to bring a still-moving arm to rest.
+/// Real time: most ticks stepped after a stop request to let a still-moving arm come to rest.
 const SETTLE_TICKS: u32 = 2000;
 
 /// Lock-step: an idle server repeats the state of its current step (same sequence) this
@@ -439,15 +440,6 @@ impl SimServer {
             self.run_lockstep(stop)?;
         } else {
             self.run_real_time(stop)?;
-            // The world does not vanish under a moving arm: stopped mid-motion (its commander
-            // died and the launcher is shutting the run down), it holds the arm as a Panda that
-            // lost its controller and steps until the arm is at rest, so the last state every
-            // client sees is the arm at rest, not frozen in motion.
-            let mut settle = 0;
-            while self.world.arm().dq.iter().any(|v| *v != 0.0) && settle < SETTLE_TICKS {
-                self.step(None)?;
-                settle += 1;
-            }
         }
         let mut summary = std::mem::take(&mut self.summary);
         if let Some(depth) = self.depth.as_mut() {
@@ -477,7 +469,19 @@ impl SimServer {
     fn run_real_time(&mut self, stop: &AtomicBool) -> Result<(), ServerError> {
         let mut deadline = monotonic_ns() + PERIOD_NS;
         let mut last_wake: Option<u64> = None;
-        while !stop.load(Ordering::Relaxed) {
+        let mut settle_left = SETTLE_TICKS;
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                // The world does not vanish under a moving arm: told to stop mid-motion it
+                // steps on, on the commands of an executive that is braking, and holds the
+                // arm as a Panda that lost its controller once they stop, until the arm is at
+                // rest; the last state every client sees is the arm at rest.
+                let moving = self.world.arm().dq.iter().any(|v| *v != 0.0);
+                if !moving || settle_left == 0 {
+                    break;
+                }
+                settle_left -= 1;
+            }
             self.handle_requests()?;
             // Commands are trajectory samples: one per tick, in order (a client clocked by
             // the states sends one per tick; after a late cycle it may queue one more).
