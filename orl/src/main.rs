@@ -3,6 +3,7 @@
 mod plan_command;
 mod run_command;
 mod sim_command;
+mod train_command;
 
 use clap::{Parser, Subcommand};
 
@@ -29,6 +30,9 @@ enum Command {
     /// and execute the scenario's goal, and check it against perception's final estimate.
     /// Exits 0 when the goal was reached, 1 with the reason otherwise.
     Run(run_command::RunArgs),
+    /// Train a skill and write its bundle: SAC, ONNX export, evaluation, sub-goal data, the
+    /// state discriminator, its heatmap, the optimism check and a report.
+    Train(train_command::TrainArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +47,7 @@ fn main() -> std::process::ExitCode {
         Command::Sim(args) => sim_command::run(args),
         Command::Plan(args) => plan_command::run(args),
         Command::Run(args) => run_command::run(args),
+        Command::Train(args) => train_command::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

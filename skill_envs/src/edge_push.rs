@@ -33,6 +33,7 @@ use serde::{Deserialize, Serialize};
 use crate::cell::{Cell, EffectorSpeed};
 use crate::depth_observation::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE, TopDownDepth};
 use crate::edge_grasp::{BoxObstacle, EdgeGraspCheck};
+use crate::edge_push_expert as expert;
 use crate::env::{EffectState, Env, EnvError, ExecutionMode, Step, StepInfo};
 use crate::space::BoxSpace;
 use crate::tabletop_cell::PUSHER_HALF_EXTENTS;
@@ -365,6 +366,15 @@ impl EdgePushEnv {
         obs
     }
 
+    /// Distance of the push start from the centre of an object of footprint radius
+    /// `footprint`: `push_radius`, or farther for the fingers to start clear of it.
+    pub fn start_radius(&self, footprint: f64) -> f64 {
+        let half_diagonal = Vector2::new(PUSHER_HALF_EXTENTS[0], PUSHER_HALF_EXTENTS[1]).norm();
+        self.config
+            .push_radius
+            .max(footprint + half_diagonal + START_CLEARANCE)
+    }
+
     /// The push an action asks for on an object at `object` with footprint radius
     /// `footprint`: start and end of the pusher box's centre in the table plane.
     pub fn push_line(
@@ -375,11 +385,7 @@ impl EdgePushEnv {
     ) -> (Vector2<f64>, Vector2<f64>) {
         let a = |i: usize| f64::from(action[i]);
         let angle = TAU * a(0);
-        let half_diagonal = Vector2::new(PUSHER_HALF_EXTENTS[0], PUSHER_HALF_EXTENTS[1]).norm();
-        let radius = self
-            .config
-            .push_radius
-            .max(footprint + half_diagonal + START_CLEARANCE);
+        let radius = self.start_radius(footprint);
         let centre = object.translation.vector.xy();
         let start = centre + radius * Vector2::new(angle.cos(), angle.sin());
         let heading = angle + PI + PI * (a(1) - 0.5);
@@ -510,5 +516,35 @@ impl Env for EdgePushEnv {
             tool: None,
             goal: e.goal,
         })
+    }
+
+    /// [`crate::edge_push_expert`]'s push from the privileged state: the object's pose and
+    /// shape, its table, and the grasp check against every table and the pusher where the
+    /// push would end. A goal, if set, is not pursued (the released skill has none).
+    fn demonstration(&self) -> Option<Vec<f32>> {
+        let e = self.episode.as_ref().filter(|e| !e.done)?;
+        let shape = e.scene.object(&self.config.object)?.shape;
+        let table = self.table(&e.scene).ok()?;
+        let pose = e.cell.body_pose(&self.config.object);
+        // The pusher is turned to its heading: x along the push, y across it.
+        let (pusher_half, pusher_width) = (PUSHER_HALF_EXTENTS[0], PUSHER_HALF_EXTENTS[1]);
+        let pusher_z = table.top_z() + PUSH_GAP + PUSHER_HALF_EXTENTS[2];
+        let plan = expert::plan_push(&pose, table, |n, s| {
+            let moved = expert::shifted(&pose, n * s);
+            let contact = moved.translation.vector.xy()
+                - n * (expert::contact_distance(&shape, &moved, n, pusher_width) + pusher_half);
+            let pusher = Point3::new(contact.x, contact.y, pusher_z);
+            e.grasps
+                .first_free(&moved, &Self::obstacles(&e.scene, Some(pusher)))
+                .is_some()
+        });
+        let action = expert::push_action(
+            &plan,
+            self.start_radius(shape.footprint_radius()),
+            expert::contact_distance(&shape, &pose, plan.direction, pusher_width),
+            pusher_half,
+            self.config.max_push,
+        );
+        Some(action.to_vec())
     }
 }

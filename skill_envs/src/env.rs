@@ -1,5 +1,7 @@
 //! The environment interface the learners and the data generator use.
 
+use std::ops::Range;
+
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
@@ -117,4 +119,97 @@ pub trait Env: Send {
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
     /// The current state, as the effect state of the dataset; `None` before a reset.
     fn effect_state(&self) -> Option<EffectState>;
+    /// Where a goal-conditioned environment keeps its goal in the observation, for
+    /// hindsight relabelling; `None` (the default) for an environment without one.
+    fn goal_layout(&self) -> Option<GoalLayout> {
+        None
+    }
+    /// A scripted expert's action for the running episode (in the action space), for
+    /// seeding a learner's replay buffer; `None` (the default) where there is none.
+    fn demonstration(&self) -> Option<Vec<f32>> {
+        None
+    }
+}
+
+/// A goal-conditioned observation: the goal and the quantity compared with it lie in
+/// fixed elements, and the reward is a function of their distance (plus failures that no
+/// goal undoes). Learners use it to relabel a transition with a goal that was achieved
+/// later in the episode (hindsight experience replay, Andrychowicz et al. 2017).
+#[derive(Debug, Clone)]
+pub struct GoalLayout {
+    /// Elements of the observation holding the goal.
+    pub goal: Range<usize>,
+    /// Elements of the observation holding what the goal is compared with (same length).
+    pub achieved: Range<usize>,
+    /// Goal reached when the Euclidean distance is at most this.
+    pub tolerance: f32,
+    /// Reward of a transition that reaches the goal (terminated).
+    pub success_reward: f32,
+    /// Reward of a transition that neither reaches the goal nor fails.
+    pub step_cost: f32,
+    /// Recomputes the observation's elements that derive from the goal (features in the
+    /// goal's frame), after the goal was replaced.
+    pub derive: Option<Derive>,
+}
+
+type DeriveFn = dyn Fn(&mut [f32]) + Send + Sync;
+
+/// A function recomputing an observation's goal-derived elements in place.
+#[derive(Clone)]
+pub struct Derive(std::sync::Arc<DeriveFn>);
+
+impl Derive {
+    /// Wraps `f`.
+    pub fn new(f: impl Fn(&mut [f32]) + Send + Sync + 'static) -> Self {
+        Self(std::sync::Arc::new(f))
+    }
+}
+
+impl std::fmt::Debug for Derive {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Derive(..)")
+    }
+}
+
+impl GoalLayout {
+    /// The goal an observation achieves.
+    pub fn achieved_goal<'a>(&self, observation: &'a [f32]) -> &'a [f32] {
+        &observation[self.achieved.clone()]
+    }
+
+    /// `observation` with its goal replaced by `goal`.
+    pub fn with_goal(&self, observation: &[f32], goal: &[f32]) -> Vec<f32> {
+        let mut out = observation.to_vec();
+        out[self.goal.clone()].copy_from_slice(goal);
+        if let Some(derive) = &self.derive {
+            (derive.0)(&mut out);
+        }
+        out
+    }
+
+    /// Reward and termination of a transition ending in `next_observation` had the goal
+    /// been `goal`; `failed` (the object fell) keeps `failed_reward` and terminates whatever
+    /// the goal.
+    pub fn reward(
+        &self,
+        next_observation: &[f32],
+        goal: &[f32],
+        failed: bool,
+        failed_reward: f32,
+    ) -> (f32, bool) {
+        if failed {
+            return (failed_reward, true);
+        }
+        let d2: f32 = self
+            .achieved_goal(next_observation)
+            .iter()
+            .zip(goal)
+            .map(|(a, g)| (a - g) * (a - g))
+            .sum();
+        if d2.sqrt() <= self.tolerance {
+            (self.success_reward, true)
+        } else {
+            (-self.step_cost, false)
+        }
+    }
 }

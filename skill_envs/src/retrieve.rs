@@ -1,14 +1,25 @@
 //! Retrieve: the hand slides the bar across the table to bring an out-of-reach object
 //! (the cup) to a sub-goal near the robot.
 //!
-//! - Observation (8, flat): `[bar_x, bar_y, bar_yaw, obj_x, obj_y, obj_yaw, goal_x, goal_y]`,
-//!   world frame, metres and radians. The policy is goal-conditioned, `pi(x, x_g)`, as in the
+//! - Observation (12, flat): `[bar_x, bar_y, bar_yaw, obj_x, obj_y, obj_yaw, goal_x, goal_y]`,
+//!   world frame, metres and radians, then the same bar in the pull frame ([`PullFrame`]:
+//!   `along`, `lateral`, `yaw` from the pull's direction) and the object's distance from
+//!   the goal: derived, not new information, but the actor fits the slides from them
+//!   where it could not from the world poses alone. The policy is goal-conditioned, `pi(x, x_g)`, as in the
 //!   paper (the released code had no goal in its 5-vector). Yaws are folded into
 //!   `[-pi/2, pi/2]`: the bar and a box cup look the same turned half a turn. Bounds:
 //!   REFERENCE.md's (`x_bar` in `[-0.5, 1.2]`, `x_obj` in `[0, 1.2]`, `y` in `[-1.2, 1.2]`);
 //!   an observation past them (an object on the floor) is clamped.
-//! - Action (3) in `[-1, 1]`: the bar's next pose, `x = 0.5 + 0.2 a0`, `y = 0.4 a1`,
-//!   `yaw = (pi/2) a2`; the bar is grasped, slid there in a straight line at constant speed
+//! - Action (3) in `[-1, 1]`: the bar's next pose in the frame of the pull
+//!   ([`PullFrame`]: origin at the cup, `d` towards the goal, `n` across), mapped affinely
+//!   onto [`RetrieveConfig::along`] and [`RetrieveConfig::lateral`] (default `along = 0.3 +
+//!   0.7 a0`, `lateral = 0.3 a1`), its yaw `relative_yaw a2` from `d`'s; then clamped to
+//!   [`RetrieveConfig::bar_x`] x [`RetrieveConfig::bar_y`], the table. REFERENCE.md's
+//!   released world range `x = 0.5 + 0.2 a0` puts a 0.3 m bar's far end at 0.85 m at most,
+//!   short of getting behind cups drawn up to 1.1 m; and a world-frame action must hit
+//!   centimetre targets that move with the cup, which SAC's actor could not fit here
+//!   (below 10 % success even when cloning a 97 % demonstrator), while in the pull frame
+//!   the same slides are nearly constants. The bar is grasped, slid there in a straight line at constant speed
 //!   with its yaw turned uniformly (the shorter way), released, and the scene settles.
 //! - Reward: `+success_reward` and terminated when the object is within `goal_tolerance` of
 //!   the goal; `-off_table_penalty` and terminated when the object or the bar falls off its
@@ -29,6 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cell::{Cell, EffectorSpeed, yaw_of};
 use crate::env::{EffectState, Env, EnvError, ExecutionMode, Step, StepInfo};
+pub use crate::retrieve_expert::PullFrame;
 use crate::space::BoxSpace;
 
 /// Settings of [`RetrieveEnv`]; the defaults are REFERENCE.md's where it has one.
@@ -54,6 +66,16 @@ pub struct RetrieveConfig {
     pub goal_margin: f64,
     /// `epsilon` of `goal-reached`: largest distance of the object from the goal, m.
     pub goal_tolerance: f64,
+    /// Range of the bar centre's position along the pull that actions span, m.
+    pub along: [f64; 2],
+    /// Range of the bar centre's position across the pull that actions span, m.
+    pub lateral: [f64; 2],
+    /// Largest yaw of the bar from the pull's direction, rad.
+    pub relative_yaw: f64,
+    /// The bar centre's x is kept in this range (world), m.
+    pub bar_x: [f64; 2],
+    /// The bar centre's y is kept in this range (world), m.
+    pub bar_y: [f64; 2],
     /// The bar's motion.
     pub speed: EffectorSpeed,
     /// Longest wait for the scene to come to rest after an action, s.
@@ -76,6 +98,11 @@ impl Default for RetrieveConfig {
             goal_radius: [0.35, 0.6],
             goal_margin: 0.05,
             goal_tolerance: 0.05,
+            along: [-0.4, 1.0],
+            lateral: [-0.3, 0.3],
+            relative_yaw: 2.0,
+            bar_x: [0.3, 1.25],
+            bar_y: [-0.4, 0.4],
             speed: EffectorSpeed {
                 linear: 0.2,
                 yaw: 1.0,
@@ -118,6 +145,8 @@ struct Episode {
 /// The Retrieve environment.
 pub struct RetrieveEnv {
     scenario: Scenario,
+    /// Centre of the object's table in the scenario (the pull frame's side of room).
+    table_centre: nalgebra::Vector2<f64>,
     config: RetrieveConfig,
     observation_space: BoxSpace,
     action_space: BoxSpace,
@@ -152,6 +181,21 @@ impl RetrieveEnv {
                 reason: "must be at least 1".into(),
             });
         }
+        positive("relative_yaw", config.relative_yaw)?;
+        for (field, [lo, hi]) in [
+            ("along", config.along),
+            ("lateral", config.lateral),
+            ("bar_x", config.bar_x),
+            ("bar_y", config.bar_y),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(EnvError::Config {
+                    field,
+                    value: format!("{:?}", [lo, hi]),
+                    reason: "must be [low, high] with low < high".into(),
+                });
+            }
+        }
         config.speed.validate()?;
         let nominal = scenario.nominal();
         for name in [&config.object, &config.tool] {
@@ -173,9 +217,22 @@ impl RetrieveEnv {
             (-half, half),
             (0.0, 1.2),
             (-y, y),
+            (-1.5, 1.5),
+            (-1.5, 1.5),
+            (-half, half),
+            (0.0, 1.5),
         ]);
+        let table_centre = nominal
+            .object(&config.object)
+            .and_then(|o| nominal.table(&o.support))
+            .map(|t| t.pose.translation.vector.xy())
+            .ok_or_else(|| EnvError::Scene {
+                scenario: scenario.name.clone(),
+                message: format!("`{}` stands on no table", config.object),
+            })?;
         Ok(Self {
             scenario,
+            table_centre,
             config,
             observation_space,
             action_space: BoxSpace::uniform(vec![3], -1.0, 1.0),
@@ -198,15 +255,65 @@ impl RetrieveEnv {
         self.episode.as_ref().map(|e| &e.scene)
     }
 
-    /// The bar pose an action asks for: `(x, y)` and yaw.
-    pub fn bar_target(action: &[f32]) -> ([f64; 2], f64) {
+    /// The bar pose (world `(x, y)` and yaw) an action asks for in the running episode.
+    pub fn bar_target(&self, action: &[f32]) -> Result<([f64; 2], f64), EnvError> {
+        let obs = self.observe_running()?;
+        Ok(self.target_of(&PullFrame::of_observation(&obs, self.table_centre), action))
+    }
+
+    fn target_of(&self, frame: &PullFrame, action: &[f32]) -> ([f64; 2], f64) {
         let a = |i: usize| f64::from(action[i]);
-        ([0.5 + 0.2 * a(0), 0.4 * a(1)], FRAC_PI_2 * a(2))
+        let span = |[lo, hi]: [f64; 2], v: f64| lo + (v + 1.0) * 0.5 * (hi - lo);
+        let c = &self.config;
+        let (xy, yaw) = frame.to_world(
+            span(c.along, a(0)),
+            span(c.lateral, a(1)),
+            c.relative_yaw * a(2),
+        );
+        (
+            [
+                xy.x.clamp(c.bar_x[0], c.bar_x[1]),
+                xy.y.clamp(c.bar_y[0], c.bar_y[1]),
+            ],
+            yaw,
+        )
+    }
+
+    /// The action that asks for the bar at `(along, lateral, yaw)` of the running
+    /// episode's pull frame (clamped into the action space).
+    pub fn action_for(&self, along: f64, lateral: f64, yaw: f64) -> Vec<f32> {
+        let unspan =
+            |[lo, hi]: [f64; 2], v: f64| (2.0 * (v - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0);
+        let c = &self.config;
+        vec![
+            unspan(c.along, along) as f32,
+            unspan(c.lateral, lateral) as f32,
+            (yaw / c.relative_yaw).clamp(-1.0, 1.0) as f32,
+        ]
+    }
+
+    /// The running episode's pull frame.
+    pub fn pull_frame(&self) -> Result<PullFrame, EnvError> {
+        Ok(PullFrame::of_observation(
+            &self.observe_running()?,
+            self.table_centre,
+        ))
+    }
+
+    fn observe_running(&self) -> Result<Vec<f32>, EnvError> {
+        if self.episode.is_none() {
+            return Err(EnvError::NotRunning);
+        }
+        Ok(self.observe())
     }
 
     /// Draws a goal for `scene` from `rng`: uniform over the object's table inside the
     /// goal ring.
-    fn draw_goal(&self, scene: &SceneInstance, rng: &mut ChaCha8Rng) -> Result<[f64; 2], EnvError> {
+    pub fn draw_goal(
+        &self,
+        scene: &SceneInstance,
+        rng: &mut impl Rng,
+    ) -> Result<[f64; 2], EnvError> {
         let table = self.support(scene)?;
         let reach = table.half_extents.xy().norm();
         let c = table.pose.translation.vector;
@@ -272,16 +379,26 @@ impl RetrieveEnv {
         let e = self.episode.as_ref().expect("running episode");
         let bar = e.cell.body_pose(&self.config.tool);
         let obj = e.cell.body_pose(&self.config.object);
-        let mut obs = vec![
+        let state = [
             bar.translation.x as f32,
             bar.translation.y as f32,
             fold_half_turn(yaw_of(&bar)) as f32,
             obj.translation.x as f32,
             obj.translation.y as f32,
             fold_half_turn(yaw_of(&obj)) as f32,
-            e.goal[0] as f32,
-            e.goal[1] as f32,
         ];
+        self.policy_observation(&state, [e.goal[0] as f32, e.goal[1] as f32])
+    }
+
+    /// The policy's observation for a state `[bar x, y, yaw, cup x, y, yaw]` and a goal:
+    /// what the planner feeds the exported policy (the derived pull-frame elements
+    /// included).
+    pub fn policy_observation(&self, state: &[f32; 6], goal: [f32; 2]) -> Vec<f32> {
+        let mut obs = state.to_vec();
+        obs.extend(goal);
+        obs.extend([0.0; 4]);
+        self.observation_space.clamp(&mut obs);
+        crate::retrieve_expert::write_pull_features(&mut obs, self.table_centre);
         self.observation_space.clamp(&mut obs);
         obs
     }
@@ -318,7 +435,7 @@ impl Env for RetrieveEnv {
             return Err(EnvError::NotRunning);
         }
         self.action_space.check_action(action)?;
-        let (target_xy, yaw) = Self::bar_target(action);
+        let (target_xy, yaw) = self.bar_target(action)?;
         let c = &self.config;
         let e = self.episode.as_mut().expect("checked");
         // The bar looks the same turned half a turn: turn the shorter way.
@@ -365,6 +482,31 @@ impl Env for RetrieveEnv {
             terminated,
             truncated,
             info,
+        })
+    }
+
+    fn demonstration(&self) -> Option<Vec<f32>> {
+        let e = self.episode.as_ref().filter(|e| !e.done)?;
+        let table = self.support(&e.scene).ok()?;
+        let (c, h) = (table.pose.translation.vector, table.half_extents);
+        let (along, lateral, yaw) =
+            crate::retrieve_expert::expert_bar_pose(&self.observe(), [c.x, c.y], [h.x, h.y]);
+        Some(self.action_for(along, lateral, yaw))
+    }
+
+    fn goal_layout(&self) -> Option<crate::GoalLayout> {
+        Some(crate::GoalLayout {
+            goal: 6..8,
+            achieved: 3..5,
+            tolerance: self.config.goal_tolerance as f32,
+            success_reward: self.config.success_reward,
+            step_cost: self.config.step_cost,
+            derive: Some({
+                let centre = self.table_centre;
+                crate::env::Derive::new(move |obs: &mut [f32]| {
+                    crate::retrieve_expert::write_pull_features(obs, centre)
+                })
+            }),
         })
     }
 

@@ -104,6 +104,21 @@ impl<E: Env> VecEnv<E> {
         self.envs[0].action_space()
     }
 
+    /// The environments' goal layout (they are all of one kind).
+    pub fn goal_layout(&self) -> Option<crate::GoalLayout> {
+        self.envs[0].goal_layout()
+    }
+
+    /// Every environment's [`Env::demonstration`] for its running episode, flat; `None`
+    /// when one of them has none.
+    pub fn demonstrations(&self) -> Option<Vec<f32>> {
+        let mut out = Vec::with_capacity(self.len() * self.action_space().len());
+        for env in &self.envs {
+            out.extend(env.demonstration()?);
+        }
+        Some(out)
+    }
+
     fn run<R: Send>(&self, job: impl FnOnce() -> R + Send) -> R {
         match &self.pool {
             Some(pool) => pool.install(job),

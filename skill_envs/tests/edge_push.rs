@@ -221,3 +221,34 @@ fn frame_name(env: &EdgePushEnv, label: u16) -> Option<String> {
         .checked_sub(1)
         .and_then(|i| names.get(i).cloned())
 }
+
+/// The scripted demonstrator makes the plate graspable on seeded episodes (cylinders and
+/// boxes) without dropping it, in few pushes, with actions inside the action space.
+#[test]
+fn the_demonstrator_makes_the_object_graspable() {
+    let mut env = env(LabelSource::GroundTruth);
+    assert!(env.demonstration().is_none(), "no episode running yet");
+    let mut shapes = std::collections::BTreeSet::new();
+    for seed in 0..8 {
+        env.reset(500 + seed).unwrap();
+        let shape = env.scene().unwrap().object("plate").unwrap().shape;
+        shapes.insert(matches!(shape, scenario::Shape::Cylinder { .. }));
+        let mut steps = 0;
+        let last = loop {
+            let action = env.demonstration().unwrap();
+            assert!(action.iter().all(|a| (0.0..=1.0).contains(a)), "{action:?}");
+            let step = env.step(&action).unwrap();
+            steps += 1;
+            if step.terminated || step.truncated {
+                break step;
+            }
+        };
+        assert!(
+            last.info.success && !last.info.off_table,
+            "seed {seed}: {shape:?} not graspable after {steps} pushes"
+        );
+        assert!(steps <= 4, "seed {seed}: {steps} pushes");
+        assert!(env.demonstration().is_none(), "the episode is over");
+    }
+    assert_eq!(shapes.len(), 2, "both shapes drawn");
+}

@@ -2,7 +2,7 @@
 
 mod support;
 
-use std::f64::consts::FRAC_PI_2;
+use std::f64::consts::{FRAC_PI_2, PI};
 
 use skill_envs::{Env, EnvError, ExecutionMode, RetrieveConfig, RetrieveEnv};
 use support::*;
@@ -18,17 +18,35 @@ fn env(mode: ExecutionMode) -> RetrieveEnv {
     .unwrap()
 }
 
+/// The action that slides the bar to world `(x, y)` and yaw.
+fn world_action(env: &RetrieveEnv, x: f64, y: f64, yaw: f64) -> Vec<f32> {
+    let frame = env.pull_frame().unwrap();
+    let (along, lateral, rel) = frame.to_local(nalgebra::Vector2::new(x, y), yaw);
+    // The bar looks the same turned half a turn.
+    let rel = (rel + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2;
+    let action = env.action_for(along, lateral, rel);
+    // The mapping is exact inside the action space.
+    let (xy, back) = env.bar_target(&action).unwrap();
+    assert!(
+        (xy[0] - x).abs() < 1e-5 && (xy[1] - y).abs() < 1e-5,
+        "{xy:?}"
+    );
+    let turn = (back - yaw).rem_euclid(PI);
+    assert!(turn < 1e-5 || PI - turn < 1e-5, "yaw {back} for {yaw}");
+    action
+}
+
 /// The bar across the table just beyond the cup (at `cup_x`, 0.05), slid back to
-/// `x = 0.5 + 0.2 a0`: the cup ends 4 cm short of the bar, at the goal.
-fn slide_back(mode: ExecutionMode, cup_x: f64, a0: f32) {
+/// `bar_x`: the cup ends 4 cm short of the bar, at the goal.
+fn slide_back(mode: ExecutionMode, cup_x: f64, bar_x: f64) {
     let mut env = env(mode);
     let mut scene = scenario("retrieve").nominal();
     place(&mut scene, "cup", cup_x, 0.05, 0.0);
     place(&mut scene, "bar", cup_x + 0.065, 0.05, FRAC_PI_2);
-    let bar_x = 0.5 + 0.2 * f64::from(a0);
     env.reset_to(scene, [bar_x - 0.04, 0.05]).unwrap();
-    // y = 0.4 * 0.125, yaw = pi/2.
-    let step = env.step(&[a0, 0.125, 1.0]).unwrap();
+    // The pull runs along -x: the bar square to it is a quarter turn from it.
+    let action = world_action(&env, bar_x, 0.05, PI + FRAC_PI_2);
+    let step = env.step(&action).unwrap();
     let cup = step.info.effect.object.translation.vector;
     let bar = step.info.effect.tool.unwrap().translation.vector;
     assert!(
@@ -50,13 +68,13 @@ fn slide_back(mode: ExecutionMode, cup_x: f64, a0: f32) {
 #[test]
 fn sliding_the_bar_back_brings_the_cup_to_the_goal() {
     // Out of reach (0.9 m) back to 0.56 m.
-    slide_back(ExecutionMode::Kinematic, 0.9, 0.5);
+    slide_back(ExecutionMode::Kinematic, 0.9, 0.6);
 }
 
 #[test]
 fn the_arm_grasps_the_bar_and_brings_the_cup_back_too() {
     // Top-down grasps of the bar reach about 0.7 m: a nearer cup, brought to 0.41 m.
-    slide_back(ExecutionMode::Arm, 0.62, -0.25);
+    slide_back(ExecutionMode::Arm, 0.62, 0.45);
 }
 
 #[test]
@@ -67,7 +85,8 @@ fn sweeping_the_cup_over_the_side_is_off_table() {
     place(&mut scene, "bar", 0.6, 0.08, 0.0);
     env.reset_to(scene, [0.5, 0.0]).unwrap();
     // To y = 0.4, past the table's side at y = 0.25.
-    let step = env.step(&[0.5, 1.0, 0.0]).unwrap();
+    let action = world_action(&env, 0.6, 0.4, 0.0);
+    let step = env.step(&action).unwrap();
     assert!(
         step.info.off_table,
         "cup at {}",
@@ -92,19 +111,20 @@ fn a_slide_that_misses_costs_one_and_the_episode_runs_to_the_step_limit() {
     place(&mut scene, "cup", 0.9, 0.05, 0.0);
     place(&mut scene, "bar", 0.45, 0.0, 0.0);
     env.reset_to(scene, [0.5, 0.0]).unwrap();
-    let first = env.step(&[-0.5, -0.5, 0.0]).unwrap();
+    let away = world_action(&env, 0.45, -0.15, 0.0);
+    let first = env.step(&away).unwrap();
     assert_eq!(first.reward, -1.0);
     assert!(!first.terminated && !first.truncated);
     let cup = first.info.effect.object.translation.vector;
     assert!((cup.x - 0.9).abs() < 1e-3, "the cup stays: {cup}");
-    let second = env.step(&[0.0, 0.0, 0.0]).unwrap();
+    let second = env.step(&away).unwrap();
     assert!(second.truncated && !second.terminated);
 }
 
 #[test]
 fn observations_lie_in_their_space_and_bad_actions_are_refused() {
     let mut env = env(ExecutionMode::Kinematic);
-    assert_eq!(env.observation_space().shape, vec![8]);
+    assert_eq!(env.observation_space().shape, vec![12]);
     assert_eq!(env.action_space().shape, vec![3]);
     for seed in 0..20 {
         let obs = env.reset(seed).unwrap();
@@ -134,6 +154,24 @@ fn observations_lie_in_their_space_and_bad_actions_are_refused() {
     ));
     let step = env.step(&[0.3, -0.2, 0.5]).unwrap();
     assert!(env.observation_space().contains(&step.observation));
+}
+
+#[test]
+fn the_demonstrator_brings_seeded_cups_back() {
+    let mut env = env(ExecutionMode::Kinematic);
+    let mut successes = 0;
+    for seed in 0..20 {
+        env.reset(500 + seed).unwrap();
+        loop {
+            let step = env.step(&env.demonstration().unwrap()).unwrap();
+            if step.terminated || step.truncated {
+                successes += usize::from(step.info.success);
+                break;
+            }
+        }
+    }
+    // 0.97 over 300 episodes (skill_envs/examples/retrieve_expert.rs).
+    assert!(successes >= 17, "{successes} of 20");
 }
 
 #[test]

@@ -43,7 +43,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &run,
     )?;
     let policy = run_dir.join("policy.onnx");
-    export_policy_onnx(out.sac.actor(), 8, &ExportNames::policy(), &policy)?;
+    let observation_len = out.sac.observation_space().len();
+    export_policy_onnx(
+        out.sac.actor(),
+        observation_len,
+        &ExportNames::policy(),
+        &policy,
+    )?;
     let n = out.curve.len();
     let tail = &out.curve[n.saturating_sub(50)..];
     println!(

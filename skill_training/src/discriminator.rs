@@ -314,10 +314,74 @@ fn evaluate<M: DiscriminatorNet>(
 /// (drawn with `config.seed`) is held out and scored after every epoch. Returns the final
 /// model and the report.
 pub fn train_discriminator<M: DiscriminatorNet>(
-    mut model: M,
+    model: M,
     data: &LabelledSet,
     config: &DiscriminatorConfig,
 ) -> Result<(M, DiscriminatorReport), TrainError> {
+    check_training(&model, data, config)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut rows: Vec<usize> = (0..data.labels.len()).collect();
+    rows.shuffle(&mut rng);
+    let n_val =
+        ((rows.len() as f32 * config.validation_fraction).round() as usize).min(rows.len() - 1);
+    let (val_rows, train_rows) = rows.split_at(n_val);
+    fit(model, data, config, val_rows, train_rows.to_vec(), rng)
+}
+
+/// [`train_discriminator`] with a validation set of whole groups: `groups[i]` is the group
+/// of example `i` (the (x0, x_g) pair of its episode), and no group straddles the split, so
+/// the validation score is not flattered by episodes of a start state seen in training.
+/// Groups are drawn in an order shuffled with `config.seed` until the held-out examples
+/// reach `round(n * validation_fraction)`; at least one group is kept for training.
+/// Returns the model, the report and the validation rows.
+pub fn train_discriminator_grouped<M: DiscriminatorNet>(
+    model: M,
+    data: &LabelledSet,
+    groups: &[usize],
+    config: &DiscriminatorConfig,
+) -> Result<(M, DiscriminatorReport, Vec<usize>), TrainError> {
+    check_training(&model, data, config)?;
+    if groups.len() != data.labels.len() {
+        return Err(TrainError::Data(format!(
+            "{} groups for {} examples",
+            groups.len(),
+            data.labels.len()
+        )));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let (val_rows, train_rows) = grouped_split(groups, config.validation_fraction, &mut rng);
+    let (model, report) = fit(model, data, config, &val_rows, train_rows, rng)?;
+    Ok((model, report, val_rows))
+}
+
+/// Validation and training rows of a grouped split (see [`train_discriminator_grouped`]).
+fn grouped_split(
+    groups: &[usize],
+    fraction: f32,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<usize>, Vec<usize>) {
+    let mut distinct: Vec<usize> = groups.to_vec();
+    distinct.sort_unstable();
+    distinct.dedup();
+    distinct.shuffle(rng);
+    let want = (groups.len() as f32 * fraction).round() as usize;
+    let mut held = std::collections::BTreeSet::new();
+    let mut count = 0usize;
+    for &g in distinct.iter().take(distinct.len().saturating_sub(1)) {
+        if count >= want {
+            break;
+        }
+        held.insert(g);
+        count += groups.iter().filter(|&&x| x == g).count();
+    }
+    (0..groups.len()).partition(|&i| held.contains(&groups[i]))
+}
+
+fn check_training<M: DiscriminatorNet>(
+    model: &M,
+    data: &LabelledSet,
+    config: &DiscriminatorConfig,
+) -> Result<(), TrainError> {
     data.validate()?;
     if data.input_len != model.input_len() {
         return Err(TrainError::Data(format!(
@@ -333,13 +397,19 @@ pub fn train_discriminator<M: DiscriminatorNet>(
             "needs a fraction in [0, 1) and a positive batch",
         ));
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let mut rows: Vec<usize> = (0..data.labels.len()).collect();
-    rows.shuffle(&mut rng);
-    let n_val =
-        ((rows.len() as f32 * config.validation_fraction).round() as usize).min(rows.len() - 1);
-    let (val_rows, train_rows) = rows.split_at(n_val);
-    let mut train_rows = train_rows.to_vec();
+    Ok(())
+}
+
+/// The epochs of BCE and Adam on `train_rows`, scoring `val_rows` after each.
+fn fit<M: DiscriminatorNet>(
+    mut model: M,
+    data: &LabelledSet,
+    config: &DiscriminatorConfig,
+    val_rows: &[usize],
+    mut train_rows: Vec<usize>,
+    mut rng: ChaCha8Rng,
+) -> Result<(M, DiscriminatorReport), TrainError> {
+    let n_val = val_rows.len();
     let device = Device::flex().autodiff();
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let mut report = DiscriminatorReport {

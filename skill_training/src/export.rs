@@ -47,11 +47,21 @@ impl ExportNames {
 pub trait DeterministicPolicy: Module {
     /// `[batch, obs] -> [batch, act]`, actions in [-1, 1] (`action_scaling = "normalized"`).
     fn deterministic_action(&self, observation: Tensor<2>) -> Tensor<2>;
+    /// The same for `[batch, channels, height, width]` images; by default flattened
+    /// row-major into [`DeterministicPolicy::deterministic_action`].
+    fn deterministic_image_action(&self, observation: Tensor<4>) -> Tensor<2> {
+        let [b, c, h, w] = observation.dims();
+        self.deterministic_action(observation.reshape([b, c * h * w]))
+    }
 }
 
 impl DeterministicPolicy for SquashedGaussianActor {
     fn deterministic_action(&self, observation: Tensor<2>) -> Tensor<2> {
         self.deterministic(observation)
+    }
+
+    fn deterministic_image_action(&self, observation: Tensor<4>) -> Tensor<2> {
+        self.deterministic_image(observation)
     }
 }
 
@@ -89,6 +99,37 @@ pub fn export_policy_onnx<P: DeterministicPolicy>(
                 AxisSpec::Static,
             ])],
             |m: &P, x: Tensor<2>| m.deterministic_action(x),
+        )
+        .map_err(|e| export_err("policy", e))?;
+    let bytes = rename_io(onnx.as_bytes(), names).map_err(|e| export_err("policy", e))?;
+    std::fs::write(path, bytes).map_err(|e| TrainError::io(path, e))
+}
+
+/// Exports `policy`'s deterministic action for image observations: input `names.input`
+/// f32[batch, channels, height, width] (the manifest's observation shape, e.g. EdgePush's
+/// `[1, 48, 64]`), flattened row-major inside the graph to the flat vector the actor was
+/// trained on; output `names.output` f32[batch, act].
+pub fn export_image_policy_onnx<P: DeterministicPolicy>(
+    policy: &P,
+    image: [usize; 3],
+    names: &ExportNames,
+    path: &Path,
+) -> Result<(), TrainError> {
+    let model = policy.valid();
+    let device = Device::flex();
+    let [c, h, w] = image;
+    let onnx = OnnxExporter::new()
+        .export_dynamic(
+            &model,
+            Tensor::<4>::zeros([2, c, h, w], &device),
+            Tensor::<4>::zeros([3, c, h, w], &device),
+            &[InputSpec::new([
+                AxisSpec::dynamic("batch"),
+                AxisSpec::Static,
+                AxisSpec::Static,
+                AxisSpec::Static,
+            ])],
+            |m: &P, x: Tensor<4>| m.deterministic_image_action(x),
         )
         .map_err(|e| export_err("policy", e))?;
     let bytes = rename_io(onnx.as_bytes(), names).map_err(|e| export_err("policy", e))?;

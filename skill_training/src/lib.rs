@@ -17,15 +17,25 @@
 
 #![warn(missing_docs)]
 
+pub mod bundle_writer;
+pub mod datagen;
 pub mod discriminator;
+pub mod edge_push_data;
 mod error;
+pub mod evaluate;
 pub mod export;
+pub mod heatmap;
+mod her;
 pub mod nets;
+pub mod optimism;
 pub mod plot;
 pub mod ppo;
+pub mod recipe;
+pub mod recipe_edge_push;
 pub mod replay;
 pub mod run;
 pub mod sac;
+pub mod theta;
 
 use std::path::Path;
 use std::sync::Mutex;
@@ -45,6 +55,16 @@ pub use ppo::{Ppo, PpoConfig, PpoOutcome, train_ppo};
 pub use replay::ReplayBuffer;
 pub use run::{EpisodeRecord, RunDir, read_config, read_curve};
 pub use sac::{Sac, SacConfig, SacLosses, SacOutcome, train_sac};
+
+pub use bundle_writer::{BundleSpec, write_bundle};
+pub use datagen::{DataConfig, generate_dataset};
+pub use discriminator::train_discriminator_grouped;
+pub use evaluate::{Actor, EvaluationReport, OnnxActor, SacActor, evaluate, wilson_interval};
+pub use export::export_image_policy_onnx;
+pub use optimism::{OptimismConfig, OptimismReport, TopGraspReachable, measure_optimism};
+pub use recipe::{RecipeOptions, RecipeReport, RetrieveRecipe, Stage, run_retrieve};
+pub use recipe_edge_push::{EdgePushRecipe, EdgePushReport, run_edge_push};
+pub use theta::{BinaryScores, ThetaReport, train_theta};
 
 /// burn's parameter initialisation draws from one process-wide generator; networks are
 /// built under this lock right after seeding it, so concurrent runs stay reproducible.
@@ -121,6 +141,19 @@ pub fn to_env_actions(normalized: &[f32], space: &BoxSpace) -> Vec<f32> {
         .map(|(i, &v)| {
             let (lo, hi) = (space.low[i % n], space.high[i % n]);
             (lo + (v.clamp(-1.0, 1.0) + 1.0) * 0.5 * (hi - lo)).clamp(lo, hi)
+        })
+        .collect()
+}
+
+/// The inverse of [`to_env_actions`]: actions in `space`'s units onto [-1, 1].
+pub fn from_env_actions(actions: &[f32], space: &BoxSpace) -> Vec<f32> {
+    let n = space.len();
+    actions
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            let (lo, hi) = (space.low[i % n], space.high[i % n]);
+            (2.0 * (v - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0)
         })
         .collect()
 }

@@ -7,6 +7,7 @@
 use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::{relu, softplus, tanh};
+use burn::tensor::ops::AvgPoolOptions;
 use burn::tensor::{Device, Tensor, TensorData};
 use skill_envs::BoxSpace;
 
@@ -31,11 +32,16 @@ pub fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .expect("f32 tensor data")
 }
 
-/// `x * scale + offset` per element, frozen: maps `[low, high]` onto `[-1, 1]`.
+/// `x * scale + offset` per element, frozen: maps `[low, high]` onto `[-1, 1]`; for an
+/// image observation optionally after averaging `pool` x `pool` blocks (a 64 x 48 label
+/// image becomes 16 x 12 occupancies: cheap enough for an MLP to learn from on a CPU).
 #[derive(Module, Debug)]
 pub struct InputScale {
     scale: Param<Tensor<1>>,
     offset: Param<Tensor<1>>,
+    rows: usize,
+    cols: usize,
+    pool: usize,
 }
 
 impl InputScale {
@@ -55,6 +61,17 @@ impl InputScale {
                 }
             })
             .unzip();
+        Self::frozen(scale, offset, 0, 0, 1, device)
+    }
+
+    fn frozen(
+        scale: Vec<f32>,
+        offset: Vec<f32>,
+        rows: usize,
+        cols: usize,
+        pool: usize,
+        device: &Device,
+    ) -> Self {
         let n = scale.len();
         let frozen = |v: Vec<f32>| {
             Param::from_tensor(Tensor::from_data(TensorData::new(v, [n]), device))
@@ -63,11 +80,76 @@ impl InputScale {
         Self {
             scale: frozen(scale),
             offset: frozen(offset),
+            rows,
+            cols,
+            pool,
         }
     }
 
-    /// Scales a `[batch, n]` batch.
+    /// For `space`, pooled by `pool` when it is an image (`[rows, cols]` or
+    /// `[1, rows, cols]`, both divisible by `pool`, one bound for all pixels); `pool` 1 is
+    /// [`InputScale::new`].
+    pub fn pooled(space: &BoxSpace, pool: usize, device: &Device) -> Result<Self, String> {
+        if pool <= 1 {
+            return Ok(Self::new(space, device));
+        }
+        let (rows, cols) = match space.shape[..] {
+            [r, c] | [1, r, c] => (r, c),
+            _ => {
+                return Err(format!(
+                    "pooling needs an image observation, not {:?}",
+                    space.shape
+                ));
+            }
+        };
+        if rows % pool != 0 || cols % pool != 0 {
+            return Err(format!("{rows} x {cols} is not divisible by {pool}"));
+        }
+        let (lo, hi) = (space.low[0], space.high[0]);
+        if space.low.iter().any(|&l| l != lo) || space.high.iter().any(|&h| h != hi) || lo >= hi {
+            return Err("pooling needs one finite bound for all pixels".into());
+        }
+        let n = (rows / pool) * (cols / pool);
+        let range = hi - lo;
+        Ok(Self::frozen(
+            vec![2.0 / range; n],
+            vec![-(hi + lo) / range; n],
+            rows,
+            cols,
+            pool,
+            device,
+        ))
+    }
+
+    /// Features after pooling.
+    pub fn output_len(&self) -> usize {
+        self.scale.dims()[0]
+    }
+
+    /// Scales (pools first, if set) a `[batch, n]` batch.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        if self.pool > 1 {
+            let [b, _] = x.dims();
+            self.forward_image(x.reshape([b, 1, self.rows, self.cols]))
+        } else {
+            self.scale(x)
+        }
+    }
+
+    /// Scales (pools first, if set) a `[batch, 1, rows, cols]` image batch: the exported
+    /// path of image policies (4-D in, as the CNN discriminator, which keeps the ONNX
+    /// export's batch axis symbolic).
+    pub fn forward_image(&self, x: Tensor<4>) -> Tensor<2> {
+        let x = if self.pool > 1 {
+            burn::tensor::module::avg_pool2d(x, AvgPoolOptions::new([self.pool, self.pool]))
+        } else {
+            x
+        };
+        let [b, c, h, w] = x.dims();
+        self.scale(x.reshape([b, c * h * w]))
+    }
+
+    fn scale(&self, x: Tensor<2>) -> Tensor<2> {
         x * self.scale.val().unsqueeze::<2>() + self.offset.val().unsqueeze::<2>()
     }
 }
@@ -161,10 +243,26 @@ pub struct SquashedGaussianActor {
 impl SquashedGaussianActor {
     /// An actor for `observation` with `act_dim` actions and `hidden` trunk widths.
     pub fn new(observation: &BoxSpace, act_dim: usize, hidden: &[usize], device: &Device) -> Self {
-        let last = *hidden.last().unwrap_or(&observation.len());
+        Self::with_input(
+            InputScale::new(observation, device),
+            act_dim,
+            hidden,
+            device,
+        )
+    }
+
+    /// An actor reading its observation through `input`.
+    pub fn with_input(
+        input: InputScale,
+        act_dim: usize,
+        hidden: &[usize],
+        device: &Device,
+    ) -> Self {
+        let features = input.output_len();
+        let last = *hidden.last().unwrap_or(&features);
         Self {
-            input: InputScale::new(observation, device),
-            trunk: Trunk::new(observation.len(), hidden, device),
+            input,
+            trunk: Trunk::new(features, hidden, device),
             mean: LinearConfig::new(last, act_dim).init(device),
             log_std: LinearConfig::new(last, act_dim).init(device),
         }
@@ -175,6 +273,14 @@ impl SquashedGaussianActor {
         tanh(
             self.mean
                 .forward(self.trunk.forward(self.input.forward(observation))),
+        )
+    }
+
+    /// [`SquashedGaussianActor::deterministic`] of `[batch, 1, rows, cols]` images.
+    pub fn deterministic_image(&self, observation: Tensor<4>) -> Tensor<2> {
+        tanh(
+            self.mean
+                .forward(self.trunk.forward(self.input.forward_image(observation))),
         )
     }
 
@@ -260,9 +366,25 @@ pub struct Critic {
 impl Critic {
     /// A critic for `observation` and `act_dim` actions in [-1, 1].
     pub fn new(observation: &BoxSpace, act_dim: usize, hidden: &[usize], device: &Device) -> Self {
+        Self::with_input(
+            InputScale::new(observation, device),
+            act_dim,
+            hidden,
+            device,
+        )
+    }
+
+    /// A critic reading its observation through `input`.
+    pub fn with_input(
+        input: InputScale,
+        act_dim: usize,
+        hidden: &[usize],
+        device: &Device,
+    ) -> Self {
+        let features = input.output_len();
         Self {
-            input: InputScale::new(observation, device),
-            q: Mlp::new(observation.len() + act_dim, hidden, 1, device),
+            input,
+            q: Mlp::new(features + act_dim, hidden, 1, device),
         }
     }
 
@@ -285,9 +407,24 @@ pub struct TwinCritic {
 impl TwinCritic {
     /// Two independently initialised critics.
     pub fn new(observation: &BoxSpace, act_dim: usize, hidden: &[usize], device: &Device) -> Self {
+        Self::with_input(
+            || InputScale::new(observation, device),
+            act_dim,
+            hidden,
+            device,
+        )
+    }
+
+    /// Two critics, each reading its observation through an `input()`.
+    pub fn with_input(
+        input: impl Fn() -> InputScale,
+        act_dim: usize,
+        hidden: &[usize],
+        device: &Device,
+    ) -> Self {
         Self {
-            q1: Critic::new(observation, act_dim, hidden, device),
-            q2: Critic::new(observation, act_dim, hidden, device),
+            q1: Critic::with_input(input(), act_dim, hidden, device),
+            q2: Critic::with_input(input(), act_dim, hidden, device),
         }
     }
 
@@ -384,4 +521,30 @@ pub fn polyak_update<M: Module>(target: M, online: &M, tau: f32) -> M {
         online: collect.0.into_iter(),
         tau,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pooling_averages_blocks_then_scales() {
+        let device = Device::flex();
+        let space = BoxSpace::uniform(vec![1, 4, 6], 0.0, 2.0);
+        let input = InputScale::pooled(&space, 2, &device).unwrap();
+        assert_eq!(input.output_len(), 6);
+        // Row-major 4 x 6 image: value = column index / 3 (so in [0, 5/3]).
+        let image: Vec<f32> = (0..24).map(|i| (i % 6) as f32 / 3.0).collect();
+        let out = values(input.forward(matrix(image, 1, 24, &device)));
+        // Block (r, c) averages columns 2c and 2c + 1: (4c + 1) / 6, then x - 1.
+        for (i, v) in out.iter().enumerate() {
+            let c = (i % 3) as f32;
+            assert!((v - ((4.0 * c + 1.0) / 6.0 - 1.0)).abs() < 1e-6, "{i}: {v}");
+        }
+        assert!(
+            InputScale::pooled(&space, 4, &device).is_err(),
+            "4 does not divide 6"
+        );
+        assert!(InputScale::pooled(&BoxSpace::uniform(vec![8], 0.0, 1.0), 2, &device).is_err());
+    }
 }

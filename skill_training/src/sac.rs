@@ -12,7 +12,10 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 use skill_envs::{BoxSpace, Env, EnvError, VecEnv};
 
-use crate::nets::{SquashedGaussianActor, Temperature, TwinCritic, matrix, polyak_update, values};
+use crate::her::Hindsight;
+use crate::nets::{
+    InputScale, SquashedGaussianActor, Temperature, TwinCritic, matrix, polyak_update, values,
+};
 use crate::replay::{Batch, ReplayBuffer};
 use crate::run::{
     EpisodeRecord, RngState, RunDir, append_csv, progress_bar, read_curve, read_state,
@@ -55,6 +58,32 @@ pub struct SacConfig {
     pub log_every_updates: u64,
     /// Seed of initialisation, exploration noise, minibatches and environments.
     pub seed: u64,
+    /// Hindsight goals stored per transition ("future" strategy) for environments with a
+    /// goal layout; 0 turns hindsight replay off.
+    pub hindsight_goals: usize,
+    /// Environment steps at the start that follow the environment's demonstrator
+    /// ([`skill_envs::Env::demonstration`]) instead of uniform random actions, to seed the
+    /// replay buffer with successes a sparse reward would otherwise hide; 0: none.
+    pub demonstration_steps: u64,
+    /// Standard deviation of the Gaussian noise added to demonstrated actions (in the
+    /// normalised [-1, 1] action), so the buffer also holds their neighbourhood.
+    pub demonstration_noise: f32,
+    /// Weight of a behaviour-cloning term on the demonstrated transitions in the actor's
+    /// loss, kept only where the critic rates the demonstrated action above the actor's
+    /// (the Q-filter of Nair et al. 2018, so the actor can outgrow the demonstrator);
+    /// 0 turns it off.
+    pub demonstration_bc_weight: f32,
+    /// Apply the Q-filter to the behaviour-cloning term. Early on the critic overrates the
+    /// actor's own (out-of-data) actions, the filter then drops nearly every
+    /// demonstration, and the actor leaves them; off, the term always applies.
+    pub demonstration_q_filter: bool,
+    /// For image observations: actor and critics average `image_pool` x `image_pool`
+    /// pixel blocks before their first layer (inside the exported model, which still
+    /// takes the whole image); 1: no pooling.
+    pub image_pool: usize,
+    /// Gradient updates made at once when learning starts, on the warm-up's buffer (the
+    /// demonstrations): the actor then starts from them instead of from scratch.
+    pub initial_updates: usize,
 }
 
 impl Default for SacConfig {
@@ -74,6 +103,13 @@ impl Default for SacConfig {
             checkpoint_every: 10_000,
             log_every_updates: 100,
             seed: 0,
+            hindsight_goals: 0,
+            demonstration_steps: 0,
+            demonstration_noise: 0.1,
+            demonstration_bc_weight: 0.0,
+            demonstration_q_filter: false,
+            image_pool: 1,
+            initial_updates: 0,
         }
     }
 }
@@ -195,9 +231,16 @@ impl Sac {
         }
         let (device, guard) = training_device(config.seed);
         // Parameters are initialised lazily: force them while the seeded lock is held.
-        let actor =
-            SquashedGaussianActor::new(observation, act_dim, &config.hidden, &device).initialized();
-        let critic = TwinCritic::new(observation, act_dim, &config.hidden, &device).initialized();
+        let input = || {
+            InputScale::pooled(observation, config.image_pool, &device)
+                .map_err(|e| TrainError::config("image_pool", config.image_pool, &e))
+        };
+        let actor = SquashedGaussianActor::with_input(input()?, act_dim, &config.hidden, &device)
+            .initialized();
+        let critic_input = input()?;
+        let critic =
+            TwinCritic::with_input(|| critic_input.clone(), act_dim, &config.hidden, &device)
+                .initialized();
         drop(guard);
         let critic_target = critic.valid();
         Ok(Self {
@@ -265,6 +308,17 @@ impl Sac {
     /// One gradient step of temperature, critics and actor on `batch`, then the Polyak
     /// update of the target critics. Noise is drawn from `rng`.
     pub fn update(&mut self, batch: &Batch, rng: &mut ChaCha8Rng) -> SacLosses {
+        self.update_with_demonstrations(batch, None, rng)
+    }
+
+    /// [`Sac::update`] with the Q-filtered behaviour-cloning term of
+    /// [`SacConfig::demonstration_bc_weight`] on `demonstrations`.
+    pub fn update_with_demonstrations(
+        &mut self,
+        batch: &Batch,
+        demonstrations: Option<&Batch>,
+        rng: &mut ChaCha8Rng,
+    ) -> SacLosses {
         let (n, o, a) = (batch.len, self.observation.len(), self.act_dim);
         let lr = self.config.learning_rate;
         let dev = self.device.clone();
@@ -311,7 +365,25 @@ impl Sac {
 
         // Actor: E[alpha log pi(a|s) - min Q(s, a)], a reparameterised.
         let q_pi = self.critic.min_q(obs, pi_action);
-        let actor_loss = (log_prob.mul_scalar(alpha) - q_pi).mean();
+        let mut actor_loss = (log_prob.mul_scalar(alpha) - q_pi).mean();
+        if let Some(demo) = demonstrations.filter(|_| self.config.demonstration_bc_weight > 0.0) {
+            let m = demo.len;
+            let demo_obs = matrix(demo.observations.clone(), m, o, &dev);
+            let demo_act = matrix(demo.actions.clone(), m, a, &dev);
+            let own = self.actor.deterministic(demo_obs.clone());
+            // With the Q-filter, clone only where the demonstration still looks better.
+            let keep = if !self.config.demonstration_q_filter {
+                Tensor::<2>::ones([m, 1], &dev)
+            } else {
+                let critic = self.critic.valid();
+                let obs = demo_obs.clone().inner();
+                let q_demo = critic.min_q(obs.clone(), demo_act.clone().inner());
+                let q_own = critic.min_q(obs, own.clone().inner());
+                q_demo.greater(q_own).float().autodiff()
+            };
+            let bc = ((own - demo_act).powi_scalar(2).sum_dim(1) * keep).mean();
+            actor_loss = actor_loss + bc.mul_scalar(self.config.demonstration_bc_weight);
+        }
         let actor_loss_value = values(actor_loss.clone())[0];
         let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
         self.actor = self.actor_optim.step(lr, self.actor.clone(), grads);
@@ -441,12 +513,15 @@ where
     let probe = make_envs(segment_seed(config.seed, 0))?;
     let observation = probe.observation_space().clone();
     let action_space = probe.action_space().clone();
+    let probed_layout = probe.goal_layout();
     drop(probe);
     crate::check_action_space(&action_space)?;
     let (o, a) = (observation.len(), action_space.len());
 
     let mut sac = Sac::new(config, &observation, a)?;
     let mut replay = ReplayBuffer::new(config.buffer_size, o, a);
+    // The demonstrated transitions again, for the behaviour-cloning term.
+    let mut demonstrations = ReplayBuffer::new(config.buffer_size, o, a);
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut state = SacState {
         env_steps: 0,
@@ -461,6 +536,10 @@ where
         state = read_state(&dir)?;
         sac.load(&dir, state.updates)?;
         replay = ReplayBuffer::load(&dir.join("replay.bin"), o, a)?;
+        let demo_file = dir.join("demonstrations.bin");
+        if demo_file.is_file() {
+            demonstrations = ReplayBuffer::load(&demo_file, o, a)?;
+        }
         rng = state.rng.restore(&dir.join("state.json"))?;
         curve = read_curve(&run.curve_csv())?;
         if curve.len() < state.curve_rows {
@@ -482,6 +561,17 @@ where
     }
     run.write_config(config)?;
 
+    let goal_layout = if config.hindsight_goals > 0 {
+        Some(probed_layout.ok_or_else(|| {
+            TrainError::config(
+                "hindsight_goals",
+                config.hindsight_goals,
+                "the environment has no goal layout to relabel",
+            )
+        })?)
+    } else {
+        None
+    };
     let bar = progress_bar(config.total_steps, state.env_steps, "SAC");
     let mut losses = Vec::new();
     let mut pending_losses = Vec::new();
@@ -489,10 +579,29 @@ where
         let mut envs = make_envs(segment_seed(config.seed, state.segment))?;
         let n = envs.len();
         let mut tracker = EpisodeTracker::new(n);
+        let mut hindsight = goal_layout
+            .clone()
+            .map(|l| Hindsight::new(l, config.hindsight_goals, n));
         let mut obs = envs.reset()?;
         let segment_end = ((state.segment + 1) * config.checkpoint_every).min(config.total_steps);
         while state.env_steps < segment_end {
-            let actions = if state.env_steps < config.learning_starts {
+            let demonstrating = state.env_steps < config.demonstration_steps;
+            let actions = if demonstrating {
+                let shown = envs.demonstrations().ok_or_else(|| {
+                    TrainError::config(
+                        "demonstration_steps",
+                        config.demonstration_steps,
+                        "the environment has no demonstrator",
+                    )
+                })?;
+                crate::from_env_actions(&shown, &action_space)
+                    .into_iter()
+                    .map(|v| {
+                        let noise: f32 = rng.sample(StandardNormal);
+                        (v + config.demonstration_noise * noise).clamp(-1.0, 1.0)
+                    })
+                    .collect()
+            } else if state.env_steps < config.learning_starts {
                 (0..n * a)
                     .map(|_| rng.random_range(-1.0f32..=1.0))
                     .collect()
@@ -511,14 +620,44 @@ where
                     next,
                     step.terminated[i],
                 );
+                if demonstrating {
+                    demonstrations.push(
+                        &obs[i * o..(i + 1) * o],
+                        &actions[i * a..(i + 1) * a],
+                        step.rewards[i],
+                        next,
+                        step.terminated[i],
+                    );
+                }
+                if let Some(h) = hindsight.as_mut() {
+                    h.record(
+                        i,
+                        &obs[i * o..(i + 1) * o],
+                        &actions[i * a..(i + 1) * a],
+                        step.rewards[i],
+                        next,
+                        step.infos[i].off_table,
+                    );
+                    if step.terminated[i] || step.truncated[i] {
+                        h.end_episode(i, &mut replay, &mut rng);
+                    }
+                }
             }
             state.env_steps += n as u64;
             curve.extend(tracker.record(&step, state.env_steps));
             obs = step.observations;
             if state.env_steps >= config.learning_starts && replay.len() >= config.batch_size {
-                for _ in 0..config.gradient_steps {
+                // The first update round after the warm-up also fits the buffer as it stands.
+                let rounds = if sac.updates() == 0 {
+                    config.gradient_steps.max(config.initial_updates)
+                } else {
+                    config.gradient_steps
+                };
+                for _ in 0..rounds {
                     let batch = replay.sample(config.batch_size, &mut rng);
-                    let l = sac.update(&batch, &mut rng);
+                    let demo = (config.demonstration_bc_weight > 0.0 && !demonstrations.is_empty())
+                        .then(|| demonstrations.sample(config.batch_size, &mut rng));
+                    let l = sac.update_with_demonstrations(&batch, demo.as_ref(), &mut rng);
                     if !(l.critic.is_finite() && l.actor.is_finite() && l.alpha.is_finite()) {
                         return Err(TrainError::Diverged {
                             step: state.env_steps,
@@ -542,6 +681,9 @@ where
             bar.set_position(state.env_steps.min(config.total_steps));
             bar.set_message(recent_summary(&curve, 50));
         }
+        if let Some(h) = hindsight.as_mut() {
+            h.end_all(&mut replay, &mut rng);
+        }
         state.segment += 1;
         state.updates = sac.updates();
         state.curve_rows = curve.len();
@@ -550,6 +692,9 @@ where
         std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
         sac.save(&dir)?;
         replay.save(&dir.join("replay.bin"))?;
+        if !demonstrations.is_empty() {
+            demonstrations.save(&dir.join("demonstrations.bin"))?;
+        }
         write_curve(&run.curve_csv(), &curve)?;
         append_csv(
             &run.losses_csv(),

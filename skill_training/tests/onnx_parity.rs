@@ -232,3 +232,49 @@ fn ppo_policy_and_cnn_discriminator_match_onnx_runtime() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn pooled_image_sac_policy_matches_onnx_runtime() {
+    let Some(runtime) = common::runtime() else {
+        return;
+    };
+    let dir = common::scratch("parity-pooled");
+    let image = BoxSpace::uniform(vec![48, 64], 0.0, 2.0);
+    let sac = Sac::new(
+        &SacConfig {
+            seed: 9,
+            image_pool: 4,
+            hidden: vec![64, 64],
+            ..SacConfig::default()
+        },
+        &image,
+        3,
+    )
+    .unwrap();
+    skill_training::export::export_image_policy_onnx(
+        sac.actor(),
+        [1, 48, 64],
+        &ExportNames::policy(),
+        &dir.join("policy.onnx"),
+    )
+    .unwrap();
+    MlpDiscriminator::new(&retrieve_space(), 4)
+        .export_onnx(
+            &ExportNames::discriminator(),
+            &dir.join("discriminator.onnx"),
+        )
+        .unwrap();
+    let m = manifest(&dir, "shape = [1, 48, 64]\nlow = 0.0\nhigh = 2.0", "state");
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let rows = 200;
+    let images: Vec<f32> = (0..rows * 48 * 64)
+        .map(|_| rng.random_range(0..3u8) as f32)
+        .collect();
+    let mut policy = Policy::load(runtime, &m.policy, &m.spaces).unwrap_or_else(|e| panic!("{e}"));
+    assert_close(
+        "pooled SAC policy",
+        &sac.act(&images, rows, true, &mut rng),
+        &policy.act_batch(&images, None).unwrap(),
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

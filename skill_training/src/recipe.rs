@@ -1,0 +1,827 @@
+//! The whole recipe of a skill bundle, from SAC to `models/retrieve/`:
+//!
+//! train (SAC, resumable run folder) -> export `policy.onnx` -> evaluate (kinematic N, arm M)
+//! -> generate the dataset -> train Θ -> heatmap -> write and open the bundle -> measure σ's
+//! optimism against execution -> `report.json` / `report.md`.
+//!
+//! Every stage is skipped when its output exists (a lab reruns only data generation with
+//! `force = [Stage::Data]`); forcing a stage also redoes every stage after it that depends on
+//! it. The recipe is TOML ([`RetrieveRecipe`]): every table and field has a default, and an
+//! unknown key is an error that names it.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Deserializer, Serialize};
+use skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv, VecEnv};
+use skills::{SubGoalDataset, SubGoalGenerator};
+
+use crate::bundle_writer::{BundleSpec, RETRIEVE_OPERATOR, write_bundle};
+use crate::datagen::{DataConfig, generate_dataset, retrieve_goal_space, retrieve_state_space};
+use crate::evaluate::{EvaluationReport, OnnxActor, evaluate, skill_error};
+use crate::export::ExportNames;
+use crate::heatmap::{Footprint, Grid, MapOverlay, plot_heatmap};
+use crate::optimism::{OptimismConfig, OptimismReport, measure_optimism};
+use crate::theta::{ThetaReport, train_theta};
+use crate::{
+    DiscriminatorConfig, DiscriminatorNet, RunDir, SacConfig, TrainError, export_policy_onnx,
+    train_sac,
+};
+
+/// Evaluation sizes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvaluationConfig {
+    /// Episodes in the kinematic (training) mode.
+    pub episodes: usize,
+    /// Episodes with the simulated arm (0 skips it).
+    pub arm_episodes: usize,
+    /// Base of the evaluation seeds.
+    pub seed: u64,
+}
+
+impl Default for EvaluationConfig {
+    fn default() -> Self {
+        Self {
+            episodes: 1_000,
+            arm_episodes: 100,
+            seed: 0,
+        }
+    }
+}
+
+/// The heatmap's grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HeatmapConfig {
+    /// Cells along x and y over the table top.
+    pub cells: [usize; 2],
+}
+
+impl Default for HeatmapConfig {
+    fn default() -> Self {
+        Self { cells: [100, 50] }
+    }
+}
+
+/// Everything that makes the Retrieve bundle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RetrieveRecipe {
+    /// The scenario file (relative to the working folder).
+    pub scenario: PathBuf,
+    /// Worker threads of evaluation, data generation and the optimism check (0: all cores).
+    pub workers: usize,
+    /// Environments SAC steps in parallel.
+    pub training_envs: usize,
+    /// SAC.
+    pub sac: SacConfig,
+    /// The environment; fields left out keep `RetrieveConfig::default()`'s values.
+    #[serde(deserialize_with = "over_defaults")]
+    pub env: RetrieveConfig,
+    /// Evaluation.
+    pub evaluation: EvaluationConfig,
+    /// Data generation.
+    pub data: DataConfig,
+    /// Θ's training.
+    pub discriminator: DiscriminatorConfig,
+    /// The heatmap.
+    pub heatmap: HeatmapConfig,
+    /// σ's optimism against execution.
+    pub optimism: OptimismConfig,
+}
+
+impl Default for RetrieveRecipe {
+    fn default() -> Self {
+        Self {
+            scenario: PathBuf::from("scenarios/retrieve.toml"),
+            workers: 0,
+            training_envs: 2,
+            sac: SacConfig {
+                total_steps: 40_000,
+                batch_size: 256,
+                hindsight_goals: 4,
+                learning_starts: 1_000,
+                checkpoint_every: 5_000,
+                ..SacConfig::default()
+            },
+            env: RetrieveConfig::default(),
+            evaluation: EvaluationConfig::default(),
+            data: DataConfig::default(),
+            discriminator: DiscriminatorConfig::default(),
+            heatmap: HeatmapConfig::default(),
+            optimism: OptimismConfig::default(),
+        }
+    }
+}
+
+/// Merges a partial TOML table over the serialised defaults. With `strict`, keys the
+/// defaults do not have are refused (`RetrieveConfig` has no serde defaults and no
+/// `deny_unknown_fields`); otherwise they are added, for the typed deserialisation (which
+/// denies unknown fields) to judge: `None` defaults are absent from the serialised table.
+pub(crate) fn merge(
+    base: &mut toml::Value,
+    over: toml::Value,
+    at: &str,
+    strict: bool,
+) -> Result<(), String> {
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                let here = format!("{at}.{k}");
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v, &here, strict)?,
+                    None if !strict => {
+                        b.insert(k, v);
+                    }
+                    None => {
+                        let known: Vec<&String> = b.keys().collect();
+                        return Err(format!("unknown field `{here}`, expected one of {known:?}"));
+                    }
+                }
+            }
+            Ok(())
+        }
+        (slot, v) => {
+            *slot = v;
+            Ok(())
+        }
+    }
+}
+
+pub(crate) fn over_defaults<'de, D, T>(d: D) -> Result<T, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Serialize + DeserializeOwned + Default,
+{
+    let over = toml::Value::deserialize(d)?;
+    let mut base = toml::Value::try_from(T::default()).map_err(serde::de::Error::custom)?;
+    merge(&mut base, over, "env", true).map_err(serde::de::Error::custom)?;
+    base.try_into().map_err(serde::de::Error::custom)
+}
+
+impl RetrieveRecipe {
+    /// Reads a recipe file.
+    pub fn load(path: &Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses recipe `text` as read from `path`; tables and fields left out keep the
+    /// values of [`RetrieveRecipe::default`] (not those of each table's own default).
+    pub fn parse(text: &str, path: &Path) -> Result<Self, TrainError> {
+        let bad = |e: String| TrainError::format(path, e);
+        let over: toml::Value = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let mut base = toml::Value::try_from(Self::default()).map_err(|e| bad(e.to_string()))?;
+        merge(&mut base, over, "recipe", false).map_err(bad)?;
+        let recipe: Self = base
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.to_string()))?;
+        recipe.validate()?;
+        Ok(recipe)
+    }
+
+    /// Sets every stage's seed to `seed`.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.sac.seed = seed;
+        self.evaluation.seed = seed;
+        self.data.seed = seed;
+        self.discriminator.seed = seed;
+        self.optimism.seed = seed;
+        self
+    }
+
+    /// Refuses values no run can use, naming the field.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        self.sac.validate()?;
+        self.data.validate()?;
+        if self.training_envs == 0 {
+            return Err(TrainError::config("training_envs", 0, "must be at least 1"));
+        }
+        if self.optimism.k == 0 {
+            return Err(TrainError::config("optimism.k", 0, "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// A stage of the recipe, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// SAC.
+    Train,
+    /// `policy.onnx`.
+    Export,
+    /// `evaluation.json`.
+    Evaluate,
+    /// `dataset/`.
+    Data,
+    /// `discriminator.onnx`, `theta.json`, `discriminator_loss.png`.
+    Discriminator,
+    /// `heatmap.png`.
+    Heatmap,
+    /// `optimism.json`.
+    Optimism,
+}
+
+impl Stage {
+    /// Every stage, in order.
+    pub const ALL: [Stage; 7] = [
+        Stage::Train,
+        Stage::Export,
+        Stage::Evaluate,
+        Stage::Data,
+        Stage::Discriminator,
+        Stage::Heatmap,
+        Stage::Optimism,
+    ];
+
+    /// The stages whose outputs this one reads.
+    fn inputs(self) -> &'static [Stage] {
+        match self {
+            Stage::Train => &[],
+            Stage::Export => &[Stage::Train],
+            Stage::Evaluate | Stage::Data => &[Stage::Export],
+            Stage::Discriminator => &[Stage::Data],
+            Stage::Heatmap => &[Stage::Discriminator],
+            Stage::Optimism => &[Stage::Export, Stage::Data],
+        }
+    }
+}
+
+impl FromStr for Stage {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "train" => Stage::Train,
+            "export" => Stage::Export,
+            "evaluate" => Stage::Evaluate,
+            "data" => Stage::Data,
+            "discriminator" => Stage::Discriminator,
+            "heatmap" => Stage::Heatmap,
+            "optimism" => Stage::Optimism,
+            other => {
+                return Err(format!(
+                    "unknown stage `{other}`: train, export, evaluate, data, discriminator, heatmap, optimism"
+                ));
+            }
+        })
+    }
+}
+
+/// The stages `force` redoes, with everything downstream of them.
+pub fn forced_closure(force: &[Stage]) -> Vec<Stage> {
+    let mut out: Vec<Stage> = Vec::new();
+    for s in Stage::ALL {
+        if force.contains(&s) || s.inputs().iter().any(|i| out.contains(i)) {
+            out.push(s);
+        }
+    }
+    out
+}
+
+/// The training run's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// Environment steps of the run.
+    pub steps: u64,
+    /// Episodes of the learning curve.
+    pub episodes: usize,
+    /// Success rate of the last 100 training episodes (exploration noise on).
+    pub last_100_success_rate: f64,
+}
+
+/// The dataset's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatasetSummary {
+    /// Pairs.
+    pub pairs: usize,
+    /// Episodes per pair.
+    pub episodes_per_pair: usize,
+    /// Records.
+    pub records: usize,
+    /// Share of successful episodes.
+    pub success_rate: f64,
+    /// Pairs with at least one success (σ can substitute them).
+    pub pairs_with_success: usize,
+}
+
+impl DatasetSummary {
+    /// Counts `data`.
+    pub fn of(data: &SubGoalDataset) -> Self {
+        let n = data.shape().effects_per_pair;
+        let successes: usize = (0..data.pairs())
+            .map(|i| (0..n).filter(|&j| data.success(i, j)).count())
+            .sum();
+        Self {
+            pairs: data.pairs(),
+            episodes_per_pair: n,
+            records: data.records(),
+            success_rate: successes as f64 / data.records().max(1) as f64,
+            pairs_with_success: (0..data.pairs())
+                .filter(|&i| (0..n).any(|j| data.success(i, j)))
+                .count(),
+        }
+    }
+}
+
+/// Every measured figure of a recipe run (`report.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecipeReport {
+    /// The recipe.
+    pub recipe: RetrieveRecipe,
+    /// The training run, when it was (re)loaded in this process.
+    pub training: Option<TrainingSummary>,
+    /// Kinematic evaluation.
+    pub evaluation: EvaluationReport,
+    /// Arm evaluation, if run.
+    pub arm_evaluation: Option<EvaluationReport>,
+    /// The dataset.
+    pub dataset: DatasetSummary,
+    /// Θ.
+    pub theta: ThetaReport,
+    /// σ's optimism against execution.
+    pub optimism: OptimismReport,
+}
+
+/// Where a recipe writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecipeOptions {
+    /// The bundle folder (e.g. `models/retrieve`).
+    pub out: PathBuf,
+    /// The SAC run folder (checkpoints, replay buffer; not part of the bundle).
+    pub run_dir: PathBuf,
+    /// Stages to redo although their outputs exist.
+    pub force: Vec<Stage>,
+}
+
+pub(crate) fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, TrainError> {
+    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| TrainError::format(path, e.to_string()))
+}
+
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), TrainError> {
+    let text =
+        serde_json::to_string_pretty(value).map_err(|e| TrainError::format(path, e.to_string()))?;
+    crate::run::write_atomically(path, text.as_bytes())
+}
+
+pub(crate) fn log(message: impl AsRef<str>) {
+    eprintln!("[recipe] {}", message.as_ref());
+}
+
+/// Runs the Retrieve recipe into `options.out`.
+pub fn run_retrieve(
+    recipe: &RetrieveRecipe,
+    options: &RecipeOptions,
+) -> Result<RecipeReport, TrainError> {
+    recipe.validate()?;
+    let out = &options.out;
+    std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
+    // A stage that ran (forced or because its output was missing) makes every stage that
+    // reads its output run too.
+    let mut forced = forced_closure(&options.force);
+    let ran = |forced: &mut Vec<Stage>, s: Stage| {
+        let mut with = forced.clone();
+        with.push(s);
+        *forced = forced_closure(&with);
+    };
+    let scenario =
+        scenario::Scenario::load(&recipe.scenario).map_err(skill_envs::EnvError::from)?;
+    let env_config = recipe.env.clone();
+    let probe = RetrieveEnv::new(scenario.clone(), env_config.clone())?;
+    let observation = probe.observation_space().clone();
+    let action = probe.action_space().clone();
+    let state_space = retrieve_state_space(&probe);
+    let goal_space = retrieve_goal_space(&probe);
+    write_json(&out.join("recipe.json"), recipe)?;
+
+    // Train and export.
+    let policy = out.join("policy.onnx");
+    let mut training = None;
+    if forced.contains(&Stage::Export) || !policy.is_file() {
+        if forced.contains(&Stage::Train) {
+            // A forced retraining starts over: the checkpoints would be resumed.
+            let checkpoints = options.run_dir.join("checkpoints");
+            if checkpoints.exists() {
+                std::fs::remove_dir_all(&checkpoints)
+                    .map_err(|e| TrainError::io(&checkpoints, e))?;
+            }
+        }
+        let run = RunDir::create(&options.run_dir)?;
+        log(format!("training SAC in {}", run.path().display()));
+        let envs = recipe.training_envs;
+        let outcome = train_sac(
+            |seed| {
+                let e = (0..envs)
+                    .map(|_| RetrieveEnv::new(scenario.clone(), env_config.clone()))
+                    .collect::<Result<Vec<_>, _>>()?;
+                VecEnv::new(e, seed)?.with_threads(envs)
+            },
+            &recipe.sac,
+            &run,
+        )?;
+        let tail = &outcome.curve[outcome.curve.len().saturating_sub(100)..];
+        training = Some(TrainingSummary {
+            steps: recipe.sac.total_steps,
+            episodes: outcome.curve.len(),
+            last_100_success_rate: tail.iter().filter(|r| r.success).count() as f64
+                / tail.len().max(1) as f64,
+        });
+        export_policy_onnx(
+            outcome.sac.actor(),
+            observation.len(),
+            &ExportNames::policy(),
+            &policy,
+        )?;
+        let curve = run.curve_png();
+        if curve.is_file() {
+            std::fs::copy(&curve, out.join("curve.png")).map_err(|e| TrainError::io(&curve, e))?;
+        }
+        log(format!("exported {}", policy.display()));
+        ran(&mut forced, Stage::Export);
+    }
+
+    let make = |mode: ExecutionMode| {
+        let scenario = scenario.clone();
+        let config = RetrieveConfig {
+            mode,
+            ..env_config.clone()
+        };
+        let (policy, observation, action) = (policy.clone(), observation.clone(), action.clone());
+        move || {
+            Ok((
+                RetrieveEnv::new(scenario.clone(), config.clone())?,
+                OnnxActor::load(&policy, &observation, &action)?,
+            ))
+        }
+    };
+
+    // Evaluate.
+    let evaluation_file = out.join("evaluation.json");
+    let (evaluation, arm_evaluation): (EvaluationReport, Option<EvaluationReport>) =
+        if forced.contains(&Stage::Evaluate) || !evaluation_file.is_file() {
+            let e = &recipe.evaluation;
+            let (kin, _) = evaluate(
+                e.episodes,
+                recipe.workers,
+                e.seed,
+                ExecutionMode::Kinematic,
+                make(ExecutionMode::Kinematic),
+            )?;
+            log(kin.summary());
+            let arm = if e.arm_episodes > 0 {
+                let (arm, _) = evaluate(
+                    e.arm_episodes,
+                    recipe.workers,
+                    e.seed,
+                    ExecutionMode::Arm,
+                    make(ExecutionMode::Arm),
+                )?;
+                log(arm.summary());
+                Some(arm)
+            } else {
+                None
+            };
+            write_json(&evaluation_file, &(&kin, &arm))?;
+            (kin, arm)
+        } else {
+            read_json(&evaluation_file)?
+        };
+
+    // Data.
+    let dataset_dir = out.join("dataset");
+    if forced.contains(&Stage::Data) && dataset_dir.exists() {
+        std::fs::remove_dir_all(&dataset_dir).map_err(|e| TrainError::io(&dataset_dir, e))?;
+    }
+    let complete = SubGoalDataset::read(&dataset_dir).is_ok_and(|d| d.pairs() == recipe.data.pairs);
+    let dataset = if complete {
+        SubGoalDataset::read(&dataset_dir).map_err(skill_error)?
+    } else {
+        let data = generate_dataset(
+            &scenario,
+            &recipe.data,
+            &dataset_dir,
+            recipe.workers,
+            make(env_config.mode),
+        )?;
+        log(format!(
+            "dataset: {} pairs x {} episodes in {}",
+            data.pairs(),
+            data.shape().effects_per_pair,
+            dataset_dir.display()
+        ));
+        ran(&mut forced, Stage::Data);
+        data
+    };
+    let dataset_summary = DatasetSummary::of(&dataset);
+
+    // Θ.
+    let theta_file = out.join("theta.json");
+    let discriminator = out.join("discriminator.onnx");
+    let theta: ThetaReport = if forced.contains(&Stage::Discriminator)
+        || !theta_file.is_file()
+        || !discriminator.is_file()
+    {
+        let (model, report) = train_theta(
+            &dataset,
+            &state_space,
+            &recipe.discriminator,
+            &out.join("discriminator_loss.png"),
+        )?;
+        model.export_onnx(&ExportNames::discriminator(), &discriminator)?;
+        write_json(&theta_file, &report)?;
+        ran(&mut forced, Stage::Discriminator);
+        log(format!(
+            "Θ: validation accuracy {:.3}, balanced {:.3}, positive rate {:.3}",
+            report.validation.accuracy,
+            report.validation.balanced_accuracy,
+            report.validation.positive_rate
+        ));
+        report
+    } else {
+        read_json(&theta_file)?
+    };
+
+    // The bundle (cheap; always rewritten so that it matches the files).
+    let spec = BundleSpec {
+        name: "retrieve".into(),
+        arguments: ["?a", "?o", "?p", "?x_0", "?x_g"]
+            .map(String::from)
+            .to_vec(),
+        operator: RETRIEVE_OPERATOR.into(),
+        epsilon: env_config.goal_tolerance,
+        k: recipe.optimism.k,
+        state: state_space.clone(),
+        goal: goal_space,
+        observation: observation.clone(),
+        action: action.clone(),
+        threshold: f64::from(recipe.discriminator.threshold),
+        discriminator_input: skills::DiscriminatorInput::State,
+    };
+    let mut bundle = write_bundle(out, &spec)?;
+    log(format!("bundle {} opens", out.display()));
+
+    // Heatmap.
+    let heatmap_png = out.join("heatmap.png");
+    if forced.contains(&Stage::Heatmap) || !heatmap_png.is_file() {
+        retrieve_heatmap(
+            &scenario.nominal(),
+            &env_config,
+            &mut bundle.discriminator,
+            recipe.heatmap.cells,
+            &heatmap_png,
+        )?;
+    }
+
+    // Optimism.
+    let optimism_file = out.join("optimism.json");
+    let optimism: OptimismReport = if forced.contains(&Stage::Optimism) || !optimism_file.is_file()
+    {
+        let generator = SubGoalGenerator::new(dataset.clone(), &bundle.manifest.spaces.state)
+            .map_err(skill_error)?;
+        let report = measure_optimism(
+            &scenario,
+            &generator,
+            &recipe.optimism,
+            &env_config,
+            recipe.workers,
+            make(env_config.mode),
+        )?;
+        write_json(&optimism_file, &report)?;
+        report
+    } else {
+        read_json(&optimism_file)?
+    };
+
+    let report = RecipeReport {
+        recipe: recipe.clone(),
+        training,
+        evaluation,
+        arm_evaluation,
+        dataset: dataset_summary,
+        theta,
+        optimism,
+    };
+    write_json(&out.join("report.json"), &report)?;
+    let md = out.join("report.md");
+    std::fs::write(&md, report_markdown(&report)).map_err(|e| TrainError::io(&md, e))?;
+    Ok(report)
+}
+
+/// Θ over the top of the cup's table: the bar at its nominal pose, both yaws 0.
+pub fn retrieve_heatmap(
+    nominal: &scenario::SceneInstance,
+    config: &RetrieveConfig,
+    discriminator: &mut skills::Discriminator,
+    cells: [usize; 2],
+    out: &Path,
+) -> Result<(), TrainError> {
+    let missing = |what: &str| TrainError::Data(format!("nominal scene: no {what}"));
+    let cup = nominal
+        .object(&config.object)
+        .ok_or_else(|| missing("cup"))?;
+    let bar = nominal.object(&config.tool).ok_or_else(|| missing("bar"))?;
+    let table = nominal
+        .table(&cup.support)
+        .ok_or_else(|| missing("table"))?;
+    let (c, h) = (table.pose.translation.vector, table.half_extents);
+    let b = bar.pose.translation.vector;
+    let grid = Grid::sample(
+        [c.x - h.x, c.x + h.x],
+        [c.y - h.y, c.y + h.y],
+        cells[0],
+        cells[1],
+        |points| {
+            let inputs: Vec<f32> = points
+                .iter()
+                .flat_map(|p| [b.x as f32, b.y as f32, 0.0, p[0] as f32, p[1] as f32, 0.0])
+                .collect();
+            Ok(discriminator
+                .success_probabilities(&inputs)
+                .map_err(skill_error)?
+                .into_iter()
+                .map(f64::from)
+                .collect())
+        },
+    )?;
+    let footprint = |pose: &nalgebra::Isometry3<f64>, half: [f64; 2]| Footprint {
+        centre: [pose.translation.x, pose.translation.y],
+        half_extents: half,
+        yaw: pose.rotation.euler_angles().2,
+    };
+    let bar_half = match bar.shape {
+        scenario::Shape::Cuboid { half_extents } => [half_extents.x, half_extents.y],
+        scenario::Shape::Cylinder { radius, .. } => [radius, radius],
+    };
+    let base = nominal.robot.base.translation.vector;
+    let overlay = MapOverlay {
+        title: format!(
+            "Θ_Retrieve: P(success) of the cup's position (bar at [{:.2}, {:.2}])",
+            b.x, b.y
+        ),
+        tables: nominal
+            .tables
+            .iter()
+            .map(|t| footprint(&t.pose, [t.half_extents.x, t.half_extents.y]))
+            .collect(),
+        objects: vec![footprint(&bar.pose, bar_half)],
+        robot_base: Some([base.x, base.y]),
+        rings: config.goal_radius.to_vec(),
+    };
+    let x = [(base.x - 0.1).min(c.x - h.x - 0.05), c.x + h.x + 0.05];
+    let y = [c.y - h.y - 0.15, c.y + h.y + 0.15];
+    plot_heatmap(&grid, 0.5, &overlay, x, y, out)
+}
+
+pub(crate) fn pct(v: f64) -> String {
+    format!("{:.1} %", 100.0 * v)
+}
+
+pub(crate) fn opt(v: Option<f64>) -> String {
+    v.map_or("n/a".into(), |v| format!("{v:.3}"))
+}
+
+pub(crate) fn eval_row(e: &EvaluationReport) -> String {
+    format!(
+        "| {:?} | {} | {} [{}, {}] | {} | {} | {:.2} | {:.2} |\n",
+        e.mode,
+        e.episodes,
+        pct(e.success_rate),
+        pct(e.success_wilson95[0]),
+        pct(e.success_wilson95[1]),
+        pct(e.off_table_rate),
+        e.execution_failures,
+        e.mean_steps,
+        e.mean_return
+    )
+}
+
+/// `report.md` of a report.
+pub fn report_markdown(r: &RecipeReport) -> String {
+    let mut s = String::from("# Retrieve bundle report\n\n");
+    if let Some(t) = &r.training {
+        s += &format!(
+            "## Training\n\nSAC, {} environment steps, {} episodes; success of the last 100 training episodes {}.\n\n![learning curve](curve.png)\n\n",
+            t.steps,
+            t.episodes,
+            pct(t.last_100_success_rate)
+        );
+    }
+    s += "## Evaluation (deterministic policy.onnx, seeds disjoint from training)\n\n";
+    s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";
+    s += &eval_row(&r.evaluation);
+    if let Some(a) = &r.arm_evaluation {
+        s += &eval_row(a);
+    }
+    let d = &r.dataset;
+    s += &format!(
+        "\n## Dataset\n\n{} pairs x {} episodes = {} records; {} successful; {} pairs with a success.\n\n",
+        d.pairs,
+        d.episodes_per_pair,
+        d.records,
+        pct(d.success_rate),
+        d.pairs_with_success
+    );
+    let (t, v) = (&r.theta.train, &r.theta.validation);
+    s += &format!(
+        "## Θ (MLP 6-32-64-1 on x0, one example per episode)\n\n| split | examples | positive rate | accuracy | balanced accuracy | recall | specificity | majority baseline |\n|---|---|---|---|---|---|---|---|\n| train | {} | {} | {} | {} | {} | {} | {} |\n| validation | {} | {} | {} | {} | {} | {} | {} |\n\n![Θ loss](discriminator_loss.png)\n\n![Θ heatmap](heatmap.png)\n\n",
+        t.examples,
+        pct(t.positive_rate),
+        pct(t.accuracy),
+        pct(t.balanced_accuracy),
+        pct(t.recall),
+        pct(t.specificity),
+        pct(t.majority_accuracy),
+        v.examples,
+        pct(v.positive_rate),
+        pct(v.accuracy),
+        pct(v.balanced_accuracy),
+        pct(v.recall),
+        pct(v.specificity),
+        pct(v.majority_accuracy)
+    );
+    let o = &r.optimism;
+    s += &format!(
+        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a top grasp of the cup reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n\n| η bin | cases | mean η | mean measured |\n|---|---|---|---|\n",
+        o.config.initial_states,
+        o.answered,
+        o.config.rollouts,
+        opt(o.mean_predicted),
+        opt(o.mean_measured),
+        opt(o.mean_absolute_error),
+        opt(o.mean_success_rate)
+    );
+    for b in &o.bins {
+        s += &format!(
+            "| [{:.2}, {:.2}] | {} | {} | {} |\n",
+            b.range[0],
+            b.range[1],
+            b.cases,
+            opt(b.mean_predicted),
+            opt(b.mean_measured)
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recipe_errors_name_the_field() {
+        let p = Path::new("retrieve-recipe.toml");
+        let e = RetrieveRecipe::parse("[data]\npairz = 3\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("retrieve-recipe.toml") && e.contains("pairz"),
+            "{e}"
+        );
+        let e = RetrieveRecipe::parse("[env]\nmax_step = 3\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("env.max_step"), "{e}");
+        let e = RetrieveRecipe::parse("[env.speed]\nlinea = 3.0\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("env.speed.linea"), "{e}");
+        let e = RetrieveRecipe::parse("[data]\npairs = 0\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("data.pairs"), "{e}");
+        // A partial table keeps the other defaults.
+        let r =
+            RetrieveRecipe::parse("[env]\nmax_steps = 7\n[sac]\ntotal_steps = 300\n", p).unwrap();
+        assert_eq!(r.env.max_steps, 7);
+        assert_eq!(
+            r.env.goal_tolerance,
+            RetrieveConfig::default().goal_tolerance
+        );
+        assert_eq!(r.sac.total_steps, 300);
+        assert_eq!(r.sac.hindsight_goals, 4);
+        assert_eq!(
+            RetrieveRecipe::parse("", p).unwrap(),
+            RetrieveRecipe::default()
+        );
+    }
+
+    #[test]
+    fn forcing_a_stage_redoes_what_depends_on_it() {
+        assert_eq!(
+            forced_closure(&[Stage::Data]),
+            vec![
+                Stage::Data,
+                Stage::Discriminator,
+                Stage::Heatmap,
+                Stage::Optimism
+            ]
+        );
+        assert_eq!(forced_closure(&[Stage::Heatmap]), vec![Stage::Heatmap]);
+        assert_eq!(forced_closure(&[Stage::Train]).len(), Stage::ALL.len());
+        assert!("dta".parse::<Stage>().unwrap_err().contains("dta"));
+    }
+}

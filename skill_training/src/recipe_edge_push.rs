@@ -1,0 +1,452 @@
+//! The EdgePush bundle's recipe, to `models/edge-push/`: SAC on the label image (seeded by
+//! the scripted demonstrator) -> `policy.onnx` (input `[batch, 1, 48, 64]`) -> evaluation
+//! -> the dataset (`crate::edge_push_data`) -> Θ, a CNN on each episode's first image,
+//! validated on held-out pairs -> the bundle (Θ's `input_space = "observation"`) -> σ's
+//! optimism against execution (an edge grasp reachable by IK) -> `report.json` / `.md`.
+//! Stages are skipped when their outputs exist, as in [`crate::recipe`]; there is no
+//! heatmap (Θ reads images, not positions).
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+use skill_envs::{EdgePushConfig, EdgePushEnv, Env, ExecutionMode, VecEnv};
+use skills::{SubGoalDataset, SubGoalGenerator};
+
+use crate::bundle_writer::{BundleSpec, EDGE_PUSH_OPERATOR, write_bundle};
+use crate::edge_push_data::{
+    EdgePushDataConfig, edge_push_goal_space, edge_push_observation_space, edge_push_state_space,
+    generate_edge_push_dataset, labelled_initial_observations, measure_edge_push_optimism,
+};
+use crate::evaluate::{EvaluationReport, OnnxActor, evaluate, skill_error};
+use crate::export::{ExportNames, export_image_policy_onnx};
+use crate::optimism::{OptimismConfig, OptimismReport};
+use crate::recipe::{
+    DatasetSummary, EvaluationConfig, RecipeOptions, Stage, TrainingSummary, eval_row,
+    forced_closure, log, merge, opt, over_defaults, pct, read_json, write_json,
+};
+use crate::theta::{ThetaReport, train_theta_on};
+use crate::{
+    CnnDiscriminator, DiscriminatorConfig, DiscriminatorNet, RunDir, SacConfig, TrainError,
+    train_sac,
+};
+
+/// Everything that makes the EdgePush bundle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EdgePushRecipe {
+    /// The scenario file (relative to the working folder).
+    pub scenario: PathBuf,
+    /// Worker threads of evaluation, data, Θ's images and the optimism check (0: all cores).
+    pub workers: usize,
+    /// Environments SAC steps in parallel.
+    pub training_envs: usize,
+    /// SAC.
+    pub sac: SacConfig,
+    /// The environment (no goal: the released skill); fields left out keep
+    /// `EdgePushConfig::default()`'s values.
+    #[serde(deserialize_with = "over_defaults")]
+    pub env: EdgePushConfig,
+    /// Evaluation.
+    pub evaluation: EvaluationConfig,
+    /// Data generation.
+    pub data: EdgePushDataConfig,
+    /// Θ's training.
+    pub discriminator: DiscriminatorConfig,
+    /// σ's optimism against execution.
+    pub optimism: OptimismConfig,
+}
+
+impl Default for EdgePushRecipe {
+    fn default() -> Self {
+        Self {
+            scenario: PathBuf::from("scenarios/edge-push.toml"),
+            workers: 0,
+            training_envs: 2,
+            // Demonstrations seed the buffer and are cloned (REFERENCE.md's batch of 200);
+            // the actor and critics read the 64 x 48 labels averaged over 4 x 4 blocks.
+            sac: SacConfig {
+                total_steps: 10_000,
+                batch_size: 200,
+                demonstration_steps: 2_000,
+                demonstration_noise: 0.02,
+                demonstration_bc_weight: 50.0,
+                initial_updates: 3_000,
+                learning_starts: 2_000,
+                image_pool: 4,
+                checkpoint_every: 5_000,
+                ..SacConfig::default()
+            },
+            env: EdgePushConfig::default(),
+            evaluation: EvaluationConfig {
+                episodes: 1_000,
+                arm_episodes: 50,
+                seed: 0,
+            },
+            data: EdgePushDataConfig::default(),
+            discriminator: DiscriminatorConfig::default(),
+            optimism: OptimismConfig::default(),
+        }
+    }
+}
+
+impl EdgePushRecipe {
+    /// Reads a recipe file.
+    pub fn load(path: &std::path::Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses recipe `text` as read from `path`; what it leaves out keeps
+    /// [`EdgePushRecipe::default`]'s values.
+    pub fn parse(text: &str, path: &std::path::Path) -> Result<Self, TrainError> {
+        let bad = |e: String| TrainError::format(path, e);
+        let over: toml::Value = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let mut base = toml::Value::try_from(Self::default()).map_err(|e| bad(e.to_string()))?;
+        merge(&mut base, over, "recipe", false).map_err(bad)?;
+        let recipe: Self = base
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.to_string()))?;
+        recipe.validate()?;
+        Ok(recipe)
+    }
+
+    /// Sets every stage's seed to `seed`.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.sac.seed = seed;
+        self.evaluation.seed = seed;
+        self.data.seed = seed;
+        self.discriminator.seed = seed;
+        self.optimism.seed = seed;
+        self
+    }
+
+    /// Refuses values no run can use, naming the field.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        self.sac.validate()?;
+        self.data.validate()?;
+        if self.training_envs == 0 {
+            return Err(TrainError::config("training_envs", 0, "must be at least 1"));
+        }
+        if self.optimism.k == 0 {
+            return Err(TrainError::config("optimism.k", 0, "must be at least 1"));
+        }
+        if self.env.goal.is_some() {
+            return Err(TrainError::config(
+                "env.goal",
+                format!("{:?}", self.env.goal),
+                "the EdgePush bundle's policy takes no goal (its sub-goal is implicit)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Every measured figure of an EdgePush recipe run (`report.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EdgePushReport {
+    /// The recipe.
+    pub recipe: EdgePushRecipe,
+    /// The training run, when it ran in this process.
+    pub training: Option<TrainingSummary>,
+    /// Kinematic evaluation.
+    pub evaluation: EvaluationReport,
+    /// Arm evaluation, if run.
+    pub arm_evaluation: Option<EvaluationReport>,
+    /// The dataset.
+    pub dataset: DatasetSummary,
+    /// Θ.
+    pub theta: ThetaReport,
+    /// σ's optimism against execution.
+    pub optimism: OptimismReport,
+}
+
+/// Runs the EdgePush recipe into `options.out`.
+pub fn run_edge_push(
+    recipe: &EdgePushRecipe,
+    options: &RecipeOptions,
+) -> Result<EdgePushReport, TrainError> {
+    recipe.validate()?;
+    let out = &options.out;
+    std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
+    let mut forced = forced_closure(&options.force);
+    let ran = |forced: &mut Vec<Stage>, s: Stage| {
+        let mut with = forced.clone();
+        with.push(s);
+        *forced = forced_closure(&with);
+    };
+    let scenario =
+        scenario::Scenario::load(&recipe.scenario).map_err(skill_envs::EnvError::from)?;
+    let env_config = recipe.env.clone();
+    let probe = EdgePushEnv::new(scenario.clone(), env_config.clone())?;
+    let observation = edge_push_observation_space(&probe)?;
+    let action = probe.action_space().clone();
+    let state_space = edge_push_state_space(&scenario, &probe)?;
+    let goal_space = edge_push_goal_space(&state_space);
+    let image = [
+        observation.shape[0],
+        observation.shape[1],
+        observation.shape[2],
+    ];
+    write_json(&out.join("recipe.json"), recipe)?;
+
+    // Train and export.
+    let policy = out.join("policy.onnx");
+    let mut training = None;
+    if forced.contains(&Stage::Export) || !policy.is_file() {
+        if forced.contains(&Stage::Train) {
+            let checkpoints = options.run_dir.join("checkpoints");
+            if checkpoints.exists() {
+                std::fs::remove_dir_all(&checkpoints)
+                    .map_err(|e| TrainError::io(&checkpoints, e))?;
+            }
+        }
+        let run = RunDir::create(&options.run_dir)?;
+        log(format!("training SAC in {}", run.path().display()));
+        let envs = recipe.training_envs;
+        let outcome = train_sac(
+            |seed| {
+                let e = (0..envs)
+                    .map(|_| EdgePushEnv::new(scenario.clone(), env_config.clone()))
+                    .collect::<Result<Vec<_>, _>>()?;
+                VecEnv::new(e, seed)?.with_threads(envs)
+            },
+            &recipe.sac,
+            &run,
+        )?;
+        let tail = &outcome.curve[outcome.curve.len().saturating_sub(100)..];
+        training = Some(TrainingSummary {
+            steps: recipe.sac.total_steps,
+            episodes: outcome.curve.len(),
+            last_100_success_rate: tail.iter().filter(|r| r.success).count() as f64
+                / tail.len().max(1) as f64,
+        });
+        export_image_policy_onnx(outcome.sac.actor(), image, &ExportNames::policy(), &policy)?;
+        let curve = run.curve_png();
+        if curve.is_file() {
+            std::fs::copy(&curve, out.join("curve.png")).map_err(|e| TrainError::io(&curve, e))?;
+        }
+        log(format!("exported {}", policy.display()));
+        ran(&mut forced, Stage::Export);
+    }
+
+    let make_env = |mode: ExecutionMode| {
+        let scenario = scenario.clone();
+        let config = EdgePushConfig {
+            mode,
+            ..env_config.clone()
+        };
+        move || Ok(EdgePushEnv::new(scenario.clone(), config.clone())?)
+    };
+    let make = |mode: ExecutionMode| {
+        let env = make_env(mode);
+        let (policy, observation, action) = (policy.clone(), observation.clone(), action.clone());
+        move || Ok((env()?, OnnxActor::load(&policy, &observation, &action)?))
+    };
+
+    // Evaluate.
+    let evaluation_file = out.join("evaluation.json");
+    let (evaluation, arm_evaluation): (EvaluationReport, Option<EvaluationReport>) =
+        if forced.contains(&Stage::Evaluate) || !evaluation_file.is_file() {
+            let e = &recipe.evaluation;
+            let (kin, _) = evaluate(
+                e.episodes,
+                recipe.workers,
+                e.seed,
+                ExecutionMode::Kinematic,
+                make(ExecutionMode::Kinematic),
+            )?;
+            log(kin.summary());
+            let arm = if e.arm_episodes > 0 {
+                let (arm, _) = evaluate(
+                    e.arm_episodes,
+                    recipe.workers,
+                    e.seed,
+                    ExecutionMode::Arm,
+                    make(ExecutionMode::Arm),
+                )?;
+                log(arm.summary());
+                Some(arm)
+            } else {
+                None
+            };
+            write_json(&evaluation_file, &(&kin, &arm))?;
+            (kin, arm)
+        } else {
+            read_json(&evaluation_file)?
+        };
+
+    // Data.
+    let dataset_dir = out.join("dataset");
+    if forced.contains(&Stage::Data) && dataset_dir.exists() {
+        std::fs::remove_dir_all(&dataset_dir).map_err(|e| TrainError::io(&dataset_dir, e))?;
+    }
+    let complete = SubGoalDataset::read(&dataset_dir).is_ok_and(|d| d.pairs() == recipe.data.pairs);
+    let dataset = if complete {
+        SubGoalDataset::read(&dataset_dir).map_err(skill_error)?
+    } else {
+        let data = generate_edge_push_dataset(
+            &scenario,
+            &recipe.data,
+            &state_space,
+            &dataset_dir,
+            recipe.workers,
+            make(env_config.mode),
+        )?;
+        log(format!(
+            "dataset: {} pairs x {} episodes in {}",
+            data.pairs(),
+            data.shape().effects_per_pair,
+            dataset_dir.display()
+        ));
+        ran(&mut forced, Stage::Data);
+        data
+    };
+    let dataset_summary = DatasetSummary::of(&dataset);
+
+    // Θ.
+    let theta_file = out.join("theta.json");
+    let discriminator = out.join("discriminator.onnx");
+    let theta: ThetaReport = if forced.contains(&Stage::Discriminator)
+        || !theta_file.is_file()
+        || !discriminator.is_file()
+    {
+        let (examples, groups) = labelled_initial_observations(
+            &scenario,
+            &dataset,
+            &recipe.data,
+            recipe.workers,
+            make_env(env_config.mode),
+        )?;
+        let model = CnnDiscriminator::new(image[1], image[2], recipe.discriminator.seed)?;
+        let (model, report) = train_theta_on(
+            model,
+            &examples,
+            &groups,
+            &recipe.discriminator,
+            &out.join("discriminator_loss.png"),
+        )?;
+        model.export_onnx(&ExportNames::discriminator(), &discriminator)?;
+        write_json(&theta_file, &report)?;
+        ran(&mut forced, Stage::Discriminator);
+        log(format!(
+            "Θ: validation accuracy {:.3}, balanced {:.3}, positive rate {:.3}",
+            report.validation.accuracy,
+            report.validation.balanced_accuracy,
+            report.validation.positive_rate
+        ));
+        report
+    } else {
+        read_json(&theta_file)?
+    };
+
+    // The bundle (always rewritten so that it matches the files).
+    let spec = BundleSpec {
+        // The PDDL action's name (the folder is `edge-push`).
+        name: "edgepush".into(),
+        arguments: ["?a", "?o", "?p", "?x_0", "?x_g"]
+            .map(String::from)
+            .to_vec(),
+        operator: EDGE_PUSH_OPERATOR.into(),
+        // The sub-goal is the mean of the pair's effects: a few cm of spread.
+        epsilon: 0.05,
+        k: recipe.optimism.k,
+        state: state_space.clone(),
+        goal: goal_space,
+        observation: observation.clone(),
+        action: action.clone(),
+        threshold: f64::from(recipe.discriminator.threshold),
+        discriminator_input: skills::DiscriminatorInput::Observation,
+    };
+    let bundle = write_bundle(out, &spec)?;
+    log(format!("bundle {} opens", out.display()));
+
+    // Optimism.
+    let optimism_file = out.join("optimism.json");
+    let optimism: OptimismReport = if forced.contains(&Stage::Optimism) || !optimism_file.is_file()
+    {
+        let generator = SubGoalGenerator::new(dataset.clone(), &bundle.manifest.spaces.state)
+            .map_err(skill_error)?;
+        let report = measure_edge_push_optimism(
+            &scenario,
+            &generator,
+            &recipe.optimism,
+            &recipe.data,
+            &state_space,
+            recipe.workers,
+            make(env_config.mode),
+        )?;
+        write_json(&optimism_file, &report)?;
+        report
+    } else {
+        read_json(&optimism_file)?
+    };
+
+    let report = EdgePushReport {
+        recipe: recipe.clone(),
+        training,
+        evaluation,
+        arm_evaluation,
+        dataset: dataset_summary,
+        theta,
+        optimism,
+    };
+    write_json(&out.join("report.json"), &report)?;
+    let md = out.join("report.md");
+    std::fs::write(&md, edge_push_report_markdown(&report)).map_err(|e| TrainError::io(&md, e))?;
+    Ok(report)
+}
+
+/// `report.md` of an EdgePush report.
+pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
+    let mut s = String::from("# EdgePush bundle report\n\n");
+    if let Some(t) = &r.training {
+        s += &format!(
+            "## Training\n\nSAC, {} environment steps ({} demonstrated), {} episodes; success of the last 100 training episodes {}.\n\n![learning curve](curve.png)\n\n",
+            t.steps,
+            r.recipe.sac.demonstration_steps,
+            t.episodes,
+            pct(t.last_100_success_rate)
+        );
+    }
+    s += "## Evaluation (deterministic policy.onnx, seeds disjoint from training)\n\n";
+    s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";
+    s += &eval_row(&r.evaluation);
+    if let Some(a) = &r.arm_evaluation {
+        s += &eval_row(a);
+    }
+    let d = &r.dataset;
+    s += &format!(
+        "\n## Dataset\n\n{} initial states x {} episodes = {} records; {} successful; {} with a success. x_g of a pair = mean [x, y] of its successful effect states (EdgePush's sub-goal is implicit: the nearest edge).\n\n",
+        d.pairs,
+        d.episodes_per_pair,
+        d.records,
+        pct(d.success_rate),
+        d.pairs_with_success
+    );
+    let (t, v) = (&r.theta.train, &r.theta.validation);
+    s += &format!(
+        "## Θ (CNN on each episode's first label image; validation = held-out initial states)\n\n| split | examples | positive rate | accuracy | balanced accuracy | majority baseline |\n|---|---|---|---|---|---|\n| train | {} | {} | {} | {} | {} |\n| validation | {} | {} | {} | {} | {} |\n\n![Θ loss](discriminator_loss.png)\n\n",
+        t.examples,
+        pct(t.positive_rate),
+        pct(t.accuracy),
+        pct(t.balanced_accuracy),
+        pct(t.majority_accuracy),
+        v.examples,
+        pct(v.positive_rate),
+        pct(v.accuracy),
+        pct(v.balanced_accuracy),
+        pct(v.majority_accuracy)
+    );
+    let o = &r.optimism;
+    s += &format!(
+        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a free edge grasp of the object reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n",
+        o.config.initial_states,
+        o.answered,
+        o.config.rollouts,
+        opt(o.mean_predicted),
+        opt(o.mean_measured),
+        opt(o.mean_absolute_error),
+        opt(o.mean_success_rate)
+    );
+    s
+}
