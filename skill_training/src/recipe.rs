@@ -98,12 +98,18 @@ impl Default for RetrieveRecipe {
             scenario: PathBuf::from("scenarios/retrieve.toml"),
             workers: 0,
             training_envs: 2,
+            // 6,000 demonstrated steps seed the buffer and are cloned; hindsight goals
+            // (4 a transition) relabel every episode (docs/skills.md, "Training").
             sac: SacConfig {
-                total_steps: 40_000,
+                total_steps: 12_000,
                 batch_size: 256,
                 hindsight_goals: 4,
-                learning_starts: 1_000,
-                checkpoint_every: 5_000,
+                learning_starts: 6_000,
+                demonstration_steps: 6_000,
+                demonstration_noise: 0.02,
+                demonstration_bc_weight: 50.0,
+                initial_updates: 6_000,
+                checkpoint_every: 6_000,
                 ..SacConfig::default()
             },
             env: RetrieveConfig::default(),
