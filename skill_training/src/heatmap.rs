@@ -2,12 +2,12 @@
 //! marching squares, the table's outline, the bar and the robot base (axes in metres).
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::TrainError;
+use crate::plot::{FONT, font_available};
 
 /// A scalar field sampled at cell centres of a regular grid over `[x0, x1] x [y0, y1]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -164,31 +164,6 @@ pub struct MapOverlay {
     pub robot_base: Option<[f64; 2]>,
     /// Circles about the robot base (the goal ring), radii in m.
     pub rings: Vec<f64>,
-}
-
-const FONT: &str = "sans-serif";
-const FONT_FILES: [&str; 4] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-];
-
-/// Registers a font once (`ORL_PLOT_FONT`, else a system one, as `plot` does); false when
-/// none exists, and the map is drawn without text.
-fn font_available() -> bool {
-    static AVAILABLE: OnceLock<bool> = OnceLock::new();
-    *AVAILABLE.get_or_init(|| {
-        let env = std::env::var("ORL_PLOT_FONT").ok();
-        env.iter()
-            .map(String::as_str)
-            .chain(FONT_FILES)
-            .filter_map(|p| std::fs::read(p).ok())
-            .any(|bytes| {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                plotters::style::register_font(FONT, FontStyle::Normal, bytes).is_ok()
-            })
-    })
 }
 
 /// Viridis at `t` in [0, 1] (piecewise linear between five of its stops).

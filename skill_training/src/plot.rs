@@ -13,7 +13,7 @@ use crate::TrainError;
 use crate::run::EpisodeRecord;
 
 const SIZE: (u32, u32) = (1200, 450);
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 const CANDIDATES: [&str; 4] = [
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
@@ -21,8 +21,8 @@ const CANDIDATES: [&str; 4] = [
     "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
 ];
 
-/// Registers a font once; true when text can be drawn.
-fn font_available() -> bool {
+/// Registers a font once (`ORL_PLOT_FONT`, else a system one); true when text can be drawn.
+pub(crate) fn font_available() -> bool {
     static AVAILABLE: OnceLock<bool> = OnceLock::new();
     *AVAILABLE.get_or_init(|| {
         let env = std::env::var("ORL_PLOT_FONT").ok();
