@@ -1,5 +1,5 @@
-//! Deterministic success of a Retrieve SAC checkpoint:
-//! `eval_retrieve_checkpoint <run-dir> <config.toml> [episodes]` (the latest checkpoint).
+//! Deterministic success of every checkpoint of a Retrieve SAC run:
+//! `eval_retrieve_checkpoint <run-dir> <config.toml> [episodes] [seed]`.
 
 use std::path::PathBuf;
 
@@ -11,21 +11,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let run = RunDir::create(PathBuf::from(args.next().ok_or("run dir")?))?;
     let config: SacConfig = read_config(args.next().ok_or("config")?.as_ref())?;
     let episodes: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
+    let seed: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(7);
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/retrieve.toml");
     let env = RetrieveEnv::load(scenario, RetrieveConfig::default())?;
-    let (steps, dir) = run.latest_checkpoint()?.ok_or("no checkpoint")?;
-    let state: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("state.json"))?)?;
-    let updates = state["updates"].as_u64().ok_or("updates")?;
-    let mut sac = Sac::new(&config, env.observation_space(), 3)?;
-    sac.load(&dir, updates)?;
     let action = env.action_space().clone();
-    let (report, _) = evaluate(episodes, 2, 7, ExecutionMode::Kinematic, || {
-        Ok((
-            RetrieveEnv::load(scenario, RetrieveConfig::default())?,
-            SacActor::new(&sac, &action),
-        ))
-    })?;
-    println!("checkpoint {steps}: {report:?}");
+    for (steps, dir) in run.checkpoints()? {
+        let state: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("state.json"))?)?;
+        let updates = state["updates"].as_u64().ok_or("updates")?;
+        let mut sac = Sac::new(&config, env.observation_space(), 3)?;
+        sac.load(&dir, updates)?;
+        let (report, _) = evaluate(episodes, 2, seed, ExecutionMode::Kinematic, || {
+            Ok((
+                RetrieveEnv::load(scenario, RetrieveConfig::default())?,
+                SacActor::new(&sac, &action),
+            ))
+        })?;
+        println!(
+            "checkpoint {steps}: success {:.3} off table {:.3}",
+            report.success_rate, report.off_table_rate
+        );
+    }
     Ok(())
 }

@@ -155,17 +155,8 @@ impl DataConfig {
                 "must be at least 1",
             ));
         }
-        for (field, range) in [("data.cup_x", self.cup_x), ("data.cup_y", self.cup_y)] {
-            if let Some([lo, hi]) = range
-                && !(lo.is_finite() && hi.is_finite() && lo <= hi)
-            {
-                return Err(TrainError::config(
-                    field,
-                    format!("[{lo}, {hi}]"),
-                    "must be [low, high] with low <= high",
-                ));
-            }
-        }
+        validate_range("data.cup_x", self.cup_x)?;
+        validate_range("data.cup_y", self.cup_y)?;
         if !(self.clearance.is_finite() && self.clearance >= 0.0) {
             return Err(TrainError::config(
                 "data.clearance",
@@ -185,6 +176,23 @@ pub fn pair_seed(seed: u64, pair: usize) -> u64 {
 /// Seed of the hidden parameters of episode `episode` of pair `pair`.
 pub fn hidden_seed(seed: u64, pair: usize, episode: usize) -> u64 {
     skill_envs::episode_seed(seed, 1 + episode, pair as u64)
+}
+
+/// Refuses an optional `[low, high]` range that is not finite and ordered, naming `field`.
+pub(crate) fn validate_range(
+    field: &'static str,
+    range: Option<[f64; 2]>,
+) -> Result<(), TrainError> {
+    match range {
+        Some([lo, hi]) if !(lo.is_finite() && hi.is_finite() && lo <= hi) => {
+            Err(TrainError::config(
+                field,
+                format!("[{lo}, {hi}]"),
+                "must be [low, high] with low <= high",
+            ))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// ChaCha streams of a pair seed (the scenario draws from stream 0).

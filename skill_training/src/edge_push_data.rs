@@ -17,13 +17,17 @@
 use std::f64::consts::{PI, TAU};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use robot_model::{IkOptions, JointVector, Panda};
 use scenario::{Scenario, SceneInstance, Shape};
 use serde::{Deserialize, Serialize};
 use skill_envs::{BoxObstacle, BoxSpace, EdgeGraspCheck, EdgePushEnv, Env, EnvError};
 use skills::{DatasetShape, SubGoalDataset, SubGoalGenerator};
 
-use crate::datagen::{PairRecords, hidden_seed, pair_seed, place, write_pairs, yaw_of};
+use crate::datagen::{
+    PairRecords, hidden_seed, pair_seed, place, validate_range, write_pairs, yaw_of,
+};
 use crate::evaluate::{Actor, parallel_jobs, run_episode, skill_error};
 use crate::optimism::{OptimismConfig, OptimismReport, case_seed, optimism_report};
 use crate::{LabelledSet, TrainError};
@@ -32,6 +36,9 @@ use crate::{LabelledSet, TrainError};
 pub const EDGE_PUSH_STATE_DIM: usize = 3;
 /// Elements of EdgePush's sub-goal: the object's `[x, y]`.
 pub const EDGE_PUSH_GOAL_DIM: usize = 2;
+/// ChaCha stream of a pair seed for the object's redrawn position (the scenario draws from
+/// stream 0).
+const OBJECT_STREAM: u64 = 3;
 /// Room beyond the support table's border in the state bounds, m: an overhanging object's
 /// centre stays on the table, but σ's bounds must hold any effect state.
 const STATE_MARGIN: f64 = 0.15;
@@ -118,6 +125,12 @@ pub struct EdgePushDataConfig {
     /// Hidden-parameter draws tried per episode before giving up (a draw whose object is
     /// graspable at x0 already is redrawn).
     pub max_hidden_draws: usize,
+    /// Range the object's x at x0 is redrawn from (world, m); `None` keeps the scenario's.
+    /// Wider than the scenario's, the data holds states the policy fails from, which Θ
+    /// must learn to refuse (from the scenario's range alone 99.5 % of episodes succeed).
+    pub object_x: Option<[f64; 2]>,
+    /// Range the object's y at x0 is redrawn from; `None` keeps the scenario's.
+    pub object_y: Option<[f64; 2]>,
     /// Pairs between flushes.
     pub flush_every: usize,
     /// Seed of the pairs and episodes.
@@ -130,6 +143,8 @@ impl Default for EdgePushDataConfig {
             pairs: 1_000,
             episodes_per_pair: 5,
             max_hidden_draws: 20,
+            object_x: None,
+            object_y: None,
             flush_every: 100,
             seed: 0,
         }
@@ -149,7 +164,8 @@ impl EdgePushDataConfig {
                 return Err(TrainError::config(field, 0, "must be at least 1"));
             }
         }
-        Ok(())
+        validate_range("data.object_x", self.object_x)?;
+        validate_range("data.object_y", self.object_y)
     }
 }
 
@@ -159,6 +175,49 @@ pub fn initial_scene(env: &mut EdgePushEnv, seed: u64) -> Result<SceneInstance, 
     env.scene()
         .cloned()
         .ok_or_else(|| TrainError::Data("EdgePush reset left no scene".into()))
+}
+
+/// The scene of data pair `i`'s x0: [`initial_scene`] with the object moved to a position
+/// drawn from [`EdgePushDataConfig::object_x`] / `object_y` when they are set (redrawn
+/// while it would be graspable at once).
+pub fn data_initial_scene(
+    env: &mut EdgePushEnv,
+    data: &EdgePushDataConfig,
+    pair: usize,
+) -> Result<SceneInstance, TrainError> {
+    let seed = pair_seed(data.seed, pair);
+    let mut scene = initial_scene(env, seed)?;
+    if data.object_x.is_none() && data.object_y.is_none() {
+        return Ok(scene);
+    }
+    let name = env.config().object.clone();
+    let pose = scene
+        .object(&name)
+        .ok_or_else(|| TrainError::Data(format!("no object `{name}` in x0")))?
+        .pose;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(OBJECT_STREAM);
+    let draw = |rng: &mut ChaCha8Rng, range: Option<[f64; 2]>, keep: f64| {
+        range.map_or(keep, |[lo, hi]| rng.random_range(lo..=hi))
+    };
+    let mut last = String::new();
+    for _ in 0..data.max_hidden_draws {
+        let x = draw(&mut rng, data.object_x, pose.translation.x);
+        let y = draw(&mut rng, data.object_y, pose.translation.y);
+        place(&mut scene, &name, [x, y], yaw_of(&pose))?;
+        match env.reset_to(scene.clone(), None, seed) {
+            Ok(_) => return Ok(scene),
+            Err(EnvError::Scene { message, .. }) if message.ends_with("already") => {
+                last = message;
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Err(TrainError::config(
+        "data.max_hidden_draws",
+        data.max_hidden_draws,
+        &format!("every position drawn for pair {pair} was graspable at once ({last})"),
+    ))
 }
 
 /// Starts the episode of x0's pose in a scene whose hidden parameters come from `seed`
@@ -214,7 +273,7 @@ pub fn generate_edge_push_pair<A: Actor>(
     space: &BoxSpace,
     pair: usize,
 ) -> Result<PairRecords, TrainError> {
-    let x0 = initial_scene(env, pair_seed(data.seed, pair))?;
+    let x0 = data_initial_scene(env, data, pair)?;
     let name = env.config().object.clone();
     let initial_state = edge_push_state(&x0.object(&name).expect("checked by reset").pose, space);
     let mut effects = Vec::with_capacity(data.episodes_per_pair);
@@ -300,7 +359,7 @@ where
         "pairs",
         make,
         |env, i| {
-            let x0 = initial_scene(env, pair_seed(data.seed, i))?;
+            let x0 = data_initial_scene(env, data, i)?;
             (0..n)
                 .map(|j| {
                     reset_with_hidden(

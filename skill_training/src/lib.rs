@@ -35,6 +35,7 @@ pub mod recipe_edge_push;
 pub mod replay;
 pub mod run;
 pub mod sac;
+pub mod select;
 pub mod theta;
 
 use std::path::Path;

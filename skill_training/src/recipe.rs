@@ -23,6 +23,7 @@ use crate::evaluate::{EvaluationReport, OnnxActor, evaluate, skill_error};
 use crate::export::ExportNames;
 use crate::heatmap::{Footprint, Grid, MapOverlay, plot_heatmap};
 use crate::optimism::{OptimismConfig, OptimismReport, measure_optimism};
+use crate::select::{Selection, SelectionConfig, select_checkpoint};
 use crate::theta::{ThetaReport, train_theta};
 use crate::{
     DiscriminatorConfig, DiscriminatorNet, RunDir, SacConfig, TrainError, export_policy_onnx,
@@ -77,6 +78,8 @@ pub struct RetrieveRecipe {
     pub training_envs: usize,
     /// SAC.
     pub sac: SacConfig,
+    /// Which checkpoint becomes the policy.
+    pub selection: SelectionConfig,
     /// The environment; fields left out keep `RetrieveConfig::default()`'s values.
     #[serde(deserialize_with = "over_defaults")]
     pub env: RetrieveConfig,
@@ -111,6 +114,10 @@ impl Default for RetrieveRecipe {
                 initial_updates: 6_000,
                 checkpoint_every: 6_000,
                 ..SacConfig::default()
+            },
+            selection: SelectionConfig {
+                from_steps: 6_000,
+                ..SelectionConfig::default()
             },
             env: RetrieveConfig::default(),
             evaluation: EvaluationConfig::default(),
@@ -297,6 +304,9 @@ pub struct TrainingSummary {
     pub episodes: usize,
     /// Success rate of the last 100 training episodes (exploration noise on).
     pub last_100_success_rate: f64,
+    /// The checkpoints scored and the one exported; `None`: the last one, unscored.
+    #[serde(default)]
+    pub selection: Option<Selection>,
 }
 
 /// The dataset's summary.
@@ -430,14 +440,33 @@ pub fn run_retrieve(
             &run,
         )?;
         let tail = &outcome.curve[outcome.curve.len().saturating_sub(100)..];
+        let last_100_success_rate =
+            tail.iter().filter(|r| r.success).count() as f64 / tail.len().max(1) as f64;
+        let (sac, selection) = if recipe.selection.episodes > 0 {
+            let kinematic = RetrieveConfig {
+                mode: ExecutionMode::Kinematic,
+                ..env_config.clone()
+            };
+            let (sac, selection) =
+                select_checkpoint(&run, &recipe.sac, &recipe.selection, recipe.workers, || {
+                    Ok(RetrieveEnv::new(scenario.clone(), kinematic.clone())?)
+                })?;
+            log(format!(
+                "selected the checkpoint at {} steps",
+                selection.selected_steps
+            ));
+            (sac, Some(selection))
+        } else {
+            (outcome.sac, None)
+        };
         training = Some(TrainingSummary {
             steps: recipe.sac.total_steps,
             episodes: outcome.curve.len(),
-            last_100_success_rate: tail.iter().filter(|r| r.success).count() as f64
-                / tail.len().max(1) as f64,
+            last_100_success_rate,
+            selection,
         });
         export_policy_onnx(
-            outcome.sac.actor(),
+            sac.actor(),
             observation.len(),
             &ExportNames::policy(),
             &policy,
@@ -715,6 +744,21 @@ pub fn report_markdown(r: &RecipeReport) -> String {
             t.episodes,
             pct(t.last_100_success_rate)
         );
+        if let Some(sel) = &t.selection {
+            s += &format!(
+                "Exported: the checkpoint at {} steps, the best deterministic success over {} kinematic episodes (seeds of their own):\n\n| steps | success | off table |\n|---|---|---|\n",
+                sel.selected_steps, sel.episodes
+            );
+            for c in &sel.scores {
+                s += &format!(
+                    "| {} | {} | {} |\n",
+                    c.steps,
+                    pct(c.success_rate),
+                    pct(c.off_table_rate)
+                );
+            }
+            s += "\n";
+        }
     }
     s += "## Evaluation (deterministic policy.onnx, seeds disjoint from training)\n\n";
     s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";
@@ -733,7 +777,7 @@ pub fn report_markdown(r: &RecipeReport) -> String {
     );
     let (t, v) = (&r.theta.train, &r.theta.validation);
     s += &format!(
-        "## Θ (MLP 6-32-64-1 on x0, one example per episode)\n\n| split | examples | positive rate | accuracy | balanced accuracy | recall | specificity | majority baseline |\n|---|---|---|---|---|---|---|---|\n| train | {} | {} | {} | {} | {} | {} | {} |\n| validation | {} | {} | {} | {} | {} | {} | {} |\n\n![Θ loss](discriminator_loss.png)\n\n![Θ heatmap](heatmap.png)\n\n",
+        "## Θ (MLP 6-32-64-1 on x0, one example per episode)\n\n| split | examples | positive rate | accuracy | balanced accuracy | recall | specificity | majority baseline |\n|---|---|---|---|---|---|---|---|\n| train | {} | {} | {} | {} | {} | {} | {} |\n| validation | {} | {} | {} | {} | {} | {} | {} |\n\nCeiling of any function of the pair on these validation labels (each pair's majority label): {}.\n\n![Θ loss](discriminator_loss.png)\n\n![Θ heatmap](heatmap.png)\n\n",
         t.examples,
         pct(t.positive_rate),
         pct(t.accuracy),
@@ -747,7 +791,8 @@ pub fn report_markdown(r: &RecipeReport) -> String {
         pct(v.balanced_accuracy),
         pct(v.recall),
         pct(v.specificity),
-        pct(v.majority_accuracy)
+        pct(v.majority_accuracy),
+        pct(r.theta.validation_pair_ceiling)
     );
     let o = &r.optimism;
     s += &format!(

@@ -219,6 +219,8 @@ pub fn run_edge_push(
             episodes: outcome.curve.len(),
             last_100_success_rate: tail.iter().filter(|r| r.success).count() as f64
                 / tail.len().max(1) as f64,
+            // EdgePush's last checkpoint meets its target; it is exported unscored.
+            selection: None,
         });
         export_image_policy_onnx(outcome.sac.actor(), image, &ExportNames::policy(), &policy)?;
         let curve = run.curve_png();
@@ -425,7 +427,7 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
     );
     let (t, v) = (&r.theta.train, &r.theta.validation);
     s += &format!(
-        "## Θ (CNN on each episode's first label image; validation = held-out initial states)\n\n| split | examples | positive rate | accuracy | balanced accuracy | majority baseline |\n|---|---|---|---|---|---|\n| train | {} | {} | {} | {} | {} |\n| validation | {} | {} | {} | {} | {} |\n\n![Θ loss](discriminator_loss.png)\n\n",
+        "## Θ (CNN on each episode's first label image; validation = held-out initial states)\n\n| split | examples | positive rate | accuracy | balanced accuracy | majority baseline |\n|---|---|---|---|---|---|\n| train | {} | {} | {} | {} | {} |\n| validation | {} | {} | {} | {} | {} |\n\nCeiling of any function of the pair on these validation labels (each pair's majority label): {}.\n\n![Θ loss](discriminator_loss.png)\n\n",
         t.examples,
         pct(t.positive_rate),
         pct(t.accuracy),
@@ -435,7 +437,8 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
         pct(v.positive_rate),
         pct(v.accuracy),
         pct(v.balanced_accuracy),
-        pct(v.majority_accuracy)
+        pct(v.majority_accuracy),
+        pct(r.theta.validation_pair_ceiling)
     );
     let o = &r.optimism;
     s += &format!(

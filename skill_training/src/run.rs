@@ -78,10 +78,14 @@ impl RunDir {
             .join(format!("step-{steps:012}"))
     }
 
-    /// The complete checkpoint with the most steps, if any.
-    pub fn latest_checkpoint(&self) -> Result<Option<(u64, PathBuf)>, TrainError> {
+    /// The complete checkpoints (those with a `state.json`), by steps ascending; none when
+    /// the run has not written one yet.
+    pub fn checkpoints(&self) -> Result<Vec<(u64, PathBuf)>, TrainError> {
         let dir = self.root.join("checkpoints");
-        let mut best: Option<(u64, PathBuf)> = None;
+        if !dir.exists() {
+            return Ok(Vec::new());
+        }
+        let mut found = Vec::new();
         for entry in std::fs::read_dir(&dir).map_err(|e| TrainError::io(&dir, e))? {
             let entry = entry.map_err(|e| TrainError::io(&dir, e))?;
             let name = entry.file_name().to_string_lossy().into_owned();
@@ -91,13 +95,17 @@ impl RunDir {
             else {
                 continue;
             };
-            if entry.path().join("state.json").is_file()
-                && best.as_ref().is_none_or(|(s, _)| steps > *s)
-            {
-                best = Some((steps, entry.path()));
+            if entry.path().join("state.json").is_file() {
+                found.push((steps, entry.path()));
             }
         }
-        Ok(best)
+        found.sort_by_key(|(steps, _)| *steps);
+        Ok(found)
+    }
+
+    /// The complete checkpoint with the most steps, if any.
+    pub fn latest_checkpoint(&self) -> Result<Option<(u64, PathBuf)>, TrainError> {
+        Ok(self.checkpoints()?.pop())
     }
 
     /// Writes `config` as `config.toml`.
@@ -266,4 +274,29 @@ pub(crate) fn recent_summary(curve: &[EpisodeRecord], window: usize) -> String {
     let ret = tail.iter().map(|r| r.episode_return).sum::<f32>() / n;
     let succ = tail.iter().filter(|r| r.success).count() as f32 / n;
     format!("return {ret:.2} success {:.0}%", 100.0 * succ)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Checkpoints come by steps (not by name order or creation), and one without its
+    /// `state.json` (a run killed while writing it) is no checkpoint.
+    #[test]
+    fn checkpoints_are_the_complete_ones_by_steps() {
+        let root = std::env::temp_dir().join(format!("orl-run-dir-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let run = RunDir::create(&root).unwrap();
+        assert!(run.checkpoints().unwrap().is_empty());
+        for steps in [12_000u64, 2_000, 100_000] {
+            let dir = run.checkpoint_dir(steps);
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join("state.json"), "{}").unwrap();
+        }
+        std::fs::create_dir_all(run.checkpoint_dir(50_000)).unwrap();
+        let steps: Vec<u64> = run.checkpoints().unwrap().iter().map(|c| c.0).collect();
+        assert_eq!(steps, [2_000, 12_000, 100_000]);
+        assert_eq!(run.latest_checkpoint().unwrap().unwrap().0, 100_000);
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }

@@ -79,6 +79,36 @@ pub struct ThetaReport {
     pub final_train_loss: Option<f32>,
     /// Final validation BCE (`None` without a validation split).
     pub final_validation_loss: Option<f32>,
+    /// The validation accuracy of an oracle that knew each pair's own majority label: the
+    /// pairs' episodes share x0 and x_g and differ only in hidden parameters (sizes,
+    /// frictions), so no function of the pair can score higher on these labels. Θ, a
+    /// function of x0 alone, is bounded by it.
+    #[serde(default)]
+    pub validation_pair_ceiling: f64,
+}
+
+/// The share of `rows` whose label is the majority label of their group (ties count half).
+pub fn group_majority_ceiling(labels: &[bool], groups: &[usize], rows: &[usize]) -> f64 {
+    let mut counts: std::collections::BTreeMap<usize, (usize, usize)> = Default::default();
+    for &i in rows {
+        let c = counts.entry(groups[i]).or_default();
+        if labels[i] {
+            c.0 += 1;
+        } else {
+            c.1 += 1;
+        }
+    }
+    let right: f64 = counts
+        .values()
+        .map(|&(pos, neg)| {
+            if pos == neg {
+                pos as f64
+            } else {
+                pos.max(neg) as f64
+            }
+        })
+        .sum();
+    right / rows.len().max(1) as f64
 }
 
 /// The rows `train_discriminator` holds out: it shuffles `0..n` with `config.seed` and takes
@@ -164,6 +194,7 @@ pub fn train_theta_on<M: DiscriminatorNet>(
         validation: score(&model, data, &val, config.threshold),
         final_train_loss: report.train_loss.last().copied(),
         final_validation_loss: report.validation_loss.last().copied(),
+        validation_pair_ceiling: group_majority_ceiling(&data.labels, groups, &val),
     };
     Ok((model, theta))
 }
@@ -171,6 +202,17 @@ pub fn train_theta_on<M: DiscriminatorNet>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pair_ceiling_counts_each_pairs_majority() {
+        // Pair 0: 3 of 4 succeed; pair 1: 1 of 2 (a tie counts half); pair 2: none of 2.
+        let labels = [true, true, true, false, true, false, false, false];
+        let groups = [0, 0, 0, 0, 1, 1, 2, 2];
+        let all: Vec<usize> = (0..8).collect();
+        let c = group_majority_ceiling(&labels, &groups, &all);
+        assert!((c - (3.0 + 1.0 + 2.0) / 8.0).abs() < 1e-12, "{c}");
+        assert_eq!(group_majority_ceiling(&labels, &groups, &[6, 7]), 1.0);
+    }
 
     #[test]
     fn balanced_accuracy_sees_through_a_constant_answer() {

@@ -221,3 +221,34 @@ k = 3
     let again = run_edge_push(&recipe, &options).unwrap();
     assert_eq!(again.theta, report.theta);
 }
+
+/// With `object_x` / `object_y` set, every x0 lies in those ranges (outside the scenario's
+/// own, x in [0.5, 0.7]) and the data still does not depend on the number of workers.
+#[test]
+fn edge_push_data_redraws_x0_from_the_given_ranges() {
+    if common::runtime().is_none() {
+        return;
+    }
+    let dir = common::scratch("edge-push-wide");
+    let policy = untrained_policy(&dir);
+    let data = EdgePushDataConfig {
+        object_x: Some([0.9, 1.1]),
+        object_y: Some([-0.1, 0.1]),
+        ..tiny_data()
+    };
+    let one = generate(&dir.join("one"), &policy, &data, 1);
+    let two = generate(&dir.join("two"), &policy, &data, 2);
+    assert_eq!(columns(&one), columns(&two));
+    for x in columns(&one).0 {
+        assert!(
+            (0.9..=1.1).contains(&x[0]) && (-0.1..=0.1).contains(&x[1]),
+            "{x:?}"
+        );
+    }
+    let bad = EdgePushDataConfig {
+        object_x: Some([1.1, 0.9]),
+        ..tiny_data()
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("data.object_x"), "{e}");
+}

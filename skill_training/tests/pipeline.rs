@@ -189,6 +189,9 @@ learning_starts = 100
 batch_size = 64
 checkpoint_every = 150
 hidden = [32, 32]
+[selection]
+episodes = 4
+from_steps = 150
 [env]
 max_steps = 3
 [evaluation]
@@ -221,6 +224,16 @@ rollouts = 2
     );
     assert_eq!(report.evaluation.episodes, 20);
     assert_eq!(report.dataset.records, 30);
+    let selection = report
+        .training
+        .as_ref()
+        .unwrap()
+        .selection
+        .as_ref()
+        .unwrap();
+    let scored: Vec<u64> = selection.scores.iter().map(|c| c.steps).collect();
+    assert_eq!(scored, [150, 300], "both checkpoints scored");
+    assert!(scored.contains(&selection.selected_steps));
     for f in [
         "skill.toml",
         "policy.onnx",
