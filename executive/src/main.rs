@@ -70,14 +70,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    messages::logging::init_process_logging();
     let cli = Cli::parse();
     if !(cli.speed_scale > 0.0 && cli.speed_scale <= 1.0) {
         tracing::error!("--speed-scale {} must lie in (0, 1]", cli.speed_scale);

@@ -15,6 +15,7 @@ pub mod exec;
 pub mod fixed_string;
 pub mod heartbeat;
 pub mod ipc;
+pub mod logging;
 pub mod placement;
 pub mod plan;
 pub mod pose;

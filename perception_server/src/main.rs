@@ -1,6 +1,5 @@
 //! orl-perception: depth frames in, scene estimates out, until SIGINT or SIGTERM.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -40,17 +39,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        // Colour codes only for a person watching; logs captured to files stay plain.
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
-    // iceoryx2's own notes (e.g. about the nodes it cleans up) are noise; errors still show.
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    messages::logging::init_process_logging();
     let cli = Cli::parse();
     let config = match resolve_config(&cli) {
         Ok(c) => c,

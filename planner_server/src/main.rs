@@ -31,15 +31,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    // iceoryx2 logs its own warnings (e.g. about nodes it cleans up); only errors matter here.
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    messages::logging::init_process_logging();
     let cli = Cli::parse();
     let stop = Arc::new(AtomicBool::new(false));
     {

@@ -316,10 +316,9 @@ pub struct ServeSummary {
     pub solved: u64,
 }
 
-/// How long the serving loop waits for a plan before it looks at the stop flag again.
+/// How long the serving loop waits for a plan or a request before it looks at the stop flag
+/// (and the newest scene estimate) again.
 const POLL: Duration = Duration::from_millis(50);
-/// How often an idle serving loop looks for requests.
-const IDLE_POLL: Duration = Duration::from_millis(10);
 
 /// Serves plan requests until `stop` is set (by SIGINT/SIGTERM).
 pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, PlannerError> {
@@ -363,10 +362,9 @@ pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, Planne
             }
             continue;
         }
-        // Polled rather than waited on: a signal interrupts iceoryx2's wait with an error,
-        // and SIGTERM must end the loop cleanly. Requests are rare; 10 ms is no delay.
-        let Some(sample) = requests.receive()? else {
-            std::thread::sleep(IDLE_POLL);
+        // Woken by the request's notification; a signal (SIGTERM) wakes the wait too, and
+        // the loop then sees the stop flag.
+        let Some(sample) = requests.wait_for_sample(POLL)? else {
             continue;
         };
         let request = sample.payload().clone();
