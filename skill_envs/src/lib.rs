@@ -43,7 +43,7 @@ pub use depth_observation::TopDownDepth;
 pub use edge_grasp::{BoxObstacle, EdgeGraspCheck};
 pub use edge_push::{EdgePushConfig, EdgePushEnv, EdgePushGoal, LabelSource};
 pub use env::{EffectState, Env, EnvError, ExecutionMode, GoalLayout, Step, StepInfo};
-pub use retrieve::{PullFrame, RetrieveConfig, RetrieveEnv};
+pub use retrieve::{PullFrame, RetrieveConfig, RetrieveEnv, TableTop};
 pub use space::BoxSpace;
 pub use tabletop_cell::PUSHER_HALF_EXTENTS;
 pub use vec_env::{VecEnv, VecStep, episode_seed};

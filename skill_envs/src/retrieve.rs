@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cell::{Cell, EffectorSpeed, yaw_of};
 use crate::env::{EffectState, Env, EnvError, ExecutionMode, Step, StepInfo};
-pub use crate::retrieve_expert::PullFrame;
+pub use crate::retrieve_expert::{PullFrame, TableTop};
 use crate::space::BoxSpace;
 
 /// Settings of [`RetrieveEnv`]; the defaults are REFERENCE.md's where it has one.
@@ -145,8 +145,8 @@ struct Episode {
 /// The Retrieve environment.
 pub struct RetrieveEnv {
     scenario: Scenario,
-    /// Centre of the object's table in the scenario (the pull frame's side of room).
-    table_centre: nalgebra::Vector2<f64>,
+    /// The object's table in the scenario (the pull frame's side of room).
+    table: TableTop,
     config: RetrieveConfig,
     observation_space: BoxSpace,
     action_space: BoxSpace,
@@ -222,17 +222,20 @@ impl RetrieveEnv {
             (-half, half),
             (0.0, 1.5),
         ]);
-        let table_centre = nominal
+        let table = nominal
             .object(&config.object)
             .and_then(|o| nominal.table(&o.support))
-            .map(|t| t.pose.translation.vector.xy())
+            .map(|t| TableTop {
+                centre: t.pose.translation.vector.xy(),
+                half: t.half_extents.xy(),
+            })
             .ok_or_else(|| EnvError::Scene {
                 scenario: scenario.name.clone(),
                 message: format!("`{}` stands on no table", config.object),
             })?;
         Ok(Self {
             scenario,
-            table_centre,
+            table,
             config,
             observation_space,
             action_space: BoxSpace::uniform(vec![3], -1.0, 1.0),
@@ -258,7 +261,7 @@ impl RetrieveEnv {
     /// The bar pose (world `(x, y)` and yaw) an action asks for in the running episode.
     pub fn bar_target(&self, action: &[f32]) -> Result<([f64; 2], f64), EnvError> {
         let obs = self.observe_running()?;
-        Ok(self.target_of(&PullFrame::of_observation(&obs, self.table_centre), action))
+        Ok(self.target_of(&PullFrame::of_observation(&obs, &self.table), action))
     }
 
     fn target_of(&self, frame: &PullFrame, action: &[f32]) -> ([f64; 2], f64) {
@@ -296,7 +299,7 @@ impl RetrieveEnv {
     pub fn pull_frame(&self) -> Result<PullFrame, EnvError> {
         Ok(PullFrame::of_observation(
             &self.observe_running()?,
-            self.table_centre,
+            &self.table,
         ))
     }
 
@@ -398,7 +401,7 @@ impl RetrieveEnv {
         obs.extend(goal);
         obs.extend([0.0; 4]);
         self.observation_space.clamp(&mut obs);
-        crate::retrieve_expert::write_pull_features(&mut obs, self.table_centre);
+        crate::retrieve_expert::write_pull_features(&mut obs, &self.table);
         self.observation_space.clamp(&mut obs);
         obs
     }
@@ -486,11 +489,9 @@ impl Env for RetrieveEnv {
     }
 
     fn demonstration(&self) -> Option<Vec<f32>> {
-        let e = self.episode.as_ref().filter(|e| !e.done)?;
-        let table = self.support(&e.scene).ok()?;
-        let (c, h) = (table.pose.translation.vector, table.half_extents);
+        self.episode.as_ref().filter(|e| !e.done)?;
         let (along, lateral, yaw) =
-            crate::retrieve_expert::expert_bar_pose(&self.observe(), [c.x, c.y], [h.x, h.y]);
+            crate::retrieve_expert::expert_bar_pose(&self.observe(), &self.table);
         Some(self.action_for(along, lateral, yaw))
     }
 
@@ -502,9 +503,9 @@ impl Env for RetrieveEnv {
             success_reward: self.config.success_reward,
             step_cost: self.config.step_cost,
             derive: Some({
-                let centre = self.table_centre;
+                let table = self.table;
                 crate::env::Derive::new(move |obs: &mut [f32]| {
-                    crate::retrieve_expert::write_pull_features(obs, centre)
+                    crate::retrieve_expert::write_pull_features(obs, &table)
                 })
             }),
         })

@@ -31,9 +31,30 @@ const BAR_HALF_THICKNESS: f64 = 0.02;
 /// Turn short of square at the end of phase 3, rad: it fixes the direction of the turn.
 const TURN_MARGIN: f64 = 0.1;
 
-/// The frame of the pull: origin at the cup, `d` towards the goal, `n` across it towards
-/// the table's centre (so "beside the cup, on the side with room" is always `+n`: an
-/// actor then need not learn which side that is, a discontinuous choice).
+/// The table top the pull frame keeps the bar on: the nominal table's centre and
+/// half-extents (axis-aligned; the drawn table's small yaw is not observed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TableTop {
+    /// Centre, world `(x, y)`.
+    pub centre: Vector2<f64>,
+    /// Half-extents along world x and y.
+    pub half: Vector2<f64>,
+}
+
+impl TableTop {
+    /// How far `p` lies out towards the border (1 = on it), axis-aligned.
+    fn outward(&self, p: Vector2<f64>) -> f64 {
+        let r = p - self.centre;
+        (r.x / self.half.x).abs().max((r.y / self.half.y).abs())
+    }
+}
+
+/// The frame of the pull: origin at the cup, `d` towards the goal, `n` across it to the
+/// side where the bar's stops beside the cup keep farthest inside the table (towards the
+/// table's centre on a tie). "Beside the cup, on the side with room" is therefore always
+/// `+n`, and the demonstrator's actions in this frame do not jump from side to side: an
+/// actor fitted to them need not learn that discontinuous choice (with the side chosen
+/// outside the frame, 11 % of drawn episodes passed on `-n`, and cloning stopped near 0.70).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PullFrame {
     /// The cup's position.
@@ -45,9 +66,9 @@ pub struct PullFrame {
 }
 
 impl PullFrame {
-    /// The frame of a cup at `cup` with its goal at `goal` on a table centred at `centre`
-    /// (a cup on its goal pulls towards the robot base at the origin).
-    pub fn new(cup: Vector2<f64>, goal: Vector2<f64>, centre: Vector2<f64>) -> Self {
+    /// The frame of a cup at `cup` with its goal at `goal` on `table` (a cup on its goal
+    /// pulls towards the robot base at the origin).
+    pub fn new(cup: Vector2<f64>, goal: Vector2<f64>, table: &TableTop) -> Self {
         let to_goal = goal - cup;
         let d = if to_goal.norm() > 1e-6 {
             to_goal.normalize()
@@ -57,18 +78,28 @@ impl PullFrame {
             Vector2::x()
         };
         let left = Vector2::new(-d.y, d.x);
-        let n = if (centre - cup).dot(&left) < 0.0 {
+        let towards_centre = if (table.centre - cup).dot(&left) < 0.0 {
             -left
         } else {
             left
+        };
+        let stops = |n: Vector2<f64>| {
+            table
+                .outward(cup + d * FRONT + n * LATERAL)
+                .max(table.outward(cup - d * BEHIND + n * LATERAL))
+        };
+        let n = if stops(-towards_centre) < stops(towards_centre) {
+            -towards_centre
+        } else {
+            towards_centre
         };
         Self { origin: cup, d, n }
     }
 
     /// Of an observation `[bar x, y, yaw, cup x, y, yaw, goal x, y]`.
-    pub fn of_observation(observation: &[f32], centre: Vector2<f64>) -> Self {
+    pub fn of_observation(observation: &[f32], table: &TableTop) -> Self {
         let v = |i: usize| f64::from(observation[i]);
-        Self::new(Vector2::new(v(3), v(4)), Vector2::new(v(6), v(7)), centre)
+        Self::new(Vector2::new(v(3), v(4)), Vector2::new(v(6), v(7)), table)
     }
 
     /// +1 when `n` is `d` turned counter-clockwise, else -1. Yaws in this frame are
@@ -108,9 +139,9 @@ impl PullFrame {
 /// Writes elements 8..12 of a Retrieve observation from its first 8: the bar's
 /// `(along, lateral, yaw)` in the pull frame (yaw folded to a half turn) and the cup's
 /// distance from the goal.
-pub(crate) fn write_pull_features(observation: &mut [f32], centre: Vector2<f64>) {
+pub(crate) fn write_pull_features(observation: &mut [f32], table: &TableTop) {
     let v = |i: usize| f64::from(observation[i]);
-    let frame = PullFrame::of_observation(observation, centre);
+    let frame = PullFrame::of_observation(observation, table);
     let (along, lateral, yaw) = frame.to_local(Vector2::new(v(0), v(1)), v(2));
     let distance = (Vector2::new(v(6), v(7)) - frame.origin).norm();
     observation[8] = along as f32;
@@ -120,31 +151,15 @@ pub(crate) fn write_pull_features(observation: &mut [f32], centre: Vector2<f64>)
 }
 
 /// The bar's next pose in the pull frame, `(along, lateral, yaw)`, for the observation
-/// `[bar x, y, yaw, cup x, y, yaw, goal x, y]` on a table centred at `table_xy` with
-/// half-extents `table_half` (the bar passes on the side where its stops keep farthest
-/// inside the table).
-pub(crate) fn expert_bar_pose(
-    observation: &[f32],
-    table_xy: [f64; 2],
-    table_half: [f64; 2],
-) -> (f64, f64, f64) {
+/// `[bar x, y, yaw, cup x, y, yaw, goal x, y]` on `table`. The bar passes on the frame's
+/// `+n` side, the one with room ([`PullFrame::new`]).
+pub(crate) fn expert_bar_pose(observation: &[f32], table: &TableTop) -> (f64, f64, f64) {
     let v = |i: usize| f64::from(observation[i]);
     let bar = Vector2::new(v(0), v(1));
     let bar_yaw = v(2);
     let goal = Vector2::new(v(6), v(7));
-    let frame = PullFrame::of_observation(observation, Vector2::from(table_xy));
-    let (cup, d, n) = (frame.origin, frame.d, frame.n);
-    // How far a point lies out towards the table's border (1 = on it), axis-aligned
-    // (the table's yaw is small).
-    let outward = |p: Vector2<f64>| {
-        let r = p - Vector2::from(table_xy);
-        (r.x / table_half[0]).abs().max((r.y / table_half[1]).abs())
-    };
-    let stops = |side: f64| {
-        outward(cup + d * FRONT + n * side * LATERAL)
-            .max(outward(cup - d * BEHIND + n * side * LATERAL))
-    };
-    let side = if stops(1.0) <= stops(-1.0) { 1.0 } else { -1.0 };
+    let frame = PullFrame::of_observation(observation, table);
+    let cup = frame.origin;
     let (along, lat, yaw) = frame.to_local(bar, bar_yaw);
     let square = fold_half_turn(yaw - FRAC_PI_2).abs() < 0.25;
     if square && lat.abs() < 0.05 && (-BEHIND - 0.05..-0.03).contains(&along) {
@@ -152,13 +167,13 @@ pub(crate) fn expert_bar_pose(
         let pull = (goal - cup).norm() - (BAR_HALF_THICKNESS + CUP_HALF_DEPTH);
         return (pull, 0.0, FRAC_PI_2);
     }
-    let beside = (lat - side * LATERAL).abs() < 0.04;
+    let beside = (lat - LATERAL).abs() < 0.04;
     if beside && (-BEHIND - 0.06..-BEHIND + 0.04).contains(&along) {
         // The front end swings out towards the side it came from.
-        return (-BEHIND, 0.0, side * (FRAC_PI_2 - TURN_MARGIN));
+        return (-BEHIND, 0.0, FRAC_PI_2 - TURN_MARGIN);
     }
     if beside {
-        return (-BEHIND, side * LATERAL, 0.0);
+        return (-BEHIND, LATERAL, 0.0);
     }
-    (FRONT, side * LATERAL, 0.0)
+    (FRONT, LATERAL, 0.0)
 }
