@@ -4,7 +4,8 @@
 use std::path::PathBuf;
 
 use skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv};
-use skill_training::{RunDir, Sac, SacActor, SacConfig, evaluate, read_config};
+use skill_training::select::load_checkpoint;
+use skill_training::{RunDir, SacActor, SacConfig, evaluate, read_config};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
@@ -16,11 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let env = RetrieveEnv::load(scenario, RetrieveConfig::default())?;
     let action = env.action_space().clone();
     for (steps, dir) in run.checkpoints()? {
-        let state: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("state.json"))?)?;
-        let updates = state["updates"].as_u64().ok_or("updates")?;
-        let mut sac = Sac::new(&config, env.observation_space(), 3)?;
-        sac.load(&dir, updates)?;
+        let sac = load_checkpoint(&config, env.observation_space(), 3, &dir)?;
         let (report, _) = evaluate(episodes, 2, seed, ExecutionMode::Kinematic, || {
             Ok((
                 RetrieveEnv::load(scenario, RetrieveConfig::default())?,

@@ -200,13 +200,35 @@ pub fn data_initial_scene(
     let draw = |rng: &mut ChaCha8Rng, range: Option<[f64; 2]>, keep: f64| {
         range.map_or(keep, |[lo, hi]| rng.random_range(lo..=hi))
     };
+    reset_first_not_graspable(
+        env,
+        data.max_hidden_draws,
+        |_| {
+            let x = draw(&mut rng, data.object_x, pose.translation.x);
+            let y = draw(&mut rng, data.object_y, pose.translation.y);
+            place(&mut scene, &name, [x, y], yaw_of(&pose))?;
+            Ok((scene.clone(), seed))
+        },
+        |last| format!("every position drawn for pair {pair} was graspable at once ({last})"),
+    )?;
+    Ok(scene)
+}
+
+/// Resets `env` to the scenes `draw(k)` gives (with their noise seeds), k = 0, 1, ...,
+/// until one whose object is not graspable at the start already; returns its first
+/// observation. After `max_draws` refusals, a `data.max_hidden_draws` error with
+/// `exhausted` of the last refusal.
+fn reset_first_not_graspable(
+    env: &mut EdgePushEnv,
+    max_draws: usize,
+    mut draw: impl FnMut(usize) -> Result<(SceneInstance, u64), TrainError>,
+    exhausted: impl FnOnce(&str) -> String,
+) -> Result<Vec<f32>, TrainError> {
     let mut last = String::new();
-    for _ in 0..data.max_hidden_draws {
-        let x = draw(&mut rng, data.object_x, pose.translation.x);
-        let y = draw(&mut rng, data.object_y, pose.translation.y);
-        place(&mut scene, &name, [x, y], yaw_of(&pose))?;
-        match env.reset_to(scene.clone(), None, seed) {
-            Ok(_) => return Ok(scene),
+    for k in 0..max_draws {
+        let (scene, noise_seed) = draw(k)?;
+        match env.reset_to(scene, None, noise_seed) {
+            Ok(obs) => return Ok(obs),
             Err(EnvError::Scene { message, .. }) if message.ends_with("already") => {
                 last = message;
             }
@@ -215,8 +237,8 @@ pub fn data_initial_scene(
     }
     Err(TrainError::config(
         "data.max_hidden_draws",
-        data.max_hidden_draws,
-        &format!("every position drawn for pair {pair} was graspable at once ({last})"),
+        max_draws,
+        &exhausted(&last),
     ))
 }
 
@@ -235,33 +257,26 @@ pub fn reset_with_hidden(
         .object(&name)
         .ok_or_else(|| TrainError::Data(format!("no object `{name}` in x0")))?
         .pose;
-    let mut last = String::new();
-    for draw in 0..max_draws {
-        let s = if draw == 0 {
-            seed
-        } else {
-            skill_envs::episode_seed(seed, usize::MAX, draw as u64)
-        };
-        let mut scene = scenario.instantiate(s).map_err(EnvError::from)?;
-        place(
-            &mut scene,
-            &name,
-            [pose.translation.x, pose.translation.y],
-            yaw_of(&pose),
-        )?;
-        match env.reset_to(scene, None, s) {
-            Ok(obs) => return Ok(obs),
-            Err(EnvError::Scene { message, .. }) if message.ends_with("already") => {
-                last = message;
-            }
-            Err(e) => return Err(e.into()),
-        }
-    }
-    Err(TrainError::config(
-        "data.max_hidden_draws",
+    reset_first_not_graspable(
+        env,
         max_draws,
-        &format!("every hidden-parameter draw was graspable at x0 ({last})"),
-    ))
+        |draw| {
+            let s = if draw == 0 {
+                seed
+            } else {
+                skill_envs::episode_seed(seed, usize::MAX, draw as u64)
+            };
+            let mut scene = scenario.instantiate(s).map_err(EnvError::from)?;
+            place(
+                &mut scene,
+                &name,
+                [pose.translation.x, pose.translation.y],
+                yaw_of(&pose),
+            )?;
+            Ok((scene, s))
+        },
+        |last| format!("every hidden-parameter draw was graspable at x0 ({last})"),
+    )
 }
 
 /// Runs the episodes of pair `pair`.
