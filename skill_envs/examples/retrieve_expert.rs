@@ -1,5 +1,6 @@
 //! Success of the scripted Retrieve demonstrator over seeded episodes:
-//! `cargo run --profile test -p skill_envs --example retrieve_expert -- [episodes] [arm]`.
+//! `cargo run --profile test -p skill_envs --example retrieve_expert -- [episodes] [arm|kinematic]
+//! [scenario.toml]` (default `scenarios/retrieve.toml`).
 
 use skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv};
 
@@ -10,8 +11,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.next().as_deref() == Some("arm") {
         config.mode = ExecutionMode::Arm;
     }
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/retrieve.toml");
-    let mut env = RetrieveEnv::load(scenario, config)?;
+    let scenario = args.next().unwrap_or_else(|| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/retrieve.toml").into()
+    });
+    let mut env = RetrieveEnv::load(&scenario, config)?;
     let (mut success, mut fell, mut steps) = (0, 0, 0);
     let started = std::time::Instant::now();
     for seed in 0..episodes {

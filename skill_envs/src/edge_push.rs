@@ -296,9 +296,9 @@ impl EdgePushEnv {
             .first_free(&object.pose, &Self::obstacles(&scene, None))
             .is_some()
         {
-            return Err(EnvError::Scene {
+            return Err(EnvError::GraspableAtStart {
                 scenario: scene.scenario.clone(),
-                message: format!("`{}` is graspable at the start already", object.name),
+                object: object.name.clone(),
             });
         }
         if self.config.goal.is_some() != goal.is_some() {
@@ -428,9 +428,7 @@ impl Env for EdgePushEnv {
                 }
             };
             match self.reset_to(scene, goal, scene_seed) {
-                Err(EnvError::Scene { message, .. }) if message.ends_with("already") => {
-                    last = Some(message);
-                }
+                Err(e @ EnvError::GraspableAtStart { .. }) => last = Some(e.to_string()),
                 other => return other,
             }
         }

@@ -93,6 +93,10 @@ pub enum EnvError {
     },
     #[error("scenario `{scenario}`: {message}")]
     Scene { scenario: String, message: String },
+    /// The scene already has what the skill is for (EdgePush: the object is graspable
+    /// before any push); callers that draw scenes redraw on it.
+    #[error("scenario `{scenario}`: `{object}` is graspable at the start already")]
+    GraspableAtStart { scenario: String, object: String },
     #[error(transparent)]
     Scenario(#[from] scenario::ScenarioError),
     #[error("simulator: {0}")]

@@ -6,8 +6,8 @@ mod support;
 use nalgebra::{Isometry3, Point3};
 use skill_envs::depth_observation::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE};
 use skill_envs::{
-    BoxObstacle, EdgeGraspCheck, EdgePushConfig, EdgePushEnv, Env, ExecutionMode, LabelSource,
-    TopDownDepth,
+    BoxObstacle, EdgeGraspCheck, EdgePushConfig, EdgePushEnv, Env, EnvError, ExecutionMode,
+    LabelSource, TopDownDepth,
 };
 use support::*;
 
@@ -168,7 +168,10 @@ fn initial_states_are_never_graspable_and_observations_are_label_images() {
     }
     // A start that is graspable already is refused.
     let err = env.reset_to(plate_scene(0.25), None, 0).unwrap_err();
-    assert!(err.to_string().contains("graspable"), "{err}");
+    assert!(
+        matches!(&err, EnvError::GraspableAtStart { object, .. } if object == "plate"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -229,9 +229,7 @@ fn reset_first_not_graspable(
         let (scene, noise_seed) = draw(k)?;
         match env.reset_to(scene, None, noise_seed) {
             Ok(obs) => return Ok(obs),
-            Err(EnvError::Scene { message, .. }) if message.ends_with("already") => {
-                last = message;
-            }
+            Err(e @ EnvError::GraspableAtStart { .. }) => last = e.to_string(),
             Err(e) => return Err(e.into()),
         }
     }

@@ -32,6 +32,7 @@ pub mod plot;
 pub mod ppo;
 pub mod recipe;
 pub mod recipe_edge_push;
+mod recipe_stages;
 pub mod replay;
 pub mod run;
 pub mod sac;

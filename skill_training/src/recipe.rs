@@ -14,21 +14,22 @@ use std::str::FromStr;
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Deserializer, Serialize};
-use skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv, VecEnv};
-use skills::{SubGoalDataset, SubGoalGenerator};
+use skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv};
+use skills::SubGoalDataset;
 
 use crate::bundle_writer::{BundleSpec, RETRIEVE_OPERATOR, write_bundle};
 use crate::datagen::{DataConfig, generate_dataset, retrieve_goal_space, retrieve_state_space};
-use crate::evaluate::{EvaluationReport, OnnxActor, evaluate, skill_error};
+use crate::evaluate::{EvaluationReport, OnnxActor, skill_error};
 use crate::export::ExportNames;
 use crate::heatmap::{Footprint, Grid, MapOverlay, plot_heatmap};
 use crate::optimism::{OptimismConfig, OptimismReport, measure_optimism};
+use crate::recipe_stages::{
+    Stages, dataset_stage, evaluate_modes, optimism_stage, theta_stage, train_and_export, vec_envs,
+    write_reports,
+};
 use crate::select::{Selection, SelectionConfig, select_checkpoint};
 use crate::theta::{ThetaReport, train_theta};
-use crate::{
-    DiscriminatorConfig, DiscriminatorNet, RunDir, SacConfig, TrainError, export_policy_onnx,
-    train_sac,
-};
+use crate::{DiscriminatorConfig, RunDir, Sac, SacConfig, TrainError, export_policy_onnx};
 
 /// Evaluation sizes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -396,14 +397,7 @@ pub fn run_retrieve(
     recipe.validate()?;
     let out = &options.out;
     std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
-    // A stage that ran (forced or because its output was missing) makes every stage that
-    // reads its output run too.
-    let mut forced = forced_closure(&options.force);
-    let ran = |forced: &mut Vec<Stage>, s: Stage| {
-        let mut with = forced.clone();
-        with.push(s);
-        *forced = forced_closure(&with);
-    };
+    let mut stages = Stages::new(&options.force);
     let scenario =
         scenario::Scenario::load(&recipe.scenario).map_err(skill_envs::EnvError::from)?;
     let env_config = recipe.env.clone();
@@ -414,70 +408,26 @@ pub fn run_retrieve(
     let goal_space = retrieve_goal_space(&probe);
     write_json(&out.join("recipe.json"), recipe)?;
 
-    // Train and export.
     let policy = out.join("policy.onnx");
-    let mut training = None;
-    if forced.contains(&Stage::Export) || !policy.is_file() {
-        if forced.contains(&Stage::Train) {
-            // A forced retraining starts over: the checkpoints would be resumed.
-            let checkpoints = options.run_dir.join("checkpoints");
-            if checkpoints.exists() {
-                std::fs::remove_dir_all(&checkpoints)
-                    .map_err(|e| TrainError::io(&checkpoints, e))?;
-            }
-        }
-        let run = RunDir::create(&options.run_dir)?;
-        log(format!("training SAC in {}", run.path().display()));
-        let envs = recipe.training_envs;
-        let outcome = train_sac(
-            |seed| {
-                let e = (0..envs)
-                    .map(|_| RetrieveEnv::new(scenario.clone(), env_config.clone()))
-                    .collect::<Result<Vec<_>, _>>()?;
-                VecEnv::new(e, seed)?.with_threads(envs)
-            },
-            &recipe.sac,
-            &run,
-        )?;
-        let tail = &outcome.curve[outcome.curve.len().saturating_sub(100)..];
-        let last_100_success_rate =
-            tail.iter().filter(|r| r.success).count() as f64 / tail.len().max(1) as f64;
-        let (sac, selection) = if recipe.selection.episodes > 0 {
-            let kinematic = RetrieveConfig {
-                mode: ExecutionMode::Kinematic,
-                ..env_config.clone()
-            };
-            let (sac, selection) =
-                select_checkpoint(&run, &recipe.sac, &recipe.selection, recipe.workers, || {
-                    Ok(RetrieveEnv::new(scenario.clone(), kinematic.clone())?)
-                })?;
-            log(format!(
-                "selected the checkpoint at {} steps",
-                selection.selected_steps
-            ));
-            (sac, Some(selection))
-        } else {
-            (outcome.sac, None)
-        };
-        training = Some(TrainingSummary {
-            steps: recipe.sac.total_steps,
-            episodes: outcome.curve.len(),
-            last_100_success_rate,
-            selection,
-        });
-        export_policy_onnx(
-            sac.actor(),
-            observation.len(),
-            &ExportNames::policy(),
-            &policy,
-        )?;
-        let curve = run.curve_png();
-        if curve.is_file() {
-            std::fs::copy(&curve, out.join("curve.png")).map_err(|e| TrainError::io(&curve, e))?;
-        }
-        log(format!("exported {}", policy.display()));
-        ran(&mut forced, Stage::Export);
-    }
+    let training = train_and_export(
+        &mut stages,
+        options,
+        &policy,
+        &recipe.sac,
+        vec_envs(recipe.training_envs, || {
+            RetrieveEnv::new(scenario.clone(), env_config.clone())
+        }),
+        |run, last| {
+            let (sac, selection) = select_policy(recipe, &scenario, run, last)?;
+            export_policy_onnx(
+                sac.actor(),
+                observation.len(),
+                &ExportNames::policy(),
+                &policy,
+            )?;
+            Ok(selection)
+        },
+    )?;
 
     let make = |mode: ExecutionMode| {
         let scenario = scenario.clone();
@@ -493,92 +443,20 @@ pub fn run_retrieve(
             ))
         }
     };
-
-    // Evaluate.
-    let evaluation_file = out.join("evaluation.json");
-    let (evaluation, arm_evaluation): (EvaluationReport, Option<EvaluationReport>) =
-        if forced.contains(&Stage::Evaluate) || !evaluation_file.is_file() {
-            let e = &recipe.evaluation;
-            let (kin, _) = evaluate(
-                e.episodes,
-                recipe.workers,
-                e.seed,
-                ExecutionMode::Kinematic,
-                make(ExecutionMode::Kinematic),
-            )?;
-            log(kin.summary());
-            let arm = if e.arm_episodes > 0 {
-                let (arm, _) = evaluate(
-                    e.arm_episodes,
-                    recipe.workers,
-                    e.seed,
-                    ExecutionMode::Arm,
-                    make(ExecutionMode::Arm),
-                )?;
-                log(arm.summary());
-                Some(arm)
-            } else {
-                None
-            };
-            write_json(&evaluation_file, &(&kin, &arm))?;
-            (kin, arm)
-        } else {
-            read_json(&evaluation_file)?
-        };
-
-    // Data.
-    let dataset_dir = out.join("dataset");
-    if forced.contains(&Stage::Data) && dataset_dir.exists() {
-        std::fs::remove_dir_all(&dataset_dir).map_err(|e| TrainError::io(&dataset_dir, e))?;
-    }
-    let complete = SubGoalDataset::read(&dataset_dir).is_ok_and(|d| d.pairs() == recipe.data.pairs);
-    let dataset = if complete {
-        SubGoalDataset::read(&dataset_dir).map_err(skill_error)?
-    } else {
-        let data = generate_dataset(
+    let (evaluation, arm_evaluation) =
+        evaluate_modes(&stages, out, &recipe.evaluation, recipe.workers, make)?;
+    let dataset = dataset_stage(&mut stages, out, recipe.data.pairs, |dir| {
+        generate_dataset(
             &scenario,
             &recipe.data,
-            &dataset_dir,
+            dir,
             recipe.workers,
             make(env_config.mode),
-        )?;
-        log(format!(
-            "dataset: {} pairs x {} episodes in {}",
-            data.pairs(),
-            data.shape().effects_per_pair,
-            dataset_dir.display()
-        ));
-        ran(&mut forced, Stage::Data);
-        data
-    };
-    let dataset_summary = DatasetSummary::of(&dataset);
-
-    // Θ.
-    let theta_file = out.join("theta.json");
-    let discriminator = out.join("discriminator.onnx");
-    let theta: ThetaReport = if forced.contains(&Stage::Discriminator)
-        || !theta_file.is_file()
-        || !discriminator.is_file()
-    {
-        let (model, report) = train_theta(
-            &dataset,
-            &state_space,
-            &recipe.discriminator,
-            &out.join("discriminator_loss.png"),
-        )?;
-        model.export_onnx(&ExportNames::discriminator(), &discriminator)?;
-        write_json(&theta_file, &report)?;
-        ran(&mut forced, Stage::Discriminator);
-        log(format!(
-            "Θ: validation accuracy {:.3}, balanced {:.3}, positive rate {:.3}",
-            report.validation.accuracy,
-            report.validation.balanced_accuracy,
-            report.validation.positive_rate
-        ));
-        report
-    } else {
-        read_json(&theta_file)?
-    };
+        )
+    })?;
+    let theta = theta_stage(&mut stages, out, |loss_png| {
+        train_theta(&dataset, &state_space, &recipe.discriminator, loss_png)
+    })?;
 
     // The bundle (cheap; always rewritten so that it matches the files).
     let spec = BundleSpec {
@@ -599,9 +477,8 @@ pub fn run_retrieve(
     let mut bundle = write_bundle(out, &spec)?;
     log(format!("bundle {} opens", out.display()));
 
-    // Heatmap.
     let heatmap_png = out.join("heatmap.png");
-    if forced.contains(&Stage::Heatmap) || !heatmap_png.is_file() {
+    if stages.needs(Stage::Heatmap, &[&heatmap_png]) {
         retrieve_heatmap(
             &scenario.nominal(),
             &env_config,
@@ -611,39 +488,60 @@ pub fn run_retrieve(
         )?;
     }
 
-    // Optimism.
-    let optimism_file = out.join("optimism.json");
-    let optimism: OptimismReport = if forced.contains(&Stage::Optimism) || !optimism_file.is_file()
-    {
-        let generator = SubGoalGenerator::new(dataset.clone(), &bundle.manifest.spaces.state)
-            .map_err(skill_error)?;
-        let report = measure_optimism(
-            &scenario,
-            &generator,
-            &recipe.optimism,
-            &env_config,
-            recipe.workers,
-            make(env_config.mode),
-        )?;
-        write_json(&optimism_file, &report)?;
-        report
-    } else {
-        read_json(&optimism_file)?
-    };
+    let optimism = optimism_stage(
+        &stages,
+        out,
+        &dataset,
+        &bundle.manifest.spaces.state,
+        |generator| {
+            measure_optimism(
+                &scenario,
+                generator,
+                &recipe.optimism,
+                &env_config,
+                recipe.workers,
+                make(env_config.mode),
+            )
+        },
+    )?;
 
     let report = RecipeReport {
         recipe: recipe.clone(),
         training,
         evaluation,
         arm_evaluation,
-        dataset: dataset_summary,
+        dataset: DatasetSummary::of(&dataset),
         theta,
         optimism,
     };
-    write_json(&out.join("report.json"), &report)?;
-    let md = out.join("report.md");
-    std::fs::write(&md, report_markdown(&report)).map_err(|e| TrainError::io(&md, e))?;
+    write_reports(out, &report, &report_markdown(&report))?;
     Ok(report)
+}
+
+/// The learner to export: when `recipe.selection` scores episodes, the best of `run`'s
+/// checkpoints (SAC's actor can drift past its best late in the run), else `last`.
+fn select_policy(
+    recipe: &RetrieveRecipe,
+    scenario: &scenario::Scenario,
+    run: &RunDir,
+    last: Sac,
+) -> Result<(Sac, Option<Selection>), TrainError> {
+    if recipe.selection.episodes == 0 {
+        return Ok((last, None));
+    }
+    let kinematic = RetrieveConfig {
+        mode: ExecutionMode::Kinematic,
+        ..recipe.env.clone()
+    };
+    let (sac, selection) =
+        select_checkpoint(run, &recipe.sac, &recipe.selection, recipe.workers, || {
+            Ok(RetrieveEnv::new(scenario.clone(), kinematic.clone())?)
+        })?;
+    log(format!(
+        "selected the checkpoint at {} steps",
+        selection.selected_steps
+    ));
+    Ok((sac, Some(selection)))
 }
 
 /// Θ over the top of the cup's table: the bar at its nominal pose, both yaws 0.

@@ -9,26 +9,26 @@
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
-use skill_envs::{EdgePushConfig, EdgePushEnv, Env, ExecutionMode, VecEnv};
-use skills::{SubGoalDataset, SubGoalGenerator};
+use skill_envs::{EdgePushConfig, EdgePushEnv, Env, ExecutionMode};
 
 use crate::bundle_writer::{BundleSpec, EDGE_PUSH_OPERATOR, write_bundle};
 use crate::edge_push_data::{
     EdgePushDataConfig, edge_push_goal_space, edge_push_observation_space, edge_push_state_space,
     generate_edge_push_dataset, labelled_initial_observations, measure_edge_push_optimism,
 };
-use crate::evaluate::{EvaluationReport, OnnxActor, evaluate, skill_error};
+use crate::evaluate::{EvaluationReport, OnnxActor};
 use crate::export::{ExportNames, export_image_policy_onnx};
 use crate::optimism::{OptimismConfig, OptimismReport};
 use crate::recipe::{
-    DatasetSummary, EvaluationConfig, RecipeOptions, Stage, TrainingSummary, eval_row,
-    forced_closure, log, merge, opt, over_defaults, pct, read_json, write_json,
+    DatasetSummary, EvaluationConfig, RecipeOptions, TrainingSummary, eval_row, log, merge, opt,
+    over_defaults, pct, write_json,
+};
+use crate::recipe_stages::{
+    Stages, dataset_stage, evaluate_modes, optimism_stage, theta_stage, train_and_export, vec_envs,
+    write_reports,
 };
 use crate::theta::{ThetaReport, train_theta_on};
-use crate::{
-    CnnDiscriminator, DiscriminatorConfig, DiscriminatorNet, RunDir, SacConfig, TrainError,
-    train_sac,
-};
+use crate::{CnnDiscriminator, DiscriminatorConfig, SacConfig, TrainError};
 
 /// Everything that makes the EdgePush bundle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -168,12 +168,7 @@ pub fn run_edge_push(
     recipe.validate()?;
     let out = &options.out;
     std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
-    let mut forced = forced_closure(&options.force);
-    let ran = |forced: &mut Vec<Stage>, s: Stage| {
-        let mut with = forced.clone();
-        with.push(s);
-        *forced = forced_closure(&with);
-    };
+    let mut stages = Stages::new(&options.force);
     let scenario =
         scenario::Scenario::load(&recipe.scenario).map_err(skill_envs::EnvError::from)?;
     let env_config = recipe.env.clone();
@@ -189,47 +184,21 @@ pub fn run_edge_push(
     ];
     write_json(&out.join("recipe.json"), recipe)?;
 
-    // Train and export.
     let policy = out.join("policy.onnx");
-    let mut training = None;
-    if forced.contains(&Stage::Export) || !policy.is_file() {
-        if forced.contains(&Stage::Train) {
-            let checkpoints = options.run_dir.join("checkpoints");
-            if checkpoints.exists() {
-                std::fs::remove_dir_all(&checkpoints)
-                    .map_err(|e| TrainError::io(&checkpoints, e))?;
-            }
-        }
-        let run = RunDir::create(&options.run_dir)?;
-        log(format!("training SAC in {}", run.path().display()));
-        let envs = recipe.training_envs;
-        let outcome = train_sac(
-            |seed| {
-                let e = (0..envs)
-                    .map(|_| EdgePushEnv::new(scenario.clone(), env_config.clone()))
-                    .collect::<Result<Vec<_>, _>>()?;
-                VecEnv::new(e, seed)?.with_threads(envs)
-            },
-            &recipe.sac,
-            &run,
-        )?;
-        let tail = &outcome.curve[outcome.curve.len().saturating_sub(100)..];
-        training = Some(TrainingSummary {
-            steps: recipe.sac.total_steps,
-            episodes: outcome.curve.len(),
-            last_100_success_rate: tail.iter().filter(|r| r.success).count() as f64
-                / tail.len().max(1) as f64,
-            // EdgePush's last checkpoint meets its target; it is exported unscored.
-            selection: None,
-        });
-        export_image_policy_onnx(outcome.sac.actor(), image, &ExportNames::policy(), &policy)?;
-        let curve = run.curve_png();
-        if curve.is_file() {
-            std::fs::copy(&curve, out.join("curve.png")).map_err(|e| TrainError::io(&curve, e))?;
-        }
-        log(format!("exported {}", policy.display()));
-        ran(&mut forced, Stage::Export);
-    }
+    let training = train_and_export(
+        &mut stages,
+        options,
+        &policy,
+        &recipe.sac,
+        vec_envs(recipe.training_envs, || {
+            EdgePushEnv::new(scenario.clone(), env_config.clone())
+        }),
+        // EdgePush's last checkpoint meets its target; it is exported unscored.
+        |_, last| {
+            export_image_policy_onnx(last.actor(), image, &ExportNames::policy(), &policy)?;
+            Ok(None)
+        },
+    )?;
 
     let make_env = |mode: ExecutionMode| {
         let scenario = scenario.clone();
@@ -244,74 +213,19 @@ pub fn run_edge_push(
         let (policy, observation, action) = (policy.clone(), observation.clone(), action.clone());
         move || Ok((env()?, OnnxActor::load(&policy, &observation, &action)?))
     };
-
-    // Evaluate.
-    let evaluation_file = out.join("evaluation.json");
-    let (evaluation, arm_evaluation): (EvaluationReport, Option<EvaluationReport>) =
-        if forced.contains(&Stage::Evaluate) || !evaluation_file.is_file() {
-            let e = &recipe.evaluation;
-            let (kin, _) = evaluate(
-                e.episodes,
-                recipe.workers,
-                e.seed,
-                ExecutionMode::Kinematic,
-                make(ExecutionMode::Kinematic),
-            )?;
-            log(kin.summary());
-            let arm = if e.arm_episodes > 0 {
-                let (arm, _) = evaluate(
-                    e.arm_episodes,
-                    recipe.workers,
-                    e.seed,
-                    ExecutionMode::Arm,
-                    make(ExecutionMode::Arm),
-                )?;
-                log(arm.summary());
-                Some(arm)
-            } else {
-                None
-            };
-            write_json(&evaluation_file, &(&kin, &arm))?;
-            (kin, arm)
-        } else {
-            read_json(&evaluation_file)?
-        };
-
-    // Data.
-    let dataset_dir = out.join("dataset");
-    if forced.contains(&Stage::Data) && dataset_dir.exists() {
-        std::fs::remove_dir_all(&dataset_dir).map_err(|e| TrainError::io(&dataset_dir, e))?;
-    }
-    let complete = SubGoalDataset::read(&dataset_dir).is_ok_and(|d| d.pairs() == recipe.data.pairs);
-    let dataset = if complete {
-        SubGoalDataset::read(&dataset_dir).map_err(skill_error)?
-    } else {
-        let data = generate_edge_push_dataset(
+    let (evaluation, arm_evaluation) =
+        evaluate_modes(&stages, out, &recipe.evaluation, recipe.workers, make)?;
+    let dataset = dataset_stage(&mut stages, out, recipe.data.pairs, |dir| {
+        generate_edge_push_dataset(
             &scenario,
             &recipe.data,
             &state_space,
-            &dataset_dir,
+            dir,
             recipe.workers,
             make(env_config.mode),
-        )?;
-        log(format!(
-            "dataset: {} pairs x {} episodes in {}",
-            data.pairs(),
-            data.shape().effects_per_pair,
-            dataset_dir.display()
-        ));
-        ran(&mut forced, Stage::Data);
-        data
-    };
-    let dataset_summary = DatasetSummary::of(&dataset);
-
-    // Θ.
-    let theta_file = out.join("theta.json");
-    let discriminator = out.join("discriminator.onnx");
-    let theta: ThetaReport = if forced.contains(&Stage::Discriminator)
-        || !theta_file.is_file()
-        || !discriminator.is_file()
-    {
+        )
+    })?;
+    let theta = theta_stage(&mut stages, out, |loss_png| {
         let (examples, groups) = labelled_initial_observations(
             &scenario,
             &dataset,
@@ -320,26 +234,8 @@ pub fn run_edge_push(
             make_env(env_config.mode),
         )?;
         let model = CnnDiscriminator::new(image[1], image[2], recipe.discriminator.seed)?;
-        let (model, report) = train_theta_on(
-            model,
-            &examples,
-            &groups,
-            &recipe.discriminator,
-            &out.join("discriminator_loss.png"),
-        )?;
-        model.export_onnx(&ExportNames::discriminator(), &discriminator)?;
-        write_json(&theta_file, &report)?;
-        ran(&mut forced, Stage::Discriminator);
-        log(format!(
-            "Θ: validation accuracy {:.3}, balanced {:.3}, positive rate {:.3}",
-            report.validation.accuracy,
-            report.validation.balanced_accuracy,
-            report.validation.positive_rate
-        ));
-        report
-    } else {
-        read_json(&theta_file)?
-    };
+        train_theta_on(model, &examples, &groups, &recipe.discriminator, loss_png)
+    })?;
 
     // The bundle (always rewritten so that it matches the files).
     let spec = BundleSpec {
@@ -362,39 +258,34 @@ pub fn run_edge_push(
     let bundle = write_bundle(out, &spec)?;
     log(format!("bundle {} opens", out.display()));
 
-    // Optimism.
-    let optimism_file = out.join("optimism.json");
-    let optimism: OptimismReport = if forced.contains(&Stage::Optimism) || !optimism_file.is_file()
-    {
-        let generator = SubGoalGenerator::new(dataset.clone(), &bundle.manifest.spaces.state)
-            .map_err(skill_error)?;
-        let report = measure_edge_push_optimism(
-            &scenario,
-            &generator,
-            &recipe.optimism,
-            &recipe.data,
-            &state_space,
-            recipe.workers,
-            make(env_config.mode),
-        )?;
-        write_json(&optimism_file, &report)?;
-        report
-    } else {
-        read_json(&optimism_file)?
-    };
+    let optimism = optimism_stage(
+        &stages,
+        out,
+        &dataset,
+        &bundle.manifest.spaces.state,
+        |generator| {
+            measure_edge_push_optimism(
+                &scenario,
+                generator,
+                &recipe.optimism,
+                &recipe.data,
+                &state_space,
+                recipe.workers,
+                make(env_config.mode),
+            )
+        },
+    )?;
 
     let report = EdgePushReport {
         recipe: recipe.clone(),
         training,
         evaluation,
         arm_evaluation,
-        dataset: dataset_summary,
+        dataset: DatasetSummary::of(&dataset),
         theta,
         optimism,
     };
-    write_json(&out.join("report.json"), &report)?;
-    let md = out.join("report.md");
-    std::fs::write(&md, edge_push_report_markdown(&report)).map_err(|e| TrainError::io(&md, e))?;
+    write_reports(out, &report, &edge_push_report_markdown(&report))?;
     Ok(report)
 }
 
