@@ -19,7 +19,6 @@ use std::f64::consts::{PI, TAU};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robot_model::{IkOptions, JointVector, Panda};
 use scenario::{Scenario, SceneInstance, Shape};
 use serde::{Deserialize, Serialize};
 use skill_envs::{BoxObstacle, BoxSpace, EdgeGraspCheck, EdgePushEnv, Env, EnvError};
@@ -29,7 +28,7 @@ use crate::datagen::{
     PairRecords, hidden_seed, pair_seed, place, validate_range, write_pairs, yaw_of,
 };
 use crate::evaluate::{Actor, parallel_jobs, run_episode, skill_error};
-use crate::optimism::{OptimismConfig, OptimismReport, case_seed, optimism_report};
+use crate::optimism::{OptimismConfig, OptimismReport, StreamIk, case_seed, optimism_report};
 use crate::{LabelledSet, TrainError};
 
 /// Elements of EdgePush's state: the object's `[x, y, yaw]`.
@@ -407,14 +406,11 @@ where
 }
 
 /// The Pick predicate on EdgePush's states: some edge grasp of the object at the state's
-/// pose, free of the tables (the pusher gone), whose pose and pre-grasp pose have IK
-/// solutions within the joint limits free of self-collision (IK as the planner's stream
-/// calls it: seeded at home, no random restarts).
+/// pose, free of the tables (the pusher gone), whose pose and pre-grasp pose are reachable
+/// by [`StreamIk`].
 #[derive(Debug, Clone)]
 pub struct EdgeGraspReachable {
-    panda: Panda,
-    base: Isometry3<f64>,
-    home: JointVector,
+    ik: StreamIk,
     table_top: f64,
     tables: Vec<BoxObstacle>,
     shape: Shape,
@@ -425,18 +421,11 @@ impl EdgeGraspReachable {
     /// The predicate for an object of `shape` on the env's table of `scene`, the robot and
     /// tables of `scene`.
     pub fn new(scene: &SceneInstance, env: &EdgePushEnv, shape: Shape) -> Result<Self, TrainError> {
-        let panda = match &scene.robot.urdf {
-            Some(path) => Panda::from_urdf_file(path)
-                .map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?,
-            None => Panda::new(),
-        };
-        let table_top = support(scene, env)?.top_z();
+        let ik = StreamIk::of_scene(scene)?;
         Ok(Self {
-            check: EdgeGraspCheck::new(&shape, &panda),
-            panda,
-            base: scene.robot.base,
-            home: scene.robot.home,
-            table_top,
+            check: EdgeGraspCheck::new(&shape, ik.panda()),
+            ik,
+            table_top: support(scene, env)?.top_z(),
             tables: scene.tables.iter().map(BoxObstacle::table).collect(),
             shape,
         })
@@ -452,27 +441,15 @@ impl EdgeGraspReachable {
             ),
             UnitQuaternion::from_euler_angles(0.0, 0.0, state[2]),
         );
-        let opts = IkOptions {
-            seed: Some(self.home),
-            max_solutions: 1,
-            max_restarts: 0,
-            ..IkOptions::default()
-        };
         let grasps = self.check.grasps();
-        let reachable = |tcp: Isometry3<f64>, width: f64| {
-            self.panda
-                .inverse_kinematics(&(self.base.inverse() * tcp), &opts)
-                .is_ok_and(|qs| {
-                    qs.iter()
-                        .any(|q| !self.panda.in_self_collision(q, 0.5 * width))
-                })
-        };
         self.check
             .free_grasps(&pose, &self.tables)
             .into_iter()
             .any(|k| {
                 let g = &grasps[k];
-                reachable(g.tcp_pose(&pose), g.width) && reachable(g.pregrasp_pose(&pose), g.width)
+                let finger = 0.5 * g.width;
+                self.ik.reaches(&g.tcp_pose(&pose), finger)
+                    && self.ik.reaches(&g.pregrasp_pose(&pose), finger)
             })
     }
 }

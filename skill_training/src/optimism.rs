@@ -17,38 +17,70 @@ use crate::evaluate::{Actor, parallel_jobs, run_episode, skill_error};
 use manipulation::grasp::{HandGeometry, grasps};
 use manipulation::values::GraspKind;
 
-/// The Pick predicate on Retrieve's states: some top grasp of the cup, at the state's cup
-/// pose, and its pre-grasp (the approach's start) have IK solutions within the joint limits
-/// that are free of self-collision. IK as the planner's `inverse-kinematics` stream calls it
-/// (seeded at home, no random restarts); collisions with the tables and the bar are left to
-/// the planner.
+/// IK as the planner's `inverse-kinematics` stream calls it (seeded at home, one solution,
+/// no random restarts), for the robot of a scene: what the next action's predicates ask.
 #[derive(Debug, Clone)]
-pub struct TopGraspReachable {
+pub(crate) struct StreamIk {
     panda: Panda,
-    hand: HandGeometry,
     base: Isometry3<f64>,
     home: JointVector,
+}
+
+impl StreamIk {
+    /// The robot of `scene` (its URDF when it names one).
+    pub(crate) fn of_scene(scene: &SceneInstance) -> Result<Self, TrainError> {
+        let panda = match &scene.robot.urdf {
+            Some(path) => Panda::from_urdf_file(path)
+                .map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?,
+            None => Panda::new(),
+        };
+        Ok(Self {
+            panda,
+            base: scene.robot.base,
+            home: scene.robot.home,
+        })
+    }
+
+    pub(crate) fn panda(&self) -> &Panda {
+        &self.panda
+    }
+
+    /// True when the world TCP pose `tcp` has an IK solution within the joint limits free
+    /// of self-collision with the fingers `finger` open (each, m).
+    pub(crate) fn reaches(&self, tcp: &Isometry3<f64>, finger: f64) -> bool {
+        let opts = IkOptions {
+            seed: Some(self.home),
+            max_solutions: 1,
+            max_restarts: 0,
+            ..IkOptions::default()
+        };
+        self.panda
+            .inverse_kinematics(&(self.base.inverse() * tcp), &opts)
+            .is_ok_and(|qs| qs.iter().any(|q| !self.panda.in_self_collision(q, finger)))
+    }
+}
+
+/// The Pick predicate on Retrieve's states: some top grasp of the cup, at the state's cup
+/// pose, and its pre-grasp (the approach's start) are reachable by [`StreamIk`];
+/// collisions with the tables and the bar are left to the planner.
+#[derive(Debug, Clone)]
+pub struct TopGraspReachable {
+    ik: StreamIk,
+    hand: HandGeometry,
     table_top: f64,
 }
 
 impl TopGraspReachable {
     /// The predicate for the robot of `scene`, the cup resting on `config.object`'s table.
     pub fn new(scene: &SceneInstance, config: &RetrieveConfig) -> Result<Self, TrainError> {
-        let panda = match &scene.robot.urdf {
-            Some(path) => Panda::from_urdf_file(path)
-                .map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?,
-            None => Panda::new(),
-        };
         let table_top = scene
             .object(&config.object)
             .and_then(|o| scene.table(&o.support))
             .map(scenario::Table::top_z)
             .ok_or_else(|| TrainError::Data(format!("no object `{}` on a table", config.object)))?;
         Ok(Self {
-            panda,
+            ik: StreamIk::of_scene(scene)?,
             hand: HandGeometry::default(),
-            base: scene.robot.base,
-            home: scene.robot.home,
             table_top,
         })
     }
@@ -60,22 +92,14 @@ impl TopGraspReachable {
             Translation3::new(state[3], state[4], self.table_top + shape.half_height()),
             UnitQuaternion::from_euler_angles(0.0, 0.0, state[5]),
         );
-        let opts = IkOptions {
-            seed: Some(self.home),
-            max_solutions: 1,
-            max_restarts: 0,
-            ..IkOptions::default()
-        };
         let finger = 0.5 * self.hand.max_width;
-        let reachable = |tcp: Isometry3<f64>| {
-            self.panda
-                .inverse_kinematics(&(self.base.inverse() * tcp), &opts)
-                .is_ok_and(|qs| qs.iter().any(|q| !self.panda.in_self_collision(q, finger)))
-        };
         grasps(shape, &self.hand)
             .iter()
             .filter(|g| g.kind == GraspKind::Top)
-            .any(|g| reachable(g.tcp_pose(&pose)) && reachable(g.pregrasp_pose(&pose)))
+            .any(|g| {
+                self.ik.reaches(&g.tcp_pose(&pose), finger)
+                    && self.ik.reaches(&g.pregrasp_pose(&pose), finger)
+            })
     }
 }
 

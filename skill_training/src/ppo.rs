@@ -15,8 +15,8 @@ use skill_envs::{BoxSpace, Env, EnvError, VecEnv};
 
 use crate::nets::{GaussianActor, ValueNet, matrix, values};
 use crate::run::{
-    EpisodeRecord, RngState, RunDir, append_csv, progress_bar, read_curve, read_state,
-    recent_summary, segment_seed, write_curve, write_state,
+    EpisodeRecord, RngState, RunDir, append_csv, progress_bar, read_state, recent_summary,
+    segment_seed, write_curve, write_state,
 };
 use crate::sac::normal_matrix;
 use crate::{
@@ -452,21 +452,11 @@ where
         state = read_state(&dir)?;
         ppo.load(&dir)?;
         rng = state.rng.restore(&dir.join("state.json"))?;
-        curve = read_curve(&run.curve_csv())?;
-        if curve.len() < state.curve_rows {
-            return Err(TrainError::format(
-                run.curve_csv(),
-                format!(
-                    "{} rows, the checkpoint expects {}",
-                    curve.len(),
-                    state.curve_rows
-                ),
-            ));
-        }
-        curve.truncate(state.curve_rows);
+        curve = run.resume_curve(state.curve_rows, &dir)?;
         resumed_from = Some(steps);
+    } else {
+        write_curve(&run.curve_csv(), &curve)?;
     }
-    write_curve(&run.curve_csv(), &curve)?;
     run.write_config(config)?;
 
     let bar = progress_bar(config.total_steps, state.env_steps, "PPO");

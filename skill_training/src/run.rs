@@ -108,6 +108,31 @@ impl RunDir {
         Ok(self.checkpoints()?.pop())
     }
 
+    /// The learning curve a run resumed from `checkpoint` continues: the first `rows` rows
+    /// of `curve.csv`, rewritten without the rows that were appended after the checkpoint.
+    /// Fewer rows than `rows` is an error naming the file.
+    pub fn resume_curve(
+        &self,
+        rows: usize,
+        checkpoint: &Path,
+    ) -> Result<Vec<EpisodeRecord>, TrainError> {
+        let path = self.curve_csv();
+        let mut curve = read_curve(&path)?;
+        if curve.len() < rows {
+            return Err(TrainError::format(
+                &path,
+                format!(
+                    "{} rows, the checkpoint {} expects at least {rows}",
+                    curve.len(),
+                    checkpoint.display(),
+                ),
+            ));
+        }
+        curve.truncate(rows);
+        write_curve(&path, &curve)?;
+        Ok(curve)
+    }
+
     /// Writes `config` as `config.toml`.
     pub fn write_config<C: Serialize>(&self, config: &C) -> Result<(), TrainError> {
         let path = self.root.join("config.toml");

@@ -18,8 +18,8 @@ use crate::nets::{
 };
 use crate::replay::{Batch, ReplayBuffer};
 use crate::run::{
-    EpisodeRecord, RngState, RunDir, append_csv, progress_bar, read_curve, read_state,
-    recent_summary, segment_seed, write_curve, write_state,
+    EpisodeRecord, RngState, RunDir, append_csv, progress_bar, read_state, recent_summary,
+    segment_seed, write_curve, write_state,
 };
 use crate::{
     EpisodeTracker, Initialized, TrainError, load_module, save_module, to_env_actions,
@@ -544,20 +544,7 @@ where
             demonstrations = ReplayBuffer::load(&demo_file, o, a)?;
         }
         rng = state.rng.restore(&dir.join("state.json"))?;
-        curve = read_curve(&run.curve_csv())?;
-        if curve.len() < state.curve_rows {
-            return Err(TrainError::format(
-                run.curve_csv(),
-                format!(
-                    "{} rows, the checkpoint {} expects at least {}",
-                    curve.len(),
-                    dir.display(),
-                    state.curve_rows
-                ),
-            ));
-        }
-        curve.truncate(state.curve_rows);
-        write_curve(&run.curve_csv(), &curve)?;
+        curve = run.resume_curve(state.curve_rows, &dir)?;
         resumed_from = Some(steps);
     } else {
         write_curve(&run.curve_csv(), &curve)?;
