@@ -172,7 +172,10 @@ pub(crate) fn expert_bar_pose(observation: &[f32], table: &TableTop) -> (f64, f6
         // The front end swings out towards the side it came from.
         return (-BEHIND, 0.0, FRAC_PI_2 - TURN_MARGIN);
     }
-    if beside {
+    // Straight back only from beside the cup, not from anywhere on that line ahead of it:
+    // an actor fitted to these slides blends the two targets near the switch, and the
+    // starts ahead of the cup (most of them) should lie far from it.
+    if beside && along < FRONT + 0.04 {
         return (-BEHIND, LATERAL, 0.0);
     }
     (FRONT, LATERAL, 0.0)

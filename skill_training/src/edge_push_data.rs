@@ -475,6 +475,9 @@ where
     let name = probe.config().object.clone();
     let mut scenes = Vec::with_capacity(config.initial_states);
     let mut choices = Vec::with_capacity(config.initial_states);
+    // The object σ judged, per case: a rollout's effect is judged for it too, whatever
+    // size the rollout drew (its tables are the rollout's own).
+    let mut shapes = Vec::with_capacity(config.initial_states);
     for i in 0..config.initial_states {
         let scene = initial_scene(&mut probe, case_seed(config.seed, i))?;
         let object = scene.object(&name).expect("checked by reset");
@@ -485,6 +488,7 @@ where
             .map_err(skill_error)?
             .map(|o| (o.substitution.sub_goal().to_vec(), o.optimism));
         choices.push((x0, choice));
+        shapes.push(object.shape);
         scenes.push(scene);
     }
     let jobs: Vec<(usize, usize)> = choices
@@ -505,9 +509,8 @@ where
             let first =
                 reset_with_hidden(scenario, env, &scenes[i], hidden, data.max_hidden_draws)?;
             let scene = env.scene().cloned().expect("reset");
-            let shape = scene.object(&name).expect("placed").shape;
             let result = run_episode(env, actor, first)?;
-            let predicate = EdgeGraspReachable::new(&scene, env, shape)?;
+            let predicate = EdgeGraspReachable::new(&scene, env, shapes[i])?;
             let effect = edge_push_state(&result.effect.object, space);
             Ok((i, predicate.holds(&effect), result.success))
         },

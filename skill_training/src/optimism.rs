@@ -2,7 +2,10 @@
 //! (built from the dataset) picks the most optimistic sub-goal under the predicate "a top
 //! grasp of the cup at the effect state is reachable by IK" (the next Pick's); the policy is
 //! then run towards that sub-goal R times, hidden parameters redrawn, and the share of
-//! effect states that satisfy the predicate is measured beside the predicted η.
+//! effect states that satisfy the predicate is measured beside the predicted η. The
+//! predicate is the one σ maximised, for the case's own cup: a rollout that drew another
+//! cup size is judged for the case's, or a cup too wide for a top grasp (η = 0, rightly)
+//! would count as grasped whenever its rollout drew a narrower one.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use robot_model::{IkOptions, JointVector, Panda};
@@ -242,9 +245,10 @@ where
             let (i, r) = jobs[k];
             let (scene, _, choice) = &choices[i];
             let goal = &choice.as_ref().expect("filtered").0;
+            // The predicate σ maximised: this case's cup, whatever size the rollout drew.
+            let shape = shape_of(scene)?;
             let hidden = skill_envs::episode_seed(case_seed(config.seed, i), 1 + r, 0);
             let scene = with_hidden_parameters(scenario, scene, env_config, hidden)?;
-            let shape = shape_of(&scene)?;
             let first = env.reset_to(scene, [goal[0], goal[1]])?;
             let result = run_episode(env, actor, first)?;
             let bar = result

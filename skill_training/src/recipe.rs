@@ -104,8 +104,11 @@ impl Default for RetrieveRecipe {
             training_envs: 2,
             // 6,000 demonstrated steps seed the buffer and are cloned; hindsight goals
             // (4 a transition) relabel every episode (docs/skills.md, "Training").
+            // 24,000 steps scored every 2,000 from 8,000: the run's success wanders by
+            // +-0.05 between checkpoints after cloning (docs/figures.md, "Retrieve learner
+            // variants"), so the selection looks at many and on 400 episodes.
             sac: SacConfig {
-                total_steps: 12_000,
+                total_steps: 24_000,
                 batch_size: 256,
                 hindsight_goals: 4,
                 learning_starts: 6_000,
@@ -113,11 +116,12 @@ impl Default for RetrieveRecipe {
                 demonstration_noise: 0.02,
                 demonstration_bc_weight: 50.0,
                 initial_updates: 6_000,
-                checkpoint_every: 6_000,
+                checkpoint_every: 2_000,
                 ..SacConfig::default()
             },
             selection: SelectionConfig {
-                from_steps: 6_000,
+                episodes: 400,
+                from_steps: 8_000,
                 ..SelectionConfig::default()
             },
             env: RetrieveConfig::default(),
@@ -690,11 +694,13 @@ pub fn report_markdown(r: &RecipeReport) -> String {
         pct(v.recall),
         pct(v.specificity),
         pct(v.majority_accuracy),
-        pct(r.theta.validation_pair_ceiling)
+        r.theta
+            .validation_pair_ceiling
+            .map_or_else(|| "not recorded".into(), pct)
     );
     let o = &r.optimism;
     s += &format!(
-        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a top grasp of the cup reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n\n| η bin | cases | mean η | mean measured |\n|---|---|---|---|\n",
+        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a top grasp of the case's cup (its size, whatever a rollout drew) reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n\n| η bin | cases | mean η | mean measured |\n|---|---|---|---|\n",
         o.config.initial_states,
         o.answered,
         o.config.rollouts,

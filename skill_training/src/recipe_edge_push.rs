@@ -329,11 +329,13 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
         pct(v.accuracy),
         pct(v.balanced_accuracy),
         pct(v.majority_accuracy),
-        pct(r.theta.validation_pair_ceiling)
+        r.theta
+            .validation_pair_ceiling
+            .map_or_else(|| "not recorded".into(), pct)
     );
     let o = &r.optimism;
     s += &format!(
-        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a free edge grasp of the object reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n",
+        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a free edge grasp of the case's object (its size, whatever a rollout drew) reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n",
         o.config.initial_states,
         o.answered,
         o.config.rollouts,

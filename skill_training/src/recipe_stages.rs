@@ -103,8 +103,10 @@ pub(crate) fn vec_envs<E: Env>(
 }
 
 /// Trains SAC over `make_envs` in a [`fresh_run_dir`] and has `export` write `policy`,
-/// unless it exists and Export is not forced (`None`: the policy is reused). `export` gets
-/// the run and its last learner and returns the checkpoint selection, if it scored any.
+/// unless it exists and Export is not forced: the policy is then reused, and so is the
+/// summary its training left in `out/training.json` (`None` without one), so that a
+/// partial rerun's report still shows how the policy was trained. `export` gets the run
+/// and its last learner and returns the checkpoint selection, if it scored any.
 pub(crate) fn train_and_export<E: Env>(
     stages: &mut Stages,
     options: &RecipeOptions,
@@ -113,8 +115,12 @@ pub(crate) fn train_and_export<E: Env>(
     make_envs: impl FnMut(u64) -> Result<VecEnv<E>, EnvError>,
     export: impl FnOnce(&RunDir, Sac) -> Result<Option<Selection>, TrainError>,
 ) -> Result<Option<TrainingSummary>, TrainError> {
+    let summary_file = options.out.join("training.json");
     if !stages.needs(Stage::Export, &[policy]) {
-        return Ok(None);
+        return summary_file
+            .is_file()
+            .then(|| read_json(&summary_file))
+            .transpose();
     }
     let run = fresh_run_dir(options, stages)?;
     log(format!("training SAC in {}", run.path().display()));
@@ -125,12 +131,14 @@ pub(crate) fn train_and_export<E: Env>(
     copy_curve(&run, &options.out)?;
     log(format!("exported {}", policy.display()));
     stages.ran(Stage::Export);
-    Ok(Some(TrainingSummary {
+    let summary = TrainingSummary {
         steps: sac.total_steps,
         episodes,
         last_100_success_rate,
         selection,
-    }))
+    };
+    write_json(&summary_file, &summary)?;
+    Ok(Some(summary))
 }
 
 /// Copies the run's `curve.png`, when it drew one, into the bundle folder `out`.

@@ -82,9 +82,9 @@ pub struct ThetaReport {
     /// The validation accuracy of an oracle that knew each pair's own majority label: the
     /// pairs' episodes share x0 and x_g and differ only in hidden parameters (sizes,
     /// frictions), so no function of the pair can score higher on these labels. Θ, a
-    /// function of x0 alone, is bounded by it.
+    /// function of x0 alone, is bounded by it. `None` in reports written before it was kept.
     #[serde(default)]
-    pub validation_pair_ceiling: f64,
+    pub validation_pair_ceiling: Option<f64>,
 }
 
 /// The share of `rows` whose label is the majority label of their group (ties count half).
@@ -194,7 +194,7 @@ pub fn train_theta_on<M: DiscriminatorNet>(
         validation: score(&model, data, &val, config.threshold),
         final_train_loss: report.train_loss.last().copied(),
         final_validation_loss: report.validation_loss.last().copied(),
-        validation_pair_ceiling: group_majority_ceiling(&data.labels, groups, &val),
+        validation_pair_ceiling: Some(group_majority_ceiling(&data.labels, groups, &val)),
     };
     Ok((model, theta))
 }

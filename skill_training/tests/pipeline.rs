@@ -244,6 +244,7 @@ rollouts = 2
         "heatmap.png",
         "report.json",
         "report.md",
+        "training.json",
     ] {
         assert!(dir.join("retrieve").join(f).is_file(), "{f} missing");
     }
@@ -253,6 +254,10 @@ rollouts = 2
     let again = run_retrieve(&recipe, &options).unwrap();
     assert_eq!(again.evaluation, report.evaluation);
     assert_eq!(again.theta, report.theta);
+    assert_eq!(
+        again.training, report.training,
+        "the training summary is kept"
+    );
     let forced = RecipeOptions {
         force: vec![Stage::Heatmap],
         ..options
