@@ -18,15 +18,28 @@ fn scenario() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/pick-place.toml")
 }
 
-/// orl-sim: `$ORL_SIM_BIN` when set (a CI step that built it already), else built here with
-/// the profile of this test (opt-level 2: the simulated camera ray-casts every frame), so that
-/// it speaks the `messages` this test was built with.
+/// orl-sim: `$ORL_SIM_BIN` when set; else the one beside this test's profile folder when
+/// present (`scripts/test-all` builds every binary first; ORL_TEST_REBUILD=1 refreshes it,
+/// as for `system_tests`), else built here with the profile of this test (opt-level 2: the
+/// simulated camera ray-casts every frame), so that it speaks the `messages` this test was
+/// built with. A nested `cargo build -p sim_server` resolves features for that package
+/// alone and so recompiled much of the dependency tree in every CI run.
 fn orl_sim() -> PathBuf {
     if let Some(bin) = std::env::var_os("ORL_SIM_BIN") {
         return PathBuf::from(bin);
     }
+    let present = profile_dir().join("orl-sim");
+    if present.is_file() && std::env::var_os("ORL_TEST_REBUILD").is_none() {
+        return present;
+    }
     static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     BUILT.get_or_init(build_orl_sim).clone()
+}
+
+/// `<target>/debug`: this test runs from its `deps` folder.
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    exe.parent().and_then(Path::parent).unwrap().to_path_buf()
 }
 
 fn build_orl_sim() -> PathBuf {
@@ -49,9 +62,7 @@ fn build_orl_sim() -> PathBuf {
         status.success(),
         "cargo build -p sim_server --bin orl-sim failed"
     );
-    // This test runs from <target>/debug/deps; the test profile's binaries are in <target>/debug.
-    let exe = std::env::current_exe().unwrap();
-    let bin = exe.parent().and_then(Path::parent).unwrap().join("orl-sim");
+    let bin = profile_dir().join("orl-sim");
     assert!(bin.exists(), "orl-sim not found at {}", bin.display());
     bin
 }
