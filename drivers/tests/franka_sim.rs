@@ -292,7 +292,26 @@ fn exercise() {
         "the robot clock advanced {advanced} ms over {cycles} cycles"
     );
 
-    let s1 = arm.read_state().expect("final state");
+    // The motion ends with the commanded velocity at zero, but the simulated arm tracks its
+    // command through joint impedance and carries a small lag (and coupling onto the other
+    // joints) into the hold: it settles under the robot's own hold within a few hundred ms.
+    let settle_start = Instant::now();
+    let s1 = loop {
+        let s = arm.read_state().expect("final state");
+        if s.dq.iter().all(|v| v.abs() < 0.01) {
+            break s;
+        }
+        assert!(
+            settle_start.elapsed() < Duration::from_secs(2),
+            "not at rest 2 s after the stop: {:?}",
+            s.dq
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    println!(
+        "at rest {:.0} ms after the stop",
+        settle_start.elapsed().as_secs_f64() * 1e3
+    );
     assert!(
         (s1.q[0] - (q0[0] + 0.2)).abs() < 5e-3,
         "joint 1 ended at {}, not {}",
@@ -302,11 +321,6 @@ fn exercise() {
     for (j, (q, start)) in s1.q.iter().zip(q0).enumerate().skip(1) {
         assert!((q - start).abs() < 2e-3, "joint {} moved: {q}", j + 1);
     }
-    assert!(
-        s1.dq.iter().all(|v| v.abs() < 0.01),
-        "not at rest: {:?}",
-        s1.dq
-    );
     // Joint 1 turns the whole arm about the base z axis: the TCP follows by 0.2 rad.
     let [x0, y0, z0] = s0.tcp.position;
     let (sin, cos) = 0.2f64.sin_cos();
