@@ -124,9 +124,12 @@ impl Default for DataConfig {
         Self {
             pairs: 2_000,
             episodes_per_pair: 5,
-            // The whole low table top beyond the bar's start, so that Θ sees cups the bar
-            // cannot get behind as well as easy ones.
-            cup_x: Some([0.5, 1.2]),
+            // The skill's domain, cups beyond reach (the policy's x from 0.75), out to the low
+            // table's far edge less the largest cup: Θ sees the cups the bar cannot get
+            // behind as well as easy ones. Not nearer cups: Pick takes them without Retrieve,
+            // and the policy, never trained there, fails them at random (success 0.31 to 0.77
+            // over [0.5, 0.75)), which no function of x0 can learn.
+            cup_x: Some([0.75, 1.2]),
             cup_y: Some([-0.2, 0.2]),
             clearance: 0.03,
             flush_every: 100,

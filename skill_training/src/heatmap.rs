@@ -164,6 +164,9 @@ pub struct MapOverlay {
     pub robot_base: Option<[f64; 2]>,
     /// Circles about the robot base (the goal ring), radii in m.
     pub rings: Vec<f64>,
+    /// Where the classifier's data was drawn from (outside it the field is extrapolation),
+    /// outlined in white with its label.
+    pub data_region: Option<(Footprint, String)>,
 }
 
 /// Viridis at `t` in [0, 1] (piecewise linear between five of its stops).
@@ -303,6 +306,24 @@ pub fn plot_heatmap(
                     .map_err(|e| plot_err(out, e))?;
             }
         }
+        if let Some((region, label)) = &overlay.data_region {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    region.corners(),
+                    WHITE.mix(0.9).stroke_width(1),
+                )))
+                .map_err(|e| plot_err(out, e))?;
+            if text {
+                let (x, y) = region.corners()[3];
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label.clone(),
+                        (x + 0.01, y - 0.01),
+                        (FONT, 13).into_font().color(&WHITE),
+                    )))
+                    .map_err(|e| plot_err(out, e))?;
+            }
+        }
         chart
             .draw_series(
                 contour(grid, level)
@@ -408,6 +429,14 @@ mod tests {
                 yaw: 0.0,
             }],
             robot_base: Some([0.0, 0.0]),
+            data_region: Some((
+                Footprint {
+                    centre: [0.9, 0.0],
+                    half_extents: [0.2, 0.2],
+                    yaw: 0.0,
+                },
+                "data".into(),
+            )),
             rings: vec![0.35, 0.6],
         };
         plot_heatmap(&grid, 0.5, &overlay, [-0.1, 1.3], [-0.45, 0.45], &out).unwrap();

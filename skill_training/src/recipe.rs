@@ -488,6 +488,7 @@ pub fn run_retrieve(
             &env_config,
             &mut bundle.discriminator,
             recipe.heatmap.cells,
+            recipe.data.cup_x.zip(recipe.data.cup_y),
             &heatmap_png,
         )?;
     }
@@ -548,12 +549,14 @@ fn select_policy(
     Ok((sac, Some(selection)))
 }
 
-/// Θ over the top of the cup's table: the bar at its nominal pose, both yaws 0.
+/// Θ over the top of the cup's table: the bar at its nominal pose, both yaws 0; `data_cups`
+/// (the x and y ranges the dataset's cups were drawn from) is outlined.
 pub fn retrieve_heatmap(
     nominal: &scenario::SceneInstance,
     config: &RetrieveConfig,
     discriminator: &mut skills::Discriminator,
     cells: [usize; 2],
+    data_cups: Option<([f64; 2], [f64; 2])>,
     out: &Path,
 ) -> Result<(), TrainError> {
     let missing = |what: &str| TrainError::Data(format!("nominal scene: no {what}"));
@@ -607,6 +610,16 @@ pub fn retrieve_heatmap(
         objects: vec![footprint(&bar.pose, bar_half)],
         robot_base: Some([base.x, base.y]),
         rings: config.goal_radius.to_vec(),
+        data_region: data_cups.map(|([x0, x1], [y0, y1])| {
+            (
+                Footprint {
+                    centre: [0.5 * (x0 + x1), 0.5 * (y0 + y1)],
+                    half_extents: [0.5 * (x1 - x0), 0.5 * (y1 - y0)],
+                    yaw: 0.0,
+                },
+                "cups of Θ's data".to_string(),
+            )
+        }),
     };
     let x = [(base.x - 0.1).min(c.x - h.x - 0.05), c.x + h.x + 0.05];
     let y = [c.y - h.y - 0.15, c.y + h.y + 0.15];
