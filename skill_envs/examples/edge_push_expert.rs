@@ -1,6 +1,6 @@
 //! Success of the scripted EdgePush demonstrator over seeded episodes, beside a uniformly
 //! random policy on the same seeds:
-//! `cargo run --profile test -p skill_envs --example edge_push_expert -- [episodes] [arm]`.
+//! `cargo run --profile test -p skill_envs --example edge_push_expert -- [episodes] [kinematic|kinematic_in_reach|arm]`.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -57,8 +57,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let episodes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(100);
     let mut config = EdgePushConfig::default();
-    if args.next().as_deref() == Some("arm") {
-        config.mode = ExecutionMode::Arm;
+    if let Some(mode) = args.next() {
+        config.mode = mode.parse::<ExecutionMode>()?;
     }
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/edge-push.toml");
     let mut env = EdgePushEnv::load(scenario, config)?;

@@ -1,5 +1,5 @@
 //! Success of the scripted Retrieve demonstrator over seeded episodes:
-//! `cargo run --profile test -p skill_envs --example retrieve_expert -- [episodes] [arm|kinematic]
+//! `cargo run --profile test -p skill_envs --example retrieve_expert -- [episodes] [kinematic|kinematic_in_reach|arm]
 //! [scenario.toml]` (default `scenarios/retrieve.toml`).
 
 use skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv};
@@ -8,8 +8,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let episodes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(100);
     let mut config = RetrieveConfig::default();
-    if args.next().as_deref() == Some("arm") {
-        config.mode = ExecutionMode::Arm;
+    if let Some(mode) = args.next() {
+        config.mode = mode.parse::<ExecutionMode>()?;
     }
     let scenario = args.next().unwrap_or_else(|| {
         concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/retrieve.toml").into()

@@ -3,14 +3,16 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use manipulation::values::{Grasp, GraspKind};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use robot_model::LinkId;
-use scenario::SceneInstance;
+use scenario::{SceneInstance, Shape};
 use sim_backend::depth_camera::RenderShape;
 
 use crate::arm_cell::{ArmCell, ExecutionFailure};
 use crate::env::{EnvError, ExecutionMode};
 use crate::line_profile::LineProfile;
+use crate::reach::HandReach;
 use crate::tabletop_cell::TabletopCell;
 
 /// How fast the effector moves along a line.
@@ -78,8 +80,16 @@ pub(crate) fn yaw_of(pose: &Isometry3<f64>) -> f64 {
 }
 
 pub(crate) enum Cell {
-    Kinematic(Box<TabletopCell>),
-    Arm(Box<ArmCell>),
+    Kinematic {
+        cell: Box<TabletopCell>,
+        /// The arm's reach, checked before each motion ([`ExecutionMode::KinematicInReach`]).
+        reach: Option<Box<HandReach>>,
+    },
+    Arm {
+        arm: Box<ArmCell>,
+        /// For choosing the grasp of the bar, as the kinematic mode in reach does.
+        reach: Box<HandReach>,
+    },
 }
 
 impl Cell {
@@ -88,28 +98,53 @@ impl Cell {
         mode: ExecutionMode,
         kinematic_dt: f64,
     ) -> Result<Self, EnvError> {
-        Ok(match mode {
-            ExecutionMode::Kinematic => Cell::Kinematic(Box::new(TabletopCell::new(
+        let kinematic = |reach| Cell::Kinematic {
+            cell: Box::new(TabletopCell::new(
                 scene,
                 kinematic_dt,
                 sim_backend::SimConfig::default().solver_iterations,
-            ))),
-            ExecutionMode::Arm => Cell::Arm(Box::new(ArmCell::new(scene)?)),
+            )),
+            reach,
+        };
+        Ok(match mode {
+            ExecutionMode::Kinematic => kinematic(None),
+            ExecutionMode::KinematicInReach => kinematic(Some(Box::new(HandReach::new(scene)?))),
+            ExecutionMode::Arm => Cell::Arm {
+                arm: Box::new(ArmCell::new(scene)?),
+                reach: Box::new(HandReach::new(scene)?),
+            },
         })
+    }
+
+    /// Positions in the table plane of the scene's objects other than `name`, where the
+    /// simulation has them now.
+    fn others_xy(&self, scene: &SceneInstance, name: &str) -> Vec<Vector2<f64>> {
+        scene
+            .objects
+            .iter()
+            .filter(|o| o.name != name)
+            .map(|o| {
+                let pose = match self {
+                    Cell::Kinematic { cell, .. } => cell.body_pose(&o.name),
+                    Cell::Arm { arm, .. } => arm.world.body_pose(&o.name).ok(),
+                };
+                pose.unwrap_or(o.pose).translation.vector.xy()
+            })
+            .collect()
     }
 
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
         match self {
-            Cell::Kinematic(c) => c.time(),
-            Cell::Arm(a) => a.world.time(),
+            Cell::Kinematic { cell, .. } => cell.time(),
+            Cell::Arm { arm, .. } => arm.world.time(),
         }
     }
 
     pub fn body_pose(&self, name: &str) -> Isometry3<f64> {
         match self {
-            Cell::Kinematic(c) => c.body_pose(name),
-            Cell::Arm(a) => a.world.body_pose(name).ok(),
+            Cell::Kinematic { cell, .. } => cell.body_pose(name),
+            Cell::Arm { arm, .. } => arm.world.body_pose(name).ok(),
         }
         .unwrap_or_else(|| panic!("body `{name}` checked at reset"))
     }
@@ -132,8 +167,13 @@ impl Cell {
         let distance = (target.translation.vector - start.translation.vector).norm();
         let turn = start.rotation.angle_to(&target.rotation);
         let profile = LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp);
+        let others = self.others_xy(scene, tool);
         match self {
-            Cell::Kinematic(cell) => {
+            Cell::Kinematic { cell, reach } => {
+                if let Some(reach) = reach {
+                    let shape = tool_shape(scene, tool)?;
+                    slide_grasp(&shape, &start, &target, &others, reach)?;
+                }
                 cell.set_held(tool, true);
                 let dt = cell.dt();
                 for k in 1..=profile.cycles(dt) {
@@ -150,38 +190,9 @@ impl Cell {
                 cell.set_held(tool, false);
                 Ok(())
             }
-            Cell::Arm(arm) => {
-                let shape = scene
-                    .object(tool)
-                    .map(|o| o.shape)
-                    .ok_or_else(|| format!("no tool `{tool}` in the scene"))?;
-                let tcp = arm.world.tcp_pose();
-                let grasp = manipulation::grasp::grasps(
-                    &shape,
-                    &manipulation::grasp::HandGeometry::default(),
-                )
-                .into_iter()
-                .filter(|g| g.kind == manipulation::values::GraspKind::Top)
-                // Grasp where the hand (0.2 m wide along its closing axis, and lower than
-                // a cup's top) keeps farthest from the other objects, then nearest the
-                // wrist's current yaw.
-                .map(|g| {
-                    let at = g.tcp_pose(&start).translation.vector.xy();
-                    let clearance = scene
-                        .objects
-                        .iter()
-                        .filter(|o| o.name != tool)
-                        .map(|o| {
-                            let p = arm.world.body_pose(&o.name).map_or(o.pose, |p| p);
-                            (p.translation.vector.xy() - at).norm()
-                        })
-                        .fold(f64::INFINITY, f64::min);
-                    let turn = g.tcp_pose(&start).rotation.angle_to(&tcp.rotation);
-                    (g, (clearance * 100.0).round(), turn)
-                })
-                .min_by(|a, b| b.1.total_cmp(&a.1).then(a.2.total_cmp(&b.2)))
-                .map(|(g, _, _)| g)
-                .ok_or_else(|| format!("`{tool}` has no top grasp"))?;
+            Cell::Arm { arm, reach } => {
+                let shape = tool_shape(scene, tool)?;
+                let grasp = slide_grasp(&shape, &start, &target, &others, reach)?;
                 let approach = grasp.approach;
                 let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
                 arm.move_fingers(OPEN_WIDTH).map_err(phase("opening"))?;
@@ -222,7 +233,13 @@ impl Cell {
         let yaw = line.y.atan2(line.x);
         let profile = LineProfile::new(&[(line.norm(), speed.linear)], speed.ramp);
         match self {
-            Cell::Kinematic(cell) => {
+            Cell::Kinematic { cell, reach } => {
+                if let Some(reach) = reach {
+                    let (above, first, last) = push_tcp_line(start, end, reach);
+                    reach.follows(&above, &first)?;
+                    reach.follows(&first, &last)?;
+                    reach.follows(&last, &(Translation3::new(0.0, 0.0, RETREAT) * last))?;
+                }
                 let at = |p: Point3<f64>| {
                     Isometry3::from_parts(
                         Translation3::from(p.coords),
@@ -240,29 +257,17 @@ impl Cell {
                 cell.place_pusher(None);
                 Ok(())
             }
-            Cell::Arm(arm) => {
-                let half_height = crate::tabletop_cell::PUSHER_HALF_EXTENTS[2];
-                let tcp_z = -half_height + FINGERTIP_BELOW_TCP;
-                // The closed fingers are square (as the kinematic pusher): of the four yaws
-                // that present the same face to the push, take the one nearest the wrist's
-                // yaw at home, so that the transit stays a small turn of the arm.
-                let scene = arm.world.scene();
-                let home =
-                    yaw_of(&(scene.robot.base * arm.world.panda().tcp_pose(&scene.robot.home)));
-                let hand_yaw = home + ((yaw - home + PI / 4.0).rem_euclid(PI / 2.0) - PI / 4.0);
-                let approach = 0.1;
-                let tcp_start = top_down(start.coords + Vector3::z() * tcp_z, hand_yaw);
+            Cell::Arm { arm, reach } => {
+                let (above, tcp_start, tcp_end) = push_tcp_line(start, end, reach);
                 let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
                 arm.move_fingers(0.0).map_err(phase("closing"))?;
-                arm.move_to(&(Translation3::new(0.0, 0.0, approach) * tcp_start))
-                    .map_err(phase("transit to the push"))?;
+                arm.move_to(&above).map_err(phase("transit to the push"))?;
                 arm.line(
                     &tcp_start,
-                    &LineProfile::new(&[(approach, speed.linear)], speed.ramp),
+                    &LineProfile::new(&[(PUSH_APPROACH, speed.linear)], speed.ramp),
                 )
                 .map_err(phase("descent"))?;
-                arm.line(&(Translation3::from(line) * tcp_start), &profile)
-                    .map_err(phase("push"))?;
+                arm.line(&tcp_end, &profile).map_err(phase("push"))?;
                 arm.shift(Vector3::z() * RETREAT, speed.linear, speed.ramp)
                     .map_err(phase("retreat"))?;
                 arm.go_home().map_err(phase("transit home"))
@@ -276,12 +281,12 @@ impl Cell {
         let start = self.time();
         while self.time() - start < max_time && quiet < SETTLE_QUIET_CYCLES {
             let still = match self {
-                Cell::Kinematic(cell) => {
+                Cell::Kinematic { cell, .. } => {
                     cell.step();
                     let (v, w) = cell.max_speeds();
                     v < SETTLE_LINEAR && w < SETTLE_ANGULAR
                 }
-                Cell::Arm(arm) => {
+                Cell::Arm { arm, .. } => {
                     arm.world.step();
                     bodies.iter().all(|b| {
                         arm.world
@@ -298,8 +303,8 @@ impl Cell {
     /// observing camera looks down from above them).
     pub fn render_shapes(&self) -> Vec<RenderShape> {
         match self {
-            Cell::Kinematic(c) => c.render_shapes(),
-            Cell::Arm(a) => a
+            Cell::Kinematic { cell, .. } => cell.render_shapes(),
+            Cell::Arm { arm: a, .. } => a
                 .world
                 .render_shapes()
                 .into_iter()
@@ -315,8 +320,90 @@ impl Cell {
     /// Name of the body a render label stands for.
     pub fn label_name(&self, label: u16) -> Option<&str> {
         match self {
-            Cell::Kinematic(c) => c.label_name(label),
-            Cell::Arm(a) => a.world.label_name(label),
+            Cell::Kinematic { cell, .. } => cell.label_name(label),
+            Cell::Arm { arm, .. } => arm.world.label_name(label),
         }
     }
+}
+
+/// The shape of the tool named `tool`.
+fn tool_shape(scene: &SceneInstance, tool: &str) -> Result<Shape, ExecutionFailure> {
+    scene
+        .object(tool)
+        .map(|o| o.shape)
+        .ok_or_else(|| format!("no tool `{tool}` in the scene"))
+}
+
+/// The top grasp the hand slides the tool with, from `start` to `target`: of the tool's
+/// top grasps (the bar's: at its centre and towards either end, two yaws each), those the
+/// TCP can follow within the arm's reach (the approach from above, the slide, the retreat
+/// up); of those, the grasp where the hand (0.2 m wide along its closing axis, and lower
+/// than a cup's top) keeps farthest from the other objects, then the one nearest the
+/// wrist's yaw at home (where every action starts). Refused when none is in reach.
+fn slide_grasp(
+    shape: &Shape,
+    start: &Isometry3<f64>,
+    target: &Isometry3<f64>,
+    others: &[Vector2<f64>],
+    reach: &HandReach,
+) -> Result<Grasp, ExecutionFailure> {
+    let home = reach.home_tcp();
+    let mut first_failure = None;
+    let mut top = 0;
+    manipulation::grasp::grasps(shape, &manipulation::grasp::HandGeometry::default())
+        .into_iter()
+        .filter(|g| g.kind == GraspKind::Top)
+        .inspect(|_| top += 1)
+        .filter(|g| {
+            let (grasp, end) = (g.tcp_pose(start), g.tcp_pose(target));
+            let line = reach
+                .follows(&g.pregrasp_pose(start), &grasp)
+                .and_then(|()| reach.follows(&grasp, &end))
+                .and_then(|()| reach.follows(&end, &(Translation3::new(0.0, 0.0, RETREAT) * end)));
+            if let Err(e) = &line {
+                first_failure.get_or_insert_with(|| e.clone());
+            }
+            line.is_ok()
+        })
+        .map(|g| {
+            let at = g.tcp_pose(start).translation.vector.xy();
+            let clearance = others
+                .iter()
+                .map(|o| (o - at).norm())
+                .fold(f64::INFINITY, f64::min);
+            let turn = g.tcp_pose(start).rotation.angle_to(&home.rotation);
+            (g, (clearance * 100.0).round(), turn)
+        })
+        .min_by(|a, b| b.1.total_cmp(&a.1).then(a.2.total_cmp(&b.2)))
+        .map(|(g, _, _)| g)
+        .ok_or_else(|| match first_failure {
+            Some(e) if top > 0 => format!("no grasp of the tool in reach for the slide: {e}"),
+            _ => "the tool has no top grasp".to_string(),
+        })
+}
+
+/// Height of the closed fingers' start above the push, m.
+const PUSH_APPROACH: f64 = 0.1;
+
+/// The TCP's poses of a push of the closed fingers' box from `start` to `end`: above the
+/// start, at the start, at the end. The fingers are square (as the kinematic pusher): of the
+/// four yaws that present the same face to the push, the hand takes the one nearest the
+/// wrist's yaw at home, so that the transit stays a small turn of the arm.
+fn push_tcp_line(
+    start: Point3<f64>,
+    end: Point3<f64>,
+    reach: &HandReach,
+) -> (Isometry3<f64>, Isometry3<f64>, Isometry3<f64>) {
+    let line = end - start;
+    let yaw = line.y.atan2(line.x);
+    let half_height = crate::tabletop_cell::PUSHER_HALF_EXTENTS[2];
+    let tcp_z = -half_height + FINGERTIP_BELOW_TCP;
+    let home = yaw_of(&reach.home_tcp());
+    let hand_yaw = home + ((yaw - home + PI / 4.0).rem_euclid(PI / 2.0) - PI / 4.0);
+    let first = top_down(start.coords + Vector3::z() * tcp_z, hand_yaw);
+    (
+        Translation3::new(0.0, 0.0, PUSH_APPROACH) * first,
+        first,
+        Translation3::from(line) * first,
+    )
 }

@@ -17,11 +17,32 @@ pub enum ExecutionMode {
     /// For training: tens of times faster than [`ExecutionMode::Arm`].
     #[default]
     Kinematic,
+    /// [`ExecutionMode::Kinematic`], but an action the hand could not carry out within the
+    /// Panda's reach is refused as the arm would fail it (an execution failure, the episode
+    /// truncated): the hand's TCP must have an IK solution along the whole line, with the
+    /// grasp of the bar the arm mode would take. Kinematic speed, the arm's workspace.
+    KinematicInReach,
     /// The whole Panda in `sim_backend::SimWorld`: the arm follows the same straight line
     /// through differential IK at 1 kHz under the Franka's joint-limit reflexes, grasps the
     /// bar with the simulated hand (a real grasp, not an attachment by fiat) and goes home
     /// between actions. For evaluating policies trained kinematically.
     Arm,
+}
+
+impl std::str::FromStr for ExecutionMode {
+    type Err = String;
+
+    /// The configuration files' names: `kinematic`, `kinematic_in_reach`, `arm`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "kinematic" => Ok(Self::Kinematic),
+            "kinematic_in_reach" => Ok(Self::KinematicInReach),
+            "arm" => Ok(Self::Arm),
+            _ => Err(format!(
+                "execution mode `{s}`: expected kinematic, kinematic_in_reach or arm"
+            )),
+        }
+    }
 }
 
 /// The state a skill leaves behind: what the dataset generator records as the effect
@@ -44,8 +65,9 @@ pub struct StepInfo {
     pub success: bool,
     /// The object or the tool left the table (fell below its top).
     pub off_table: bool,
-    /// Why the arm could not carry out the action ([`ExecutionMode::Arm`] only: an
-    /// unreachable pose, a reflex, a failed grasp). The episode is truncated.
+    /// Why the arm could not carry out the action ([`ExecutionMode::Arm`]: an unreachable
+    /// pose, a reflex, a failed grasp; [`ExecutionMode::KinematicInReach`]: a pose out of
+    /// reach). The episode is truncated.
     pub execution_failure: Option<String>,
     /// Steps taken in this episode, this one included.
     pub episode_step: u32,

@@ -8,10 +8,13 @@
 //! the sub-goal, the sensor noise), and the same seed gives the same trajectory to the bit
 //! on any number of threads.
 //!
-//! Two execution modes ([`ExecutionMode`]), the same objects and tables (rapier bodies with
-//! the scene's masses and frictions) in both:
+//! Three execution modes ([`ExecutionMode`]), the same objects and tables (rapier bodies with
+//! the scene's masses and frictions) in all:
 //! - `Kinematic` (training): the effector is one kinematic body moved along the action's
 //!   straight line at constant speed: the held bar, or the closed fingers' box.
+//! - `KinematicInReach`: the same, but a motion the hand could not follow within the
+//!   Panda's reach (IK along the line, with the grasp the arm would take) is refused before
+//!   anything moves, as the arm mode refuses it.
 //! - `Arm` (evaluation): the Panda of `sim_backend::SimWorld` does it, tracking the line by
 //!   differential IK at 1 kHz under the joint-limit reflexes, grasping the bar with the
 //!   simulated hand and going home between actions.
@@ -32,6 +35,7 @@ pub mod edge_push;
 mod edge_push_expert;
 pub mod env;
 pub mod line_profile;
+mod reach;
 pub mod retrieve;
 mod retrieve_expert;
 pub mod space;

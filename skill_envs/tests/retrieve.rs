@@ -78,6 +78,30 @@ fn the_arm_grasps_the_bar_and_brings_the_cup_back_too() {
 }
 
 #[test]
+fn within_reach_the_kinematic_bar_slides_as_the_arm_does() {
+    slide_back(ExecutionMode::KinematicInReach, 0.62, 0.45);
+}
+
+#[test]
+fn a_slide_beyond_the_arms_reach_is_refused_before_anything_moves() {
+    // The bar behind a cup at 0.9 m lies 0.965 m out: no grasp of it is in reach.
+    let mut env = env(ExecutionMode::KinematicInReach);
+    let mut scene = scenario("retrieve").nominal();
+    place(&mut scene, "cup", 0.9, 0.05, 0.0);
+    place(&mut scene, "bar", 0.965, 0.05, FRAC_PI_2);
+    env.reset_to(scene, [0.56, 0.05]).unwrap();
+    let action = world_action(&env, 0.6, 0.05, PI + FRAC_PI_2);
+    let step = env.step(&action).unwrap();
+    let failure = step.info.execution_failure.as_deref().unwrap_or("none");
+    assert!(failure.contains("out of the arm's reach"), "{failure}");
+    assert!(step.truncated && !step.terminated && !step.info.success);
+    let cup = step.info.effect.object.translation.vector;
+    let bar = step.info.effect.tool.unwrap().translation.vector;
+    assert!((cup.x - 0.9).abs() < 1e-3, "the cup stays: {cup}");
+    assert!((bar.x - 0.965).abs() < 1e-3, "the bar stays: {bar}");
+}
+
+#[test]
 fn sweeping_the_cup_over_the_side_is_off_table() {
     let mut env = env(ExecutionMode::Kinematic);
     let mut scene = scenario("retrieve").nominal();

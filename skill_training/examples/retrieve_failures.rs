@@ -1,8 +1,8 @@
 //! Where a Retrieve policy parts from the demonstrator: runs `policy.onnx` over seeded
-//! kinematic episodes and prints, for the failed ones, every step's pull-frame bar pose
+//! episodes (kinematic unless a mode is given) and prints, for the failed ones, every step's pull-frame bar pose
 //! (`along`, `lateral`, `yaw`, the cup's distance to the goal) beside the policy's and the
 //! demonstrator's actions, then the failures by kind:
-//! `retrieve_failures <policy.onnx> [episodes] [shown]`.
+//! `retrieve_failures <policy.onnx> [episodes] [shown] [kinematic|kinematic_in_reach|arm]`.
 
 use skill_envs::{Env, RetrieveConfig, RetrieveEnv};
 use skill_training::{Actor, OnnxActor};
@@ -12,8 +12,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let policy = std::path::PathBuf::from(args.next().ok_or("usage: <policy.onnx>")?);
     let episodes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
     let shown: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(10);
+    let mode = args
+        .next()
+        .map(|m| m.parse::<skill_envs::ExecutionMode>())
+        .transpose()?
+        .unwrap_or_default();
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/retrieve.toml");
-    let mut env = RetrieveEnv::load(scenario, RetrieveConfig::default())?;
+    let config = RetrieveConfig {
+        mode,
+        ..RetrieveConfig::default()
+    };
+    let mut env = RetrieveEnv::load(scenario, config)?;
     let mut actor = OnnxActor::load(&policy, env.observation_space(), env.action_space())?;
     let (mut success, mut off_table, mut truncated, mut printed) = (0, 0, 0, 0);
     let fmt = |v: &[f32]| {
