@@ -67,7 +67,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let normal = Vector2::new(psi.cos(), -psi.sin());
             let yaw = FRAC_PI_2 - psi;
             for &c in &contacts {
-                let centre = Vector2::new(-behind, 0.0) + axis * c;
+                // The bar's line passes `behind` from the cup's centre.
+                let centre = -normal * behind + axis * c;
                 let (world, world_yaw) = frame.to_world(centre.x, centre.y, yaw);
                 let mut trial = scene.clone();
                 let bar = trial

@@ -116,6 +116,14 @@ impl Cell {
         })
     }
 
+    /// The arm's reach, in the modes that respect it.
+    pub fn reach(&self) -> Option<&HandReach> {
+        match self {
+            Cell::Kinematic { reach, .. } => reach.as_deref(),
+            Cell::Arm { reach, .. } => Some(reach),
+        }
+    }
+
     /// Positions in the table plane of the scene's objects other than `name`, where the
     /// simulation has them now.
     fn others_xy(&self, scene: &SceneInstance, name: &str) -> Vec<Vector2<f64>> {
@@ -340,7 +348,7 @@ fn tool_shape(scene: &SceneInstance, tool: &str) -> Result<Shape, ExecutionFailu
 /// up); of those, the grasp where the hand (0.2 m wide along its closing axis, and lower
 /// than a cup's top) keeps farthest from the other objects, then the one nearest the
 /// wrist's yaw at home (where every action starts). Refused when none is in reach.
-fn slide_grasp(
+pub(crate) fn slide_grasp(
     shape: &Shape,
     start: &Isometry3<f64>,
     target: &Isometry3<f64>,

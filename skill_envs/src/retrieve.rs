@@ -488,10 +488,47 @@ impl Env for RetrieveEnv {
         })
     }
 
+    /// The square demonstrator in the kinematic mode; within the arm's reach (the other two
+    /// modes) the one that turns to oblique pulls where the square one is out of reach.
     fn demonstration(&self) -> Option<Vec<f32>> {
-        self.episode.as_ref().filter(|e| !e.done)?;
-        let (along, lateral, yaw) =
-            crate::retrieve_expert::expert_bar_pose(&self.observe(), &self.table);
+        let e = self.episode.as_ref().filter(|e| !e.done)?;
+        let observation = self.observe();
+        let (along, lateral, yaw) = match e.cell.reach() {
+            None => crate::retrieve_expert::expert_bar_pose(&observation, &self.table),
+            Some(reach) => {
+                let shape = e.scene.object(&self.config.tool)?.shape;
+                let bar_z = e.cell.body_pose(&self.config.tool).translation.z;
+                let cup = [e
+                    .cell
+                    .body_pose(&self.config.object)
+                    .translation
+                    .vector
+                    .xy()];
+                let cup_radius = e
+                    .scene
+                    .object(&self.config.object)?
+                    .shape
+                    .footprint_radius();
+                let pose = |(xy, yaw): (nalgebra::Vector2<f64>, f64)| {
+                    nalgebra::Isometry3::from_parts(
+                        nalgebra::Translation3::new(xy.x, xy.y, bar_z),
+                        nalgebra::UnitQuaternion::from_axis_angle(
+                            &nalgebra::Vector3::z_axis(),
+                            yaw,
+                        ),
+                    )
+                };
+                crate::retrieve_expert::expert_bar_pose_in_reach(
+                    &observation,
+                    &self.table,
+                    cup_radius,
+                    |from, to| {
+                        crate::cell::slide_grasp(&shape, &pose(from), &pose(to), &cup, reach)
+                            .is_ok()
+                    },
+                )
+            }
+        };
         Some(self.action_for(along, lateral, yaw))
     }
 

@@ -199,6 +199,40 @@ fn the_demonstrator_brings_seeded_cups_back() {
 }
 
 #[test]
+fn within_reach_the_demonstrator_pulls_obliquely_where_the_square_pull_is_out_of_reach() {
+    // A cup 0.78 m out: the square bar behind it (0.11 m farther) is beyond the 0.80 m
+    // reach with any grasp, so the cup only comes back by oblique pulls.
+    let mut env = env(ExecutionMode::KinematicInReach);
+    let mut scene = scenario("retrieve").nominal();
+    place(&mut scene, "cup", 0.78, 0.05, 0.0);
+    place(&mut scene, "bar", 0.45, 0.0, 0.0);
+    env.reset_to(scene, [0.45, -0.1]).unwrap();
+    let mut oblique = 0;
+    let step = loop {
+        let frame = env.pull_frame().unwrap();
+        let action = env.demonstration().unwrap();
+        let (_, yaw) = env.bar_target(&action).unwrap();
+        let square = (yaw - frame.yaw() - FRAC_PI_2).rem_euclid(PI);
+        oblique += usize::from(square.min(PI - square) > 0.2);
+        let step = env.step(&action).unwrap();
+        assert!(
+            step.info.execution_failure.is_none(),
+            "{:?}",
+            step.info.execution_failure
+        );
+        if step.terminated || step.truncated {
+            break step;
+        }
+    };
+    assert!(
+        step.info.success,
+        "cup at {}",
+        step.info.effect.object.translation.vector
+    );
+    assert!(oblique >= 3, "{oblique} oblique slides");
+}
+
+#[test]
 fn a_config_naming_a_missing_object_is_refused() {
     let err = RetrieveEnv::new(
         scenario("retrieve"),
