@@ -13,6 +13,8 @@ struct Tally {
     failures: usize,
     steps: u64,
     success_steps: u64,
+    /// Execution failures by message, numbers masked.
+    kinds: std::collections::BTreeMap<String, usize>,
 }
 
 fn run(
@@ -33,7 +35,16 @@ fn run(
                     t.success_steps += u64::from(step.info.episode_step);
                 }
                 t.fell += usize::from(step.info.off_table);
-                t.failures += usize::from(step.info.execution_failure.is_some());
+                if let Some(f) = &step.info.execution_failure {
+                    t.failures += 1;
+                    // Numbers masked, so that failures of one kind count together.
+                    let kind: String = f
+                        .chars()
+                        .map(|c| if c.is_ascii_digit() { '#' } else { c })
+                        .take(200)
+                        .collect();
+                    *t.kinds.entry(kind).or_default() += 1;
+                }
                 break;
             }
         }
@@ -51,6 +62,9 @@ fn print(name: &str, t: &Tally, episodes: u64, seconds: f64) {
         t.steps as f64 / n,
         t.success_steps as f64 / t.success.max(1) as f64,
     );
+    for (kind, count) in &t.kinds {
+        println!("  {count} x {kind}");
+    }
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

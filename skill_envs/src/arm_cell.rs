@@ -3,10 +3,12 @@
 //! Straight lines are tracked every cycle by damped least squares from the current
 //! configuration (three Gauss-Newton iterations on the cycle's target), timed by
 //! [`LineProfile`]; transits between poses are joint-space minimum-jerk motions at half
-//! the joint limits, checked against the scene (`motion_planning`) first. Every command goes through the simulator's Franka-style limit checks,
-//! so a motion that would trip the real robot's reflexes fails here too.
+//! the joint limits, straight where the scene (`motion_planning`) leaves that free and along
+//! an RRT-Connect path around the tables and objects otherwise. Every command goes through
+//! the simulator's Franka-style limit checks, so a motion that would trip the real robot's
+//! reflexes fails here too.
 
-use motion_planning::{CollisionOptions, CollisionWorld, segment_samples};
+use motion_planning::{CollisionOptions, CollisionWorld, RrtOptions, rrt_connect, segment_samples};
 use nalgebra::{Isometry3, Matrix6, Translation3, Vector3, Vector6};
 use robot_model::{IkOptions, JointVector};
 use scenario::SceneInstance;
@@ -36,6 +38,10 @@ pub(crate) struct ArmCell {
 
 /// Joint step between collision-checked samples of a transit, rad.
 const TRANSIT_RESOLUTION: f64 = 0.02;
+/// IK solutions a transit's goal is chosen from.
+const TRANSIT_IK_SOLUTIONS: usize = 8;
+/// Extension rounds of a transit's RRT-Connect search.
+const TRANSIT_PLAN_ITERATIONS: usize = 5_000;
 
 impl ArmCell {
     pub fn new(scene: &SceneInstance) -> Result<Self, EnvError> {
@@ -49,10 +55,9 @@ impl ArmCell {
         Ok(Self { world, collision })
     }
 
-    /// Refuses a transit whose joint-space segment would run the arm into a table or an
-    /// object where they are now: transits are not the skill's motion, and knocking the
-    /// object on the way would fake the skill's effect.
-    fn check_transit(&mut self, goal: &JointVector) -> Result<(), ExecutionFailure> {
+    /// The collision scene with the objects where the simulator has them now and the
+    /// fingers as open as they are.
+    fn sync_collision(&mut self) -> Result<(), ExecutionFailure> {
         for o in &self.world.scene().objects {
             if let Ok(pose) = self.world.body_pose(&o.name) {
                 self.collision
@@ -62,27 +67,48 @@ impl ArmCell {
         }
         self.collision
             .set_finger(0.5 * self.world.gripper_width())
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| e.to_string())
+    }
+
+    /// The transit's joint-space waypoints to `goal`: the straight segment when it is free,
+    /// else a path around the tables and objects where they are now (RRT-Connect, shortcut;
+    /// seeded and iteration-bounded, so the same scene gives the same path). Refused when
+    /// none is found: transits are not the skill's motion, and knocking the object on the
+    /// way would fake the skill's effect.
+    fn transit_path(&mut self, goal: &JointVector) -> Result<Vec<JointVector>, ExecutionFailure> {
+        self.sync_collision()?;
         let start = self.world.arm().q;
-        let samples = segment_samples(&start, goal, TRANSIT_RESOLUTION).collect::<Vec<_>>();
-        let total = samples.len();
-        match samples
-            .into_iter()
-            .enumerate()
-            .find(|(_, q)| !self.collision.is_free(q))
+        if self
+            .collision
+            .segment_free(&start, goal, TRANSIT_RESOLUTION)
         {
-            None => Ok(()),
-            Some((k, blocked)) => Err(format!(
-                "transit would collide at sample {} of {total} ({blocked:.3?}): {}",
-                k + 1,
-                self.collision
-                    .contacts(&blocked)
-                    .iter()
-                    .map(ToString::to_string)
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )),
+            return Ok(vec![start, *goal]);
         }
+        let blocked = segment_samples(&start, goal, TRANSIT_RESOLUTION)
+            .find(|q| !self.collision.is_free(q))
+            .unwrap_or(start);
+        let contacts = || {
+            self.collision
+                .contacts(&blocked)
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let options = RrtOptions {
+            max_iterations: TRANSIT_PLAN_ITERATIONS,
+            max_time: None,
+            edge_resolution: TRANSIT_RESOLUTION,
+            ..RrtOptions::default()
+        };
+        rrt_connect(&self.collision, &start, goal, &options)
+            .map(|path| path.waypoints)
+            .map_err(|e| {
+                format!(
+                    "transit: the straight segment collides ({}) and no way around: {e}",
+                    contacts()
+                )
+            })
     }
 
     fn dt(&self) -> f64 {
@@ -104,40 +130,58 @@ impl ArmCell {
         self.step()
     }
 
-    /// IK of a world TCP pose, nearest the current configuration.
-    pub fn ik(&self, tcp: &Isometry3<f64>) -> Result<JointVector, ExecutionFailure> {
-        let base = self.world.scene().robot.base;
-        let opts = IkOptions {
-            seed: Some(self.world.arm().q),
-            ..IkOptions::default()
-        };
-        self.world
-            .panda()
-            .inverse_kinematics(&(base.inverse() * tcp), &opts)
-            .map(|s| s[0])
-            .map_err(|e| format!("TCP pose at {} unreachable: {e}", tcp.translation.vector))
-    }
-
-    /// Joint-space minimum-jerk motion to `goal`.
+    /// Joint-space transit to `goal` ([`Self::transit_path`]): a minimum-jerk motion along
+    /// each segment, at rest at every waypoint.
     pub fn move_joints(&mut self, goal: JointVector) -> Result<(), ExecutionFailure> {
-        self.check_transit(&goal)?;
-        let motion = MinimumJerkMotion::new(
-            self.world.arm().q,
-            goal,
-            self.world.arm().limits(),
-            TRANSIT_SCALE,
-        );
+        let path = self.transit_path(&goal)?;
         let dt = self.dt();
-        let steps = (motion.duration / dt).ceil() as u64;
-        for k in 1..=steps {
-            self.command(motion.position(k as f64 * dt))?;
+        for segment in path.windows(2) {
+            let motion = MinimumJerkMotion::new(
+                self.world.arm().q,
+                segment[1],
+                self.world.arm().limits(),
+                TRANSIT_SCALE,
+            );
+            let steps = (motion.duration / dt).ceil() as u64;
+            for k in 1..=steps {
+                self.command(motion.position(k as f64 * dt))?;
+            }
         }
         Ok(())
     }
 
-    /// Moves the TCP to `tcp` through free space.
+    /// Moves the TCP to `tcp` through free space: of the IK solutions (nearest the current
+    /// configuration first), the first clear of the tables and objects where they are now.
     pub fn move_to(&mut self, tcp: &Isometry3<f64>) -> Result<(), ExecutionFailure> {
-        let q = self.ik(tcp)?;
+        let base = self.world.scene().robot.base;
+        let opts = IkOptions {
+            seed: Some(self.world.arm().q),
+            max_solutions: TRANSIT_IK_SOLUTIONS,
+            ..IkOptions::default()
+        };
+        let solutions = self
+            .world
+            .panda()
+            .inverse_kinematics(&(base.inverse() * tcp), &opts)
+            .map_err(|e| format!("TCP pose at {} unreachable: {e}", xyz(tcp)))?;
+        self.sync_collision()?;
+        let q = solutions
+            .iter()
+            .find(|q| self.collision.is_free(q))
+            .copied()
+            .ok_or_else(|| {
+                format!(
+                    "TCP pose at {}: all {} IK solutions collide ({})",
+                    xyz(tcp),
+                    solutions.len(),
+                    self.collision
+                        .contacts(&solutions[0])
+                        .iter()
+                        .map(ToString::to_string)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })?;
         self.move_joints(q)
     }
 
@@ -182,7 +226,7 @@ impl ArmCell {
                 return Err(format!(
                     "line leaves joint {} range at {value:.3} rad (TCP target {})",
                     joint + 1,
-                    target.translation.vector
+                    xyz(target)
                 ));
             }
             self.command(q)?;
@@ -243,4 +287,10 @@ impl ArmCell {
             "grasp of `{body}` did not close in {FINGER_TIMEOUT} s"
         ))
     }
+}
+
+/// A pose's position as `[x, y, z]` in mm precision.
+fn xyz(pose: &Isometry3<f64>) -> String {
+    let p = pose.translation.vector;
+    format!("[{:.3}, {:.3}, {:.3}]", p.x, p.y, p.z)
 }

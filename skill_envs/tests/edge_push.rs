@@ -255,3 +255,31 @@ fn the_demonstrator_makes_the_object_graspable() {
     }
     assert_eq!(shapes.len(), 2, "both shapes drawn");
 }
+
+/// With the simulated arm: the transit to each push goes around the high table beside the
+/// low one (an IK solution clear of it, RRT-Connect where the straight joint segment would
+/// hit it), so the demonstrator's pushes are carried out on most seeds (0.80 over 50 in
+/// `examples/edge_push_expert.rs`; 0.23 with straight transits to the nearest IK solution).
+#[test]
+fn the_arm_carries_out_the_demonstrators_pushes_around_the_high_table() {
+    let mut env = EdgePushEnv::new(
+        scenario("edge-push"),
+        EdgePushConfig {
+            mode: ExecutionMode::Arm,
+            ..EdgePushConfig::default()
+        },
+    )
+    .unwrap();
+    let mut successes = 0;
+    for seed in 0..10 {
+        env.reset(1_000_000 + seed).unwrap();
+        loop {
+            let step = env.step(&env.demonstration().unwrap()).unwrap();
+            if step.terminated || step.truncated {
+                successes += usize::from(step.info.success);
+                break;
+            }
+        }
+    }
+    assert!(successes >= 7, "{successes} of 10");
+}
