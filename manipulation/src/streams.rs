@@ -133,12 +133,7 @@ impl SceneGeometry {
     ) -> Vec<(JointVector, Trajectory)> {
         let base = self.scene.robot.base;
         let target = base.inverse() * grasp.tcp_pose(pose);
-        let opts = IkOptions {
-            seed: Some(self.scene.robot.home),
-            max_solutions: self.settings.ik_solutions,
-            max_restarts: 0,
-            ..IkOptions::default()
-        };
+        let opts = IkOptions::analytic_near(self.scene.robot.home, self.settings.ik_solutions);
         let Ok(solutions) = self.panda.inverse_kinematics(&target, &opts) else {
             return Vec::new();
         };

@@ -65,6 +65,21 @@ impl Default for IkOptions {
     }
 }
 
+impl IkOptions {
+    /// Up to `max_solutions` solutions nearest `seed` (its q7 tried first) from the analytic
+    /// sweep alone, without damped-least-squares restarts: for callers that ask about many
+    /// targets of which many are unreachable (grasp and reach checks), where a miss must
+    /// cost microseconds, not the restarts' 0.6 ms.
+    pub fn analytic_near(seed: JointVector, max_solutions: usize) -> Self {
+        Self {
+            seed: Some(seed),
+            max_solutions,
+            max_restarts: 0,
+            ..Self::default()
+        }
+    }
+}
+
 /// Why IK returned no solution.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IkError {

@@ -40,13 +40,9 @@ impl HandReach {
             panda,
             base: scene.robot.base,
             home: scene.robot.home,
-            // Unreachable targets are common here: no damped-least-squares restarts (the
-            // analytic sweep alone finds 99.993 % of reachable targets).
-            options: IkOptions {
-                seed: Some(scene.robot.home),
-                max_restarts: 0,
-                ..IkOptions::default()
-            },
+            // Unreachable targets are common here (the analytic sweep alone finds 99.993 %
+            // of reachable targets).
+            options: IkOptions::analytic_near(scene.robot.home, 1),
         })
     }
 

@@ -51,12 +51,7 @@ impl StreamIk {
     /// True when the world TCP pose `tcp` has an IK solution within the joint limits free
     /// of self-collision with the fingers `finger` open (each, m).
     pub(crate) fn reaches(&self, tcp: &Isometry3<f64>, finger: f64) -> bool {
-        let opts = IkOptions {
-            seed: Some(self.home),
-            max_solutions: 1,
-            max_restarts: 0,
-            ..IkOptions::default()
-        };
+        let opts = IkOptions::analytic_near(self.home, 1);
         self.panda
             .inverse_kinematics(&(self.base.inverse() * tcp), &opts)
             .is_ok_and(|qs| qs.iter().any(|q| !self.panda.in_self_collision(q, finger)))
