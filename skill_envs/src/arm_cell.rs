@@ -150,9 +150,13 @@ impl ArmCell {
         Ok(())
     }
 
-    /// Moves the TCP to `tcp` through free space: of the IK solutions (nearest the current
-    /// configuration first), the first clear of the tables and objects where they are now.
-    pub fn move_to(&mut self, tcp: &Isometry3<f64>) -> Result<(), ExecutionFailure> {
+    /// Of the IK solutions at `tcp` (nearest the current configuration first), the first
+    /// clear of the tables and objects where they are now and accepted by `accept`.
+    fn clear_ik(
+        &mut self,
+        tcp: &Isometry3<f64>,
+        accept: impl Fn(&Self, &JointVector) -> bool,
+    ) -> Result<JointVector, ExecutionFailure> {
         let base = self.world.scene().robot.base;
         let opts = IkOptions {
             seed: Some(self.world.arm().q),
@@ -165,24 +169,59 @@ impl ArmCell {
             .inverse_kinematics(&(base.inverse() * tcp), &opts)
             .map_err(|e| format!("TCP pose at {} unreachable: {e}", xyz(tcp)))?;
         self.sync_collision()?;
-        let q = solutions
+        let clear: Vec<JointVector> = solutions
             .iter()
-            .find(|q| self.collision.is_free(q))
+            .filter(|q| self.collision.is_free(q))
+            .copied()
+            .collect();
+        if clear.is_empty() {
+            return Err(format!(
+                "TCP pose at {}: all {} IK solutions collide ({})",
+                xyz(tcp),
+                solutions.len(),
+                self.collision
+                    .contacts(&solutions[0])
+                    .iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        clear
+            .iter()
+            .find(|q| accept(self, q))
             .copied()
             .ok_or_else(|| {
                 format!(
-                    "TCP pose at {}: all {} IK solutions collide ({})",
+                    "TCP pose at {}: none of the {} IK solutions clear of the scene starts a \
+                 line that keeps inside the joint ranges",
                     xyz(tcp),
-                    solutions.len(),
-                    self.collision
-                        .contacts(&solutions[0])
-                        .iter()
-                        .map(ToString::to_string)
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    clear.len()
                 )
-            })?;
-        self.move_joints(q)
+            })
+    }
+
+    /// The configuration to reach `start` in, for the straight lines that follow (each to
+    /// its end, timed by its profile, from where the last one ended): the first IK solution
+    /// clear of the scene from which they all keep inside the joint ranges (the nearest one
+    /// may sit where a line runs a joint into its limit).
+    pub fn line_start(
+        &mut self,
+        start: &Isometry3<f64>,
+        lines: &[(Isometry3<f64>, &LineProfile)],
+    ) -> Result<JointVector, ExecutionFailure> {
+        self.clear_ik(start, |cell, q| {
+            let mut at = *q;
+            lines.iter().all(
+                |(end, profile)| match cell.line_trajectory(at, end, profile) {
+                    Ok(path) => {
+                        at = path.last().copied().unwrap_or(at);
+                        true
+                    }
+                    Err(_) => false,
+                },
+            )
+        })
     }
 
     /// Back to the scene's home configuration.
@@ -190,29 +229,36 @@ impl ArmCell {
         self.move_joints(self.world.scene().robot.home)
     }
 
-    /// The TCP along the straight line (position lerp, orientation slerp) from where it is
-    /// to `target`, timed by `profile`.
-    pub fn line(
-        &mut self,
+    /// The joint trajectory, one configuration per cycle, that carries the TCP from its pose
+    /// at `q0` along the straight line (position lerp, orientation slerp) to `target`
+    /// (world frame), timed by `profile`: damped least squares, three Gauss-Newton
+    /// iterations a cycle from the last cycle's configuration. Refused where it would leave
+    /// a joint's range.
+    fn line_trajectory(
+        &self,
+        q0: JointVector,
         target: &Isometry3<f64>,
         profile: &LineProfile,
-    ) -> Result<(), ExecutionFailure> {
-        let start = self.world.tcp_pose();
-        let base_inv = self.world.scene().robot.base.inverse();
+    ) -> Result<Vec<JointVector>, ExecutionFailure> {
+        let panda = self.world.panda();
+        let base = self.world.scene().robot.base;
+        let start = base * panda.tcp_pose(&q0);
+        let base_inv = base.inverse();
         let dt = self.dt();
-        let limits = self.world.arm().limits().clone();
+        let limits = self.world.arm().limits();
+        let mut q = q0;
+        let mut out = Vec::new();
         for k in 1..=profile.cycles(dt) {
             let s = profile.progress(k as f64 * dt);
             let p = start.translation.vector.lerp(&target.translation.vector, s);
             let r = start.rotation.slerp(&target.rotation, s);
             let want = base_inv * Isometry3::from_parts(Translation3::from(p), r);
-            let mut q = self.world.arm().q;
             for _ in 0..3 {
-                let now = self.world.panda().tcp_pose(&q);
+                let now = panda.tcp_pose(&q);
                 let dp = want.translation.vector - now.translation.vector;
                 let dr = (want.rotation * now.rotation.inverse()).scaled_axis();
                 let err = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
-                let j = self.world.panda().jacobian(&q);
+                let j = panda.jacobian(&q);
                 let jjt = j * j.transpose() + Matrix6::identity() * 1e-6;
                 let Some(inv) = jjt.try_inverse() else {
                     return Err("singular Jacobian on the line".into());
@@ -229,6 +275,19 @@ impl ArmCell {
                     xyz(target)
                 ));
             }
+            out.push(q);
+        }
+        Ok(out)
+    }
+
+    /// The TCP along the straight line from where it is to `target`, timed by `profile`
+    /// ([`Self::line_trajectory`], planned whole before the arm moves).
+    pub fn line(
+        &mut self,
+        target: &Isometry3<f64>,
+        profile: &LineProfile,
+    ) -> Result<(), ExecutionFailure> {
+        for q in self.line_trajectory(self.world.arm().q, target, profile)? {
             self.command(q)?;
         }
         Ok(())

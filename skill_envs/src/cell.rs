@@ -204,13 +204,24 @@ impl Cell {
                 let approach = grasp.approach;
                 let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
                 arm.move_fingers(OPEN_WIDTH).map_err(phase("opening"))?;
-                arm.move_to(&grasp.pregrasp_pose(&start))
+                let approach_profile = LineProfile::new(&[(approach, speed.linear)], speed.ramp);
+                // The approach, the lift and the slide with the bar as the grasp plans it.
+                let lift = Translation3::new(0.0, 0.0, SLIDE_LIFT);
+                let lift_profile = LineProfile::new(&[(SLIDE_LIFT, speed.linear)], speed.ramp);
+                let above = arm
+                    .line_start(
+                        &grasp.pregrasp_pose(&start),
+                        &[
+                            (grasp.tcp_pose(&start), &approach_profile),
+                            (lift * grasp.tcp_pose(&start), &lift_profile),
+                            (lift * grasp.tcp_pose(&target), &profile),
+                        ],
+                    )
                     .map_err(phase("transit to the bar"))?;
-                arm.line(
-                    &grasp.tcp_pose(&start),
-                    &LineProfile::new(&[(approach, speed.linear)], speed.ramp),
-                )
-                .map_err(phase("approach"))?;
+                arm.move_joints(above)
+                    .map_err(phase("transit to the bar"))?;
+                arm.line(&grasp.tcp_pose(&start), &approach_profile)
+                    .map_err(phase("approach"))?;
                 arm.grasp(tool).map_err(phase("grasp"))?;
                 arm.shift(Vector3::z() * SLIDE_LIFT, speed.linear, speed.ramp)
                     .map_err(phase("lift"))?;
@@ -269,12 +280,12 @@ impl Cell {
                 let (above, tcp_start, tcp_end) = push_tcp_line(start, end, reach);
                 let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
                 arm.move_fingers(0.0).map_err(phase("closing"))?;
-                arm.move_to(&above).map_err(phase("transit to the push"))?;
-                arm.line(
-                    &tcp_start,
-                    &LineProfile::new(&[(PUSH_APPROACH, speed.linear)], speed.ramp),
-                )
-                .map_err(phase("descent"))?;
+                let descent = LineProfile::new(&[(PUSH_APPROACH, speed.linear)], speed.ramp);
+                let q = arm
+                    .line_start(&above, &[(tcp_start, &descent), (tcp_end, &profile)])
+                    .map_err(phase("transit to the push"))?;
+                arm.move_joints(q).map_err(phase("transit to the push"))?;
+                arm.line(&tcp_start, &descent).map_err(phase("descent"))?;
                 arm.line(&tcp_end, &profile).map_err(phase("push"))?;
                 arm.shift(Vector3::z() * RETREAT, speed.linear, speed.ramp)
                     .map_err(phase("retreat"))?;
