@@ -191,7 +191,7 @@ const HOOK_PULL: [f64; 2] = [0.05, 0.3];
 /// Most sideways drift of the cup in one oblique pull, m.
 const HOOK_DRIFT: f64 = 0.05;
 /// How far out towards the table's border the pulled cup may end (1 = on it).
-const HOOK_TABLE_MARGIN: f64 = 0.8;
+const HOOK_TABLE_MARGIN: f64 = 0.9;
 /// Room kept from the border of the arm's reach, m.
 const REACH_MARGIN: f64 = 0.01;
 /// A bar within these of a planned pose is at it (m, rad).
