@@ -70,6 +70,16 @@ impl ArmCell {
             .map_err(|e| e.to_string())
     }
 
+    /// The collision scene's contacts at `q`, listed for a failure's message.
+    fn contacts(&self, q: &JointVector) -> String {
+        self.collision
+            .contacts(q)
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// The transit's joint-space waypoints to `goal`: the straight segment when it is free,
     /// else a path around the tables and objects where they are now (RRT-Connect, shortcut;
     /// seeded and iteration-bounded, so the same scene gives the same path). Refused when
@@ -84,17 +94,6 @@ impl ArmCell {
         {
             return Ok(vec![start, *goal]);
         }
-        let blocked = segment_samples(&start, goal, TRANSIT_RESOLUTION)
-            .find(|q| !self.collision.is_free(q))
-            .unwrap_or(start);
-        let contacts = || {
-            self.collision
-                .contacts(&blocked)
-                .iter()
-                .map(ToString::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
         let options = RrtOptions {
             max_iterations: TRANSIT_PLAN_ITERATIONS,
             max_time: None,
@@ -104,9 +103,13 @@ impl ArmCell {
         rrt_connect(&self.collision, &start, goal, &options)
             .map(|path| path.waypoints)
             .map_err(|e| {
+                // Only to say why: where the straight segment first collides.
+                let blocked = segment_samples(&start, goal, TRANSIT_RESOLUTION)
+                    .find(|q| !self.collision.is_free(q))
+                    .unwrap_or(start);
                 format!(
                     "transit: the straight segment collides ({}) and no way around: {e}",
-                    contacts()
+                    self.contacts(&blocked)
                 )
             })
     }
@@ -179,12 +182,7 @@ impl ArmCell {
                 "TCP pose at {}: all {} IK solutions collide ({})",
                 xyz(tcp),
                 solutions.len(),
-                self.collision
-                    .contacts(&solutions[0])
-                    .iter()
-                    .map(ToString::to_string)
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                self.contacts(&solutions[0])
             ));
         }
         clear

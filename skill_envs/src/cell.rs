@@ -255,9 +255,7 @@ impl Cell {
             Cell::Kinematic { cell, reach } => {
                 if let Some(reach) = reach {
                     let (above, first, last) = push_tcp_line(start, end, reach);
-                    reach.follows(&above, &first)?;
-                    reach.follows(&first, &last)?;
-                    reach.follows(&last, &(Translation3::new(0.0, 0.0, RETREAT) * last))?;
+                    reach.follows_path(&[above, first, last, retreated(&last)])?;
                 }
                 let at = |p: Point3<f64>| {
                     Isometry3::from_parts(
@@ -345,6 +343,11 @@ impl Cell {
     }
 }
 
+/// Where the TCP ends the straight lift after a slide or push that ended at `tcp`.
+fn retreated(tcp: &Isometry3<f64>) -> Isometry3<f64> {
+    Translation3::new(0.0, 0.0, RETREAT) * tcp
+}
+
 /// The shape of the tool named `tool`.
 fn tool_shape(scene: &SceneInstance, tool: &str) -> Result<Shape, ExecutionFailure> {
     scene
@@ -374,11 +377,13 @@ pub(crate) fn slide_grasp(
         .filter(|g| g.kind == GraspKind::Top)
         .inspect(|_| top += 1)
         .filter(|g| {
-            let (grasp, end) = (g.tcp_pose(start), g.tcp_pose(target));
-            let line = reach
-                .follows(&g.pregrasp_pose(start), &grasp)
-                .and_then(|()| reach.follows(&grasp, &end))
-                .and_then(|()| reach.follows(&end, &(Translation3::new(0.0, 0.0, RETREAT) * end)));
+            let end = g.tcp_pose(target);
+            let line = reach.follows_path(&[
+                g.pregrasp_pose(start),
+                g.tcp_pose(start),
+                end,
+                retreated(&end),
+            ]);
             if let Err(e) = &line {
                 first_failure.get_or_insert_with(|| e.clone());
             }

@@ -81,6 +81,14 @@ impl HandReach {
         }
         Ok(())
     }
+
+    /// Whether the TCP can follow the straight lines between consecutive `poses`
+    /// ([`Self::follows`] each); the error names the first pose it cannot.
+    pub fn follows_path(&self, poses: &[Isometry3<f64>]) -> Result<(), ExecutionFailure> {
+        poses
+            .windows(2)
+            .try_for_each(|w| self.follows(&w[0], &w[1]))
+    }
 }
 
 pub(crate) fn out_of_reach(at: &Vector3<f64>) -> ExecutionFailure {

@@ -150,6 +150,12 @@ pub(crate) fn write_pull_features(observation: &mut [f32], table: &TableTop) {
     observation[11] = distance as f32;
 }
 
+/// Where the square bar's centre ends its pull, along the pull frame, for a cup
+/// `goal_distance` from its goal: the cup, pushed ahead of it, then on its goal.
+fn square_pull(goal_distance: f64) -> f64 {
+    goal_distance - (BAR_HALF_THICKNESS + CUP_HALF_DEPTH)
+}
+
 /// The bar's next pose in the pull frame, `(along, lateral, yaw)`, for the observation
 /// `[bar x, y, yaw, cup x, y, yaw, goal x, y]` on `table`. The bar passes on the frame's
 /// `+n` side, the one with room ([`PullFrame::new`]).
@@ -164,8 +170,7 @@ pub(crate) fn expert_bar_pose(observation: &[f32], table: &TableTop) -> (f64, f6
     let square = fold_half_turn(yaw - FRAC_PI_2).abs() < 0.25;
     if square && lat.abs() < 0.05 && (-BEHIND - 0.05..-0.03).contains(&along) {
         // Behind the cup: pull it to the goal.
-        let pull = (goal - cup).norm() - (BAR_HALF_THICKNESS + CUP_HALF_DEPTH);
-        return (pull, 0.0, FRAC_PI_2);
+        return (square_pull((goal - cup).norm()), 0.0, FRAC_PI_2);
     }
     let beside = (lat - LATERAL).abs() < 0.04;
     if beside && (-BEHIND - 0.06..-BEHIND + 0.04).contains(&along) {
@@ -260,9 +265,10 @@ fn at(bar: (f64, f64, f64), target: (f64, f64, f64)) -> bool {
 /// (privileged: the observation has no size): `can_slide(from, to)` says whether the hand
 /// can slide the bar between two world poses `((x, y), yaw)` within the arm's reach. Where
 /// the square pull behind the cup is in reach, the square demonstrator's slide; otherwise
-/// an oblique pull ([`Hook`]), the squarest whose insertion and pull are in reach, as long
-/// as keeps the cup on the table and short of the goal; the phase is recognised from where
-/// the bar is. With none in reach, the square demonstrator's slide (which is refused).
+/// an oblique pull ([`Hook`]): of those whose insertion and pull are in reach and keep the
+/// cup and the bar on the table, the one that leaves the cup nearest its goal; the phase is
+/// recognised from where the bar is. With none in reach, the square demonstrator's slide
+/// (which is refused).
 pub(crate) fn expert_bar_pose_in_reach(
     observation: &[f32],
     table: &TableTop,
@@ -282,14 +288,10 @@ pub(crate) fn expert_bar_pose_in_reach(
         (-BEHIND, LATERAL, 0.0),
         (-BEHIND, 0.0, FRAC_PI_2 - TURN_MARGIN),
         (-BEHIND, 0.0, FRAC_PI_2),
-        (
-            goal_distance - (BAR_HALF_THICKNESS + CUP_HALF_DEPTH),
-            0.0,
-            FRAC_PI_2,
-        ),
+        (square_pull(goal_distance), 0.0, FRAC_PI_2),
     ];
     // The reach's border is sharp and the bar never stops exactly where planned: a slide
-    // counts as in reach when it is so with both poses 2 cm farther from the base too.
+    // counts as in reach when it is so with both poses REACH_MARGIN farther out too.
     let robust = |a: (Vector2<f64>, f64), b: (Vector2<f64>, f64)| {
         let out = |(p, yaw): (Vector2<f64>, f64)| (p + p.normalize() * REACH_MARGIN, yaw);
         can_slide(a, b) && can_slide(out(a), out(b))

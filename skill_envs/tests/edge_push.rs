@@ -270,16 +270,6 @@ fn the_arm_carries_out_the_demonstrators_pushes_around_the_high_table() {
         },
     )
     .unwrap();
-    let mut successes = 0;
-    for seed in 0..10 {
-        env.reset(1_000_000 + seed).unwrap();
-        loop {
-            let step = env.step(&env.demonstration().unwrap()).unwrap();
-            if step.terminated || step.truncated {
-                successes += usize::from(step.info.success);
-                break;
-            }
-        }
-    }
+    let successes = demonstrator_successes(&mut env, 1_000_000..1_000_010);
     assert!(successes >= 7, "{successes} of 10");
 }

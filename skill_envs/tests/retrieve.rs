@@ -183,17 +183,7 @@ fn observations_lie_in_their_space_and_bad_actions_are_refused() {
 #[test]
 fn the_demonstrator_brings_seeded_cups_back() {
     let mut env = env(ExecutionMode::Kinematic);
-    let mut successes = 0;
-    for seed in 0..20 {
-        env.reset(500 + seed).unwrap();
-        loop {
-            let step = env.step(&env.demonstration().unwrap()).unwrap();
-            if step.terminated || step.truncated {
-                successes += usize::from(step.info.success);
-                break;
-            }
-        }
-    }
+    let successes = demonstrator_successes(&mut env, 500..520);
     // 0.97 over 300 episodes (skill_envs/examples/retrieve_expert.rs).
     assert!(successes >= 17, "{successes} of 20");
 }
