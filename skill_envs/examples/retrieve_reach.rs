@@ -12,8 +12,6 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use skill_envs::{Env, ExecutionMode, PullFrame, RetrieveConfig, RetrieveEnv};
 
 /// Pull length, m.
@@ -32,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         mode: ExecutionMode::KinematicInReach,
         ..RetrieveConfig::default()
     };
-    let mut env = RetrieveEnv::new(scenario.clone(), config.clone())?;
+    let mut env = RetrieveEnv::new(scenario, config.clone())?;
     // Squarest first: the pull then drags the cup most directly at its goal.
     let psis: Vec<f64> = [0, -1, 1, -2, 2, -3, 3, -4, 4]
         .iter()
@@ -44,21 +42,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut counts = vec![(0usize, 0usize); bands.len() - 1];
     let mut best_psi = vec![0usize; psis.len()];
     for seed in 0..scenes {
-        let scene = scenario.instantiate(1_000_000 + seed)?;
-        let mut rng = ChaCha8Rng::seed_from_u64(1_000_000 + seed);
-        rng.set_stream(1);
-        let goal = env.draw_goal(&scene, &mut rng)?;
+        // The scene and goal the environment draws for the seed, and its pull frame.
+        let observation = env.reset(1_000_000 + seed)?;
+        let scene = env.scene().ok_or("no scene after a reset")?.clone();
+        let goal = [f64::from(observation[6]), f64::from(observation[7])];
+        let frame: PullFrame = env.pull_frame()?;
         let cup = scene.object(&config.object).ok_or("no cup")?;
         let cup_xy = cup.pose.translation.vector.xy();
-        let half_diagonal = match cup.shape {
-            scenario::Shape::Cuboid { half_extents } => half_extents.xy().norm(),
-            scenario::Shape::Cylinder { radius, .. } => radius,
-        };
-        // The table top the environment's pull frame uses: its observation decides it, so
-        // take the frame from a reset with the bar where the scene has it.
-        env.reset_to(scene.clone(), goal)?;
-        let frame: PullFrame = env.pull_frame()?;
-        let behind = half_diagonal + 0.02 + 0.01;
+        let behind = cup.shape.footprint_radius() + 0.02 + 0.01;
         let mut pulled = None;
         'search: for (i, &psi) in psis.iter().enumerate() {
             // The bar's axis (along, lateral) in the frame, turned psi from square (n).
