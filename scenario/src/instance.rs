@@ -100,6 +100,19 @@ pub struct Object {
     pub pose: Isometry3<f64>,
 }
 
+impl Object {
+    /// True when the two objects share a support and their vertical footprint circles
+    /// intersect: the placement rule of the scenario's randomisation (conservative for
+    /// long shapes such as the bar).
+    pub fn footprint_overlaps(&self, other: &Object) -> bool {
+        if self.support != other.support {
+            return false;
+        }
+        let d = (self.pose.translation.vector.xy() - other.pose.translation.vector.xy()).norm();
+        d < self.shape.footprint_radius() + other.shape.footprint_radius()
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotInstance {
     pub base: Isometry3<f64>,

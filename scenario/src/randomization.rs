@@ -37,15 +37,6 @@ fn shape_of(spec: &ShapeSpec) -> Shape {
     }
 }
 
-/// True when two objects' vertical footprint circles intersect (and they share a support).
-pub(crate) fn footprints_overlap(a: &Object, b: &Object) -> bool {
-    if a.support != b.support {
-        return false;
-    }
-    let d = (a.pose.translation.vector.xy() - b.pose.translation.vector.xy()).norm();
-    d < a.shape.footprint_radius() + b.shape.footprint_radius()
-}
-
 fn pose_on(table: &Table, shape: &Shape, x: f64, y: f64, yaw: f64) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(x, y, table.top_z() + shape.half_height()),
@@ -175,9 +166,7 @@ pub(crate) fn build(s: &Scenario, seed: Option<u64>) -> Result<SceneInstance, Sc
             let yaw = r.yaw.map_or(o.yaw, |range| uniform(&mut rng, range));
             object.pose = pose_on(support, &shape, x, y, yaw);
             if support.covers_xy(x, y, 0.0)
-                && !objects
-                    .iter()
-                    .any(|other| footprints_overlap(&object, other))
+                && !objects.iter().any(|other| object.footprint_overlaps(other))
             {
                 placed = true;
                 break;

@@ -291,7 +291,7 @@ impl Scenario {
             )?;
             for other in &scene.objects[..i] {
                 c.ensure(
-                    !crate::randomization::footprints_overlap(o, other),
+                    !o.footprint_overlaps(other),
                     &whole,
                     || format!("objects[{i}] ({}).xy", o.name),
                     || format!("overlaps object `{}`", other.name),

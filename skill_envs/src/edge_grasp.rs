@@ -32,6 +32,21 @@ impl BoxObstacle {
         }
     }
 
+    /// A box holding an object of `shape` at `pose` (a cylinder's square prism).
+    pub fn object(shape: &Shape, pose: &Isometry3<f64>) -> Self {
+        let half_extents = match *shape {
+            Shape::Cuboid { half_extents } => half_extents,
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => Vector3::new(radius, radius, half_height),
+        };
+        Self {
+            pose: *pose,
+            half_extents,
+        }
+    }
+
     fn hits_sphere(&self, center: &Point3<f64>, radius: f64) -> bool {
         let local = self.pose.inverse_transform_point(center);
         CollisionShape::Cuboid {

@@ -15,8 +15,8 @@
 //!   and done on a fall, +10 and done once graspable): `+graspable_reward` (plus
 //!   `goal.weight` when the object is within `goal.tolerance` of the goal) and terminated
 //!   once an edge grasp is free ([`EdgeGraspCheck`]: the planner's edge grasps against the
-//!   tables and the pusher where the push ended); `-fall_penalty` and terminated when the
-//!   object falls off the table; `-step_cost` otherwise; truncated after `max_steps`.
+//!   tables, the other objects and the pusher where the push ended); `-fall_penalty` and
+//!   terminated when the object, or anything else, falls off its table; `-step_cost` otherwise; truncated after `max_steps`.
 //! - Episode draw: the scene from the scenario's randomisation (`scenarios/edge-push.toml`:
 //!   cylinder or box, half extent, yaw, position, table-edge yaw), redrawn while the object
 //!   is already graspable.
@@ -59,8 +59,9 @@ pub struct EdgePushGoal {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LabelSource {
-    /// The renderer's per-pixel body: the object is 2, its table 1, anything else 0
-    /// (what perception's segmentation gives on the robot).
+    /// The renderer's per-pixel body: the object and anything else standing on its table
+    /// are 2, the table 1, anything else 0 (what perception's segmentation gives on the
+    /// robot).
     #[default]
     GroundTruth,
     /// The released code's way: the median-filtered depth against the table top's depth
@@ -234,9 +235,22 @@ impl EdgePushEnv {
             })
     }
 
-    /// Every table of the scene, and the pusher where a push ended, as grasp obstacles.
-    fn obstacles(scene: &SceneInstance, pusher: Option<Point3<f64>>) -> Vec<BoxObstacle> {
+    /// The grasp obstacles of `object`: every table of the scene, every other object (where `pose_of`
+    /// puts it), and the pusher where a push ended.
+    fn obstacles(
+        object: &str,
+        scene: &SceneInstance,
+        pose_of: impl Fn(&scenario::Object) -> Isometry3<f64>,
+        pusher: Option<Point3<f64>>,
+    ) -> Vec<BoxObstacle> {
         let mut out: Vec<BoxObstacle> = scene.tables.iter().map(BoxObstacle::table).collect();
+        out.extend(
+            scene
+                .objects
+                .iter()
+                .filter(|o| o.name != object)
+                .map(|o| BoxObstacle::object(&o.shape, &pose_of(o))),
+        );
         if let Some(p) = pusher {
             out.push(BoxObstacle {
                 pose: Isometry3::translation(p.x, p.y, p.z),
@@ -246,8 +260,8 @@ impl EdgePushEnv {
         out
     }
 
-    /// True when an edge grasp of the object at `pose` is free of the tables and the
-    /// pusher (its box centre at `pusher`).
+    /// True when an edge grasp of the object at `pose` is free of the tables, the other
+    /// objects where `scene` has them, and the pusher (its box centre at `pusher`).
     pub fn graspable(
         &self,
         scene: &SceneInstance,
@@ -263,8 +277,20 @@ impl EdgePushEnv {
             })?;
         let check = EdgeGraspCheck::new(&shape, &robot_model::Panda::new());
         Ok(check
-            .first_free(pose, &Self::obstacles(scene, pusher))
+            .first_free(
+                pose,
+                &Self::obstacles(&self.config.object, scene, |o| o.pose, pusher),
+            )
             .is_some())
+    }
+
+    /// True when an object of the scene is below the top of the table it started on.
+    fn something_fell(scene: &SceneInstance, cell: &Cell) -> bool {
+        scene.objects.iter().any(|o| {
+            scene
+                .table(&o.support)
+                .is_some_and(|t| cell.body_pose(&o.name).translation.z < t.top_z())
+        })
     }
 
     /// Starts an episode in `scene` with an optional sub-goal; `noise_seed` fixes the
@@ -292,8 +318,22 @@ impl EdgePushEnv {
                 ),
             });
         }
+        if let Some(other) = scene
+            .objects
+            .iter()
+            .find(|o| o.name != object.name && object.footprint_overlaps(o))
+        {
+            return Err(EnvError::OverlapAtStart {
+                scenario: scene.scenario.clone(),
+                object: object.name.clone(),
+                other: other.name.clone(),
+            });
+        }
         if grasps
-            .first_free(&object.pose, &Self::obstacles(&scene, None))
+            .first_free(
+                &object.pose,
+                &Self::obstacles(&object.name, &scene, |o| o.pose, None),
+            )
             .is_some()
         {
             return Err(EnvError::GraspableAtStart {
@@ -339,12 +379,15 @@ impl EdgePushEnv {
             }
             LabelSource::GroundTruth => {
                 let table = self.table(&e.scene).ok()?.name.clone();
+                // Anything standing on the object's table reads as object, as the depth
+                // labelling reads it.
+                let on_table = |n: &str| e.scene.object(n).is_some_and(|o| o.support == table);
                 frame
                     .labels
                     .iter()
                     .map(|&l| match e.cell.label_name(l) {
-                        Some(n) if n == self.config.object => LABEL_OBJECT,
                         Some(n) if n == table => LABEL_TABLE,
+                        Some(n) if on_table(n) => LABEL_OBJECT,
                         _ => LABEL_BEYOND_EDGE,
                     })
                     .collect()
@@ -428,7 +471,7 @@ impl Env for EdgePushEnv {
                 }
             };
             match self.reset_to(scene, goal, scene_seed) {
-                Err(e @ EnvError::GraspableAtStart { .. }) => last = Some(e.to_string()),
+                Err(e) if e.redraws() => last = Some(e.to_string()),
                 other => return other,
             }
         }
@@ -465,10 +508,18 @@ impl Env for EdgePushEnv {
         e.cell.settle(&[&c.object], c.settle_time);
         e.steps += 1;
         let pose = e.cell.body_pose(&c.object);
-        let off_table = pose.translation.z < top;
+        let off_table = Self::something_fell(&e.scene, &e.cell);
         let graspable = !off_table
             && e.grasps
-                .first_free(&pose, &Self::obstacles(&e.scene, Some(end)))
+                .first_free(
+                    &pose,
+                    &Self::obstacles(
+                        &c.object,
+                        &e.scene,
+                        |o| e.cell.body_pose(&o.name),
+                        Some(end),
+                    ),
+                )
                 .is_some();
         let at_goal = match (c.goal, e.goal) {
             (Some(g), Some(xg)) => {
@@ -517,8 +568,8 @@ impl Env for EdgePushEnv {
     }
 
     /// [`crate::edge_push_expert`]'s push from the privileged state: the object's pose and
-    /// shape, its table, and the grasp check against every table and the pusher where the
-    /// push would end. A goal, if set, is not pursued (the released skill has none).
+    /// shape, its table, and the grasp check against every table, the other objects and
+    /// the pusher where the push would end. A goal, if set, is not pursued (the released skill has none).
     fn demonstration(&self) -> Option<Vec<f32>> {
         let e = self.episode.as_ref().filter(|e| !e.done)?;
         let shape = e.scene.object(&self.config.object)?.shape;
@@ -533,7 +584,15 @@ impl Env for EdgePushEnv {
                 - n * (expert::contact_distance(&shape, &moved, n, pusher_width) + pusher_half);
             let pusher = Point3::new(contact.x, contact.y, pusher_z);
             e.grasps
-                .first_free(&moved, &Self::obstacles(&e.scene, Some(pusher)))
+                .first_free(
+                    &moved,
+                    &Self::obstacles(
+                        &self.config.object,
+                        &e.scene,
+                        |o| e.cell.body_pose(&o.name),
+                        Some(pusher),
+                    ),
+                )
                 .is_some()
         });
         let action = expert::push_action(

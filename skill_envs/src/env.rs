@@ -119,6 +119,14 @@ pub enum EnvError {
     /// before any push); callers that draw scenes redraw on it.
     #[error("scenario `{scenario}`: `{object}` is graspable at the start already")]
     GraspableAtStart { scenario: String, object: String },
+    /// A drawn start where the skill's object overlaps another object on its table (after
+    /// a caller moved it there); callers that draw scenes redraw on it.
+    #[error("scenario `{scenario}`: `{object}` overlaps `{other}` at the start")]
+    OverlapAtStart {
+        scenario: String,
+        object: String,
+        other: String,
+    },
     #[error(transparent)]
     Scenario(#[from] scenario::ScenarioError),
     #[error("simulator: {0}")]
@@ -127,6 +135,18 @@ pub enum EnvError {
     Mismatch(String),
     #[error("thread pool: {0}")]
     ThreadPool(String),
+}
+
+impl EnvError {
+    /// True for a drawn start the skill cannot begin from as it stands
+    /// ([`EnvError::GraspableAtStart`], [`EnvError::OverlapAtStart`]): callers that draw
+    /// scenes draw again.
+    pub fn redraws(&self) -> bool {
+        matches!(
+            self,
+            EnvError::GraspableAtStart { .. } | EnvError::OverlapAtStart { .. }
+        )
+    }
 }
 
 /// A skill environment with Gymnasium's contract, over flat `f32` vectors.

@@ -273,3 +273,91 @@ fn the_arm_carries_out_the_demonstrators_pushes_around_the_high_table() {
     let successes = demonstrator_successes(&mut env, 1_000_000..1_000_010);
     assert!(successes >= 7, "{successes} of 10");
 }
+
+/// The clutter scenario's scene with the plate at `plate` and the cup at `cup` (the bar
+/// far off, at the table's far end).
+fn clutter_scene(plate: [f64; 2], cup: [f64; 2]) -> scenario::SceneInstance {
+    let mut scene = scenario("edge-push-clutter").nominal();
+    place(&mut scene, "plate", plate[0], plate[1], 0.0);
+    place(&mut scene, "cup", cup[0], cup[1], 0.0);
+    place(&mut scene, "bar", 1.05, -0.15, 0.0);
+    scene
+}
+
+fn clutter_env() -> EdgePushEnv {
+    EdgePushEnv::new(scenario("edge-push-clutter"), EdgePushConfig::default()).unwrap()
+}
+
+/// Other objects on the table are what the policy must see and respect: they read as
+/// object in the ground-truth labels (as the depth labelling reads them), they obstruct
+/// edge grasps, and one pushed off the table is a fall.
+#[test]
+fn other_objects_are_seen_obstruct_grasps_and_their_falls_count() {
+    let mut env = clutter_env();
+    // Seen: every pixel of the cup is labelled object, and the cup is in view.
+    env.reset_to(clutter_scene([0.6, 0.0], [0.72, 0.0]), None, 2)
+        .unwrap();
+    let (labels, frame) = env.label_frame().unwrap();
+    let cup: Vec<usize> = (0..labels.len())
+        .filter(|&i| frame_name(&env, frame.labels[i]).as_deref() == Some("cup"))
+        .collect();
+    assert!(cup.len() > 20, "{} cup pixels", cup.len());
+    assert!(cup.iter().all(|&i| labels[i] == LABEL_OBJECT));
+
+    // Obstructing: half over the +y edge the plate is graspable, but not with the bar
+    // held along the edge where the hand comes (on this table's layout nothing standing on it reaches
+    // there; the check is a query over whatever scene it is given).
+    let free = clutter_scene([0.6, 0.25], [1.1, 0.0]);
+    assert!(env.graspable(&free, &pose_of(&free), None).unwrap());
+    let blocked = (0..8).map(|k| 0.34 + 0.02 * f64::from(k)).find(|&y| {
+        let mut held = free.clone();
+        let bar = held.objects.iter_mut().find(|o| o.name == "bar").unwrap();
+        bar.pose.translation.vector = nalgebra::Vector3::new(0.6, y, 0.17);
+        !env.graspable(&held, &pose_of(&held), None).unwrap()
+    });
+    assert!(
+        blocked.is_some(),
+        "the bar along the edge obstructs no grasp"
+    );
+
+    // A fall: pushing the plate towards the +y edge drives the cup there off the table.
+    env.reset_to(clutter_scene([0.6, 0.1], [0.6, 0.225]), None, 1)
+        .unwrap();
+    let step = env.step(&[0.75, 0.5, 1.0]).unwrap();
+    let cup = env.scene().unwrap().object("cup").unwrap().pose;
+    assert!(
+        step.info.off_table,
+        "the cup started at {}",
+        cup.translation.vector
+    );
+    assert_eq!(step.reward, -5.0);
+    assert!(step.terminated && !step.info.success);
+}
+
+/// A start where the plate overlaps another object is refused as one to redraw, and
+/// `reset` never returns one.
+#[test]
+fn overlapping_starts_are_redrawn() {
+    let mut env = clutter_env();
+    let err = env
+        .reset_to(clutter_scene([0.6, 0.0], [0.65, 0.02]), None, 0)
+        .unwrap_err();
+    assert!(
+        matches!(&err, EnvError::OverlapAtStart { object, other, .. }
+            if object == "plate" && other == "cup"),
+        "{err}"
+    );
+    assert!(err.redraws());
+    for seed in 0..20 {
+        env.reset(seed).unwrap();
+        let scene = env.scene().unwrap();
+        let plate = scene.object("plate").unwrap();
+        assert!(
+            scene
+                .objects
+                .iter()
+                .all(|o| o.name == "plate" || !plate.footprint_overlaps(o)),
+            "seed {seed}"
+        );
+    }
+}

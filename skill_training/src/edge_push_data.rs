@@ -27,8 +27,10 @@ use skills::{DatasetShape, SubGoalDataset, SubGoalGenerator};
 use crate::datagen::{
     PairRecords, hidden_seed, pair_seed, place, validate_range, write_pairs, yaw_of,
 };
-use crate::evaluate::{Actor, parallel_jobs, run_episode, skill_error};
-use crate::optimism::{OptimismConfig, OptimismReport, StreamIk, case_seed, optimism_report};
+use crate::evaluate::{Actor, parallel_jobs, run_episode};
+use crate::optimism::{
+    OptimismChoice, OptimismConfig, OptimismReport, StreamIk, case_seed, optimism_report,
+};
 use crate::{LabelledSet, TrainError};
 
 /// Elements of EdgePush's state: the object's `[x, y, yaw]`.
@@ -130,6 +132,11 @@ pub struct EdgePushDataConfig {
     pub object_x: Option<[f64; 2]>,
     /// Range the object's y at x0 is redrawn from; `None` keeps the scenario's.
     pub object_y: Option<[f64; 2]>,
+    /// Scenario file the data's scenes are drawn from (relative to the working folder);
+    /// `None`: the recipe's. One with other objects about the plate
+    /// (`scenarios/edge-push-clutter.toml`) holds states the policy, trained without them,
+    /// fails from: Θ's negatives.
+    pub scenario: Option<std::path::PathBuf>,
     /// Pairs between flushes.
     pub flush_every: usize,
     /// Seed of the pairs and episodes.
@@ -144,6 +151,7 @@ impl Default for EdgePushDataConfig {
             max_hidden_draws: 20,
             object_x: None,
             object_y: None,
+            scenario: None,
             flush_every: 100,
             seed: 0,
         }
@@ -228,7 +236,7 @@ fn reset_first_not_graspable(
         let (scene, noise_seed) = draw(k)?;
         match env.reset_to(scene, None, noise_seed) {
             Ok(obs) => return Ok(obs),
-            Err(e @ EnvError::GraspableAtStart { .. }) => last = e.to_string(),
+            Err(e) if e.redraws() => last = e.to_string(),
             Err(e) => return Err(e.into()),
         }
     }
@@ -483,18 +491,16 @@ where
         let object = scene.object(&name).expect("checked by reset");
         let x0 = edge_push_state(&object.pose, space);
         let predicate = EdgeGraspReachable::new(&scene, &probe, object.shape)?;
-        let choice = generator
-            .most_optimistic(&x0, config.k, |x| predicate.holds(x))
-            .map_err(skill_error)?
-            .map(|o| (o.substitution.sub_goal().to_vec(), o.optimism));
-        choices.push((x0, choice));
+        choices.push(OptimismChoice::of(generator, x0, config.k, |x| {
+            predicate.holds(x)
+        })?);
         shapes.push(object.shape);
         scenes.push(scene);
     }
     let jobs: Vec<(usize, usize)> = choices
         .iter()
         .enumerate()
-        .filter(|(_, c)| c.1.is_some())
+        .filter(|(_, c)| c.choice.is_some())
         .flat_map(|(i, _)| (0..config.rollouts).map(move |r| (i, r)))
         .collect();
     let outcomes = parallel_jobs(

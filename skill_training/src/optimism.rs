@@ -138,6 +138,10 @@ pub struct OptimismCase {
     pub sub_goal: Option<Vec<f64>>,
     /// η of the choice.
     pub predicted: Option<f64>,
+    /// σ's neighbourhood share ([`SubGoalGenerator::neighbourhood_share`]): the rate to
+    /// expect of a policy that does not pursue the chosen sub-goal.
+    #[serde(default)]
+    pub expected: Option<f64>,
     /// Share of the rollouts whose effect state satisfied the predicate.
     pub measured: Option<f64>,
     /// Share of the rollouts that reached the sub-goal.
@@ -166,6 +170,9 @@ pub struct OptimismReport {
     pub answered: usize,
     /// Mean η over the answered cases.
     pub mean_predicted: Option<f64>,
+    /// Mean neighbourhood share over the answered cases.
+    #[serde(default)]
+    pub mean_expected: Option<f64>,
     /// Mean measured predicate rate over the answered cases.
     pub mean_measured: Option<f64>,
     /// Mean success rate of the rollouts over the answered cases.
@@ -218,16 +225,13 @@ where
             .map_err(skill_envs::EnvError::from)?;
         let x0 = scene_state(&scene, env_config, &space)?;
         let shape = shape_of(&scene)?;
-        let choice = generator
-            .most_optimistic(&x0, config.k, |x| predicate.holds(x, &shape))
-            .map_err(skill_error)?
-            .map(|o| (o.substitution.sub_goal().to_vec(), o.optimism));
-        choices.push((scene, x0, choice));
+        let choice = OptimismChoice::of(generator, x0, config.k, |x| predicate.holds(x, &shape))?;
+        choices.push((scene, choice));
     }
     let jobs: Vec<(usize, usize)> = choices
         .iter()
         .enumerate()
-        .filter(|(_, c)| c.2.is_some())
+        .filter(|(_, c)| c.1.choice.is_some())
         .flat_map(|(i, _)| (0..config.rollouts).map(move |r| (i, r)))
         .collect();
     let outcomes = parallel_jobs(
@@ -238,8 +242,8 @@ where
         make,
         |(env, actor), k| {
             let (i, r) = jobs[k];
-            let (scene, _, choice) = &choices[i];
-            let goal = &choice.as_ref().expect("filtered").0;
+            let (scene, choice) = &choices[i];
+            let goal = &choice.choice.as_ref().expect("filtered").0;
             // The predicate σ maximised: this case's cup, whatever size the rollout drew.
             let shape = shape_of(scene)?;
             let hidden = skill_envs::episode_seed(case_seed(config.seed, i), 1 + r, 0);
@@ -254,12 +258,42 @@ where
             Ok((i, predicate.holds(&effect, &shape), result.success))
         },
     )?;
-    let choices = choices.into_iter().map(|(_, x0, c)| (x0, c)).collect();
+    let choices = choices.into_iter().map(|(_, c)| c).collect();
     Ok(optimism_report(config, choices, outcomes))
 }
 
-/// σ's answer for one fresh initial state: x0, and the chosen sub-goal with its η (if any).
-pub(crate) type OptimismChoice = (Vec<f64>, Option<(Vec<f64>, f64)>);
+/// σ's answer for one fresh initial state.
+pub(crate) struct OptimismChoice {
+    /// x0.
+    pub initial_state: Vec<f64>,
+    /// The most optimistic sub-goal with its η, if any.
+    pub choice: Option<(Vec<f64>, f64)>,
+    /// The neighbourhood share under the same predicate.
+    pub expected: Option<f64>,
+}
+
+impl OptimismChoice {
+    /// σ's answers for `x0` with `k` neighbours under `predicate`.
+    pub fn of(
+        generator: &SubGoalGenerator,
+        x0: Vec<f64>,
+        k: usize,
+        mut predicate: impl FnMut(&[f64]) -> bool,
+    ) -> Result<Self, TrainError> {
+        let choice = generator
+            .most_optimistic(&x0, k, &mut predicate)
+            .map_err(skill_error)?
+            .map(|o| (o.substitution.sub_goal().to_vec(), o.optimism));
+        let expected = generator
+            .neighbourhood_share(&x0, k, predicate)
+            .map_err(skill_error)?;
+        Ok(Self {
+            initial_state: x0,
+            choice,
+            expected,
+        })
+    }
+}
 
 /// The report of σ's `choices` per fresh initial state (x0 and the chosen sub-goal with its
 /// η, if any) and the rollouts' `outcomes` (case, predicate held, skill succeeded).
@@ -270,10 +304,11 @@ pub(crate) fn optimism_report(
 ) -> OptimismReport {
     let mut cases: Vec<OptimismCase> = choices
         .iter()
-        .map(|(x0, c)| OptimismCase {
-            initial_state: x0.clone(),
-            sub_goal: c.as_ref().map(|c| c.0.clone()),
-            predicted: c.as_ref().map(|c| c.1),
+        .map(|c| OptimismCase {
+            initial_state: c.initial_state.clone(),
+            sub_goal: c.choice.as_ref().map(|c| c.0.clone()),
+            predicted: c.choice.as_ref().map(|c| c.1),
+            expected: c.expected,
             measured: None,
             success_rate: None,
         })
@@ -315,6 +350,7 @@ pub(crate) fn optimism_report(
         config: config.clone(),
         answered: answered.len(),
         mean_predicted: mean(answered.iter().filter_map(|c| c.predicted)),
+        mean_expected: mean(answered.iter().filter_map(|c| c.expected)),
         mean_measured: mean(answered.iter().filter_map(|c| c.measured)),
         mean_success_rate: mean(answered.iter().filter_map(|c| c.success_rate)),
         mean_absolute_error: mean(

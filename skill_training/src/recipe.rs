@@ -713,11 +713,12 @@ pub fn report_markdown(r: &RecipeReport) -> String {
     );
     let o = &r.optimism;
     s += &format!(
-        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a top grasp of the case's cup (its size, whatever a rollout drew) reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n\n| η bin | cases | mean η | mean measured |\n|---|---|---|---|\n",
+        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a top grasp of the case's cup (its size, whatever a rollout drew) reachable by IK.\n\nmean predicted η {} (neighbourhood share {}), mean measured {}, mean |η - measured| {}, rollout success {}.\n\n| η bin | cases | mean η | mean measured |\n|---|---|---|---|\n",
         o.config.initial_states,
         o.answered,
         o.config.rollouts,
         opt(o.mean_predicted),
+        opt(o.mean_expected),
         opt(o.mean_measured),
         opt(o.mean_absolute_error),
         opt(o.mean_success_rate)

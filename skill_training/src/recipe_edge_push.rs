@@ -82,8 +82,19 @@ impl Default for EdgePushRecipe {
                 arm_episodes: 50,
                 seed: 0,
             },
-            data: EdgePushDataConfig::default(),
-            discriminator: DiscriminatorConfig::default(),
+            // The data's scenes hold the serving scene's cup and bar about the plate: the
+            // starts the policy (trained without them) fails from are Θ's negatives.
+            data: EdgePushDataConfig {
+                pairs: 2_000,
+                scenario: Some(PathBuf::from("scenarios/edge-push-clutter.toml")),
+                ..EdgePushDataConfig::default()
+            },
+            // Θ's validation loss is lowest near 12 epochs and climbs after (100 epochs:
+            // training accuracy 1.0, validation loss 0.24 -> 0.96).
+            discriminator: DiscriminatorConfig {
+                epochs: 12,
+                ..DiscriminatorConfig::default()
+            },
             optimism: OptimismConfig::default(),
         }
     }
@@ -200,7 +211,12 @@ pub fn run_edge_push(
         },
     )?;
 
-    let make_env = |mode: ExecutionMode| {
+    // The data's scenes (and Θ's and σ's) may come from another scenario than training's.
+    let data_scenario = match &recipe.data.scenario {
+        Some(path) => scenario::Scenario::load(path).map_err(skill_envs::EnvError::from)?,
+        None => scenario.clone(),
+    };
+    let make_env = |scenario: &scenario::Scenario, mode: ExecutionMode| {
         let scenario = scenario.clone();
         let config = EdgePushConfig {
             mode,
@@ -208,30 +224,32 @@ pub fn run_edge_push(
         };
         move || Ok(EdgePushEnv::new(scenario.clone(), config.clone())?)
     };
-    let make = |mode: ExecutionMode| {
-        let env = make_env(mode);
+    let make = |scenario: &scenario::Scenario, mode: ExecutionMode| {
+        let env = make_env(scenario, mode);
         let (policy, observation, action) = (policy.clone(), observation.clone(), action.clone());
         move || Ok((env()?, OnnxActor::load(&policy, &observation, &action)?))
     };
     let (evaluation, arm_evaluation) =
-        evaluate_modes(&stages, out, &recipe.evaluation, recipe.workers, make)?;
+        evaluate_modes(&stages, out, &recipe.evaluation, recipe.workers, |mode| {
+            make(&scenario, mode)
+        })?;
     let dataset = dataset_stage(&mut stages, out, recipe.data.pairs, |dir| {
         generate_edge_push_dataset(
-            &scenario,
+            &data_scenario,
             &recipe.data,
             &state_space,
             dir,
             recipe.workers,
-            make(env_config.mode),
+            make(&data_scenario, env_config.mode),
         )
     })?;
     let theta = theta_stage(&mut stages, out, |loss_png| {
         let (examples, groups) = labelled_initial_observations(
-            &scenario,
+            &data_scenario,
             &dataset,
             &recipe.data,
             recipe.workers,
-            make_env(env_config.mode),
+            make_env(&data_scenario, env_config.mode),
         )?;
         let model = CnnDiscriminator::new(image[1], image[2], recipe.discriminator.seed)?;
         train_theta_on(model, &examples, &groups, &recipe.discriminator, loss_png)
@@ -265,13 +283,13 @@ pub fn run_edge_push(
         &bundle.manifest.spaces.state,
         |generator| {
             measure_edge_push_optimism(
-                &scenario,
+                &data_scenario,
                 generator,
                 &recipe.optimism,
                 &recipe.data,
                 &state_space,
                 recipe.workers,
-                make(env_config.mode),
+                make(&data_scenario, env_config.mode),
             )
         },
     )?;
@@ -335,11 +353,12 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
     );
     let o = &r.optimism;
     s += &format!(
-        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a free edge grasp of the case's object (its size, whatever a rollout drew) reachable by IK.\n\nmean predicted η {}, mean measured {}, mean |η - measured| {}, rollout success {}.\n",
+        "## σ: predicted optimism against execution\n\n{} fresh initial states, {} answered, {} rollouts each (hidden parameters redrawn); predicate: a free edge grasp of the case's object (its size, whatever a rollout drew) reachable by IK.\n\nmean predicted η {} (neighbourhood share {}), mean measured {}, mean |η - measured| {}, rollout success {}.\n",
         o.config.initial_states,
         o.answered,
         o.config.rollouts,
         opt(o.mean_predicted),
+        opt(o.mean_expected),
         opt(o.mean_measured),
         opt(o.mean_absolute_error),
         opt(o.mean_success_rate)

@@ -11,7 +11,7 @@ use skill_envs::{EdgePushConfig, EdgePushEnv, Env};
 use skill_training::bundle_writer::EDGE_PUSH_OPERATOR;
 use skill_training::edge_push_data::{
     EdgePushDataConfig, edge_push_goal_space, edge_push_observation_space, edge_push_state_space,
-    generate_edge_push_dataset,
+    generate_edge_push_dataset, labelled_initial_observations,
 };
 use skill_training::export::ExportNames;
 use skill_training::{
@@ -22,6 +22,11 @@ use skills::{SkillBundle, SubGoalDataset};
 
 fn scenario_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/edge-push.toml")
+}
+
+/// The data's scenario of the recipe: the plate among the cup and the bar.
+fn clutter_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/edge-push-clutter.toml")
 }
 
 /// Two pushes an episode keep the simulated time small.
@@ -52,7 +57,17 @@ fn generate(
     data: &EdgePushDataConfig,
     workers: usize,
 ) -> SubGoalDataset {
-    let scenario = scenario::Scenario::load(scenario_path()).unwrap();
+    generate_in(&scenario_path(), dir, policy, data, workers)
+}
+
+fn generate_in(
+    scenario: &Path,
+    dir: &Path,
+    policy: &Path,
+    data: &EdgePushDataConfig,
+    workers: usize,
+) -> SubGoalDataset {
+    let scenario = scenario::Scenario::load(scenario).unwrap();
     let probe = EdgePushEnv::new(scenario.clone(), env_config()).unwrap();
     let space = edge_push_state_space(&scenario, &probe).unwrap();
     let observation = edge_push_observation_space(&probe).unwrap();
@@ -190,6 +205,7 @@ arm_episodes = 1
 pairs = 6
 episodes_per_pair = 2
 flush_every = 3
+scenario = "{}"
 [discriminator]
 epochs = 3
 [optimism]
@@ -197,7 +213,8 @@ initial_states = 3
 rollouts = 2
 k = 3
 "#,
-        scenario_path().display()
+        scenario_path().display(),
+        clutter_path().display()
     );
     let recipe = EdgePushRecipe::parse(&text, Path::new("tiny.toml")).unwrap();
     let options = RecipeOptions {
@@ -251,4 +268,34 @@ fn edge_push_data_redraws_x0_from_the_given_ranges() {
     };
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("data.object_x"), "{e}");
+}
+
+/// Data drawn from the clutter scenario does not depend on the number of workers, and Θ's
+/// images of it show the other objects: more object pixels than the plain scenario's,
+/// from the same seeds.
+#[test]
+fn edge_push_data_from_the_clutter_scenario_shows_the_other_objects() {
+    if common::runtime().is_none() {
+        return;
+    }
+    let dir = common::scratch("edge-push-clutter");
+    let policy = untrained_policy(&dir);
+    let data = tiny_data();
+    let one = generate_in(&clutter_path(), &dir.join("one"), &policy, &data, 1);
+    let two = generate_in(&clutter_path(), &dir.join("two"), &policy, &data, 2);
+    assert_eq!(columns(&one), columns(&two));
+    let plain = generate(&dir.join("plain"), &policy, &data, 1);
+    let object_pixels = |path: &Path, dataset: &SubGoalDataset| {
+        let scenario = scenario::Scenario::load(path).unwrap();
+        let (images, _) = labelled_initial_observations(&scenario, dataset, &data, 1, || {
+            Ok(EdgePushEnv::new(scenario.clone(), env_config())?)
+        })
+        .unwrap();
+        images.inputs.iter().filter(|&&v| v == 2.0).count()
+    };
+    let (cluttered, alone) = (
+        object_pixels(&clutter_path(), &one),
+        object_pixels(&scenario_path(), &plain),
+    );
+    assert!(cluttered > alone, "{cluttered} object pixels vs {alone}");
 }

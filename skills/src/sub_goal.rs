@@ -328,6 +328,35 @@ impl SubGoalGenerator {
     }
 }
 
+impl SubGoalGenerator {
+    /// Share of every episode from the `k` nearest initial states (failed pairs and
+    /// failed episodes included) that succeeded with an effect state satisfying
+    /// `predicate`: what to expect of a skill whose policy cannot be steered to a chosen
+    /// sub-goal (EdgePush's takes none), where the argmax of
+    /// [`SubGoalGenerator::most_optimistic`] would overstate it by its selection over
+    /// candidates. `None` when the neighbourhood holds no episode.
+    pub fn neighbourhood_share(
+        &self,
+        state: &[f64],
+        k: usize,
+        mut predicate: impl FnMut(&[f64]) -> bool,
+    ) -> Result<Option<f64>, SkillError> {
+        let neighbourhood = self.query(state, k)?;
+        let episodes: usize = neighbourhood
+            .initial_states
+            .iter()
+            .map(|s| s.pairs.len())
+            .sum::<usize>()
+            * self.data.shape().effects_per_pair;
+        let satisfied: usize = neighbourhood
+            .substitutions
+            .iter()
+            .map(|s| s.effect_states().filter(|x| predicate(x)).count())
+            .sum();
+        Ok((episodes > 0).then(|| satisfied as f64 / episodes as f64))
+    }
+}
+
 /// Orders two candidates: higher optimism, then success rate, then nearer, then lower index.
 fn better(a: &OptimisticSubstitution, b: &OptimisticSubstitution) -> Ordering {
     let (sa, sb) = (a.substitution, b.substitution);

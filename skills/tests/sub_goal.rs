@@ -337,3 +337,46 @@ fn no_success_nearby_means_no_substitution_and_bad_queries_are_errors() {
     assert!(sigma.query(&[f64::NAN, 0.0, 0.0, 0.0, 0.0], 1).is_err());
     assert!(sigma.query(&x0, 0).is_err());
 }
+
+/// The neighbourhood share against a brute-force count over the dataset: every episode of
+/// every pair whose x0 is among the k nearest, successful and satisfying the predicate,
+/// over all of them; it never exceeds the argmax η.
+#[test]
+fn neighbourhood_share_counts_every_nearby_episode() {
+    let space = state_space();
+    let data = random_dataset(7, 150, 2);
+    let sigma = SubGoalGenerator::new(data.clone(), &space).unwrap();
+    let shape = data.shape();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    for _ in 0..30 {
+        let x = random_state(&mut rng, &space);
+        let k = 6;
+        let near: Vec<&[f64]> = sigma
+            .query(&x, k)
+            .unwrap()
+            .initial_states
+            .iter()
+            .map(|s| s.state)
+            .collect();
+        let (mut episodes, mut satisfied) = (0, 0);
+        for pair in 0..data.pairs() {
+            if !near.contains(&data.initial_state(pair)) {
+                continue;
+            }
+            for e in 0..shape.effects_per_pair {
+                episodes += 1;
+                satisfied +=
+                    usize::from(data.success(pair, e) && reachable(data.effect_state(pair, e)));
+            }
+        }
+        let share = sigma
+            .neighbourhood_share(&x, k, reachable)
+            .unwrap()
+            .unwrap();
+        assert_eq!(episodes, k * 2 * shape.effects_per_pair);
+        assert_eq!(share, satisfied as f64 / episodes as f64);
+        if let Some(best) = sigma.most_optimistic(&x, k, reachable).unwrap() {
+            assert!(share <= best.optimism);
+        }
+    }
+}
