@@ -38,7 +38,7 @@ struct EdgePushArgs {
     #[arg(long, default_value = "runs/edge-push")]
     run_dir: PathBuf,
     /// Stages to redo although their outputs exist, with everything that depends on them:
-    /// train, export, evaluate, data, discriminator, optimism.
+    /// train, export, evaluate, data, discriminator, optimism, ppo.
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(String))]
     force: Vec<String>,
     /// Worker threads of evaluation, data, Θ's images and the optimism check (0: all
@@ -72,7 +72,7 @@ struct RecipeArgs {
     #[arg(long, default_value = "runs/retrieve")]
     run_dir: PathBuf,
     /// Stages to redo although their outputs exist, with everything that depends on them:
-    /// train, export, evaluate, data, discriminator, heatmap, optimism.
+    /// train, export, evaluate, data, discriminator, heatmap, optimism, ppo.
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(String))]
     force: Vec<String>,
     /// Worker threads of evaluation, data and the optimism check (0: all cores; replaces

@@ -66,6 +66,7 @@ pub use export::export_image_policy_onnx;
 pub use optimism::{OptimismConfig, OptimismReport, TopGraspReachable, measure_optimism};
 pub use recipe::{RecipeOptions, RecipeReport, RetrieveRecipe, Stage, run_retrieve};
 pub use recipe_edge_push::{EdgePushRecipe, EdgePushReport, run_edge_push};
+pub use recipe_stages::PpoSummary;
 pub use theta::{BinaryScores, ThetaReport, train_theta};
 
 /// burn's parameter initialisation draws from one process-wide generator; networks are

@@ -24,12 +24,14 @@ use crate::export::ExportNames;
 use crate::heatmap::{Footprint, Grid, MapOverlay, plot_heatmap};
 use crate::optimism::{OptimismConfig, OptimismReport, measure_optimism};
 use crate::recipe_stages::{
-    Stages, dataset_stage, evaluate_modes, optimism_stage, theta_stage, train_and_export, vec_envs,
-    write_reports,
+    PpoSummary, Stages, dataset_stage, evaluate_modes, optimism_stage, ppo_markdown, ppo_stage,
+    theta_stage, train_and_export, vec_envs, write_reports,
 };
 use crate::select::{Selection, SelectionConfig, select_checkpoint};
 use crate::theta::{ThetaReport, train_theta};
-use crate::{DiscriminatorConfig, RunDir, Sac, SacConfig, TrainError, export_policy_onnx};
+use crate::{
+    DiscriminatorConfig, PpoConfig, RunDir, Sac, SacConfig, TrainError, export_policy_onnx,
+};
 
 /// Evaluation sizes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,6 +96,8 @@ pub struct RetrieveRecipe {
     pub heatmap: HeatmapConfig,
     /// σ's optimism against execution.
     pub optimism: OptimismConfig,
+    /// PPO beside SAC for the learning curves (SB3's defaults, SAC's steps).
+    pub ppo: PpoConfig,
 }
 
 impl Default for RetrieveRecipe {
@@ -130,6 +134,11 @@ impl Default for RetrieveRecipe {
             discriminator: DiscriminatorConfig::default(),
             heatmap: HeatmapConfig::default(),
             optimism: OptimismConfig::default(),
+            ppo: PpoConfig {
+                total_steps: 24_000,
+                checkpoint_every: 24_000,
+                ..PpoConfig::default()
+            },
         }
     }
 }
@@ -203,6 +212,7 @@ impl RetrieveRecipe {
     /// Sets every stage's seed to `seed`.
     pub fn with_seed(mut self, seed: u64) -> Self {
         self.sac.seed = seed;
+        self.ppo.seed = seed;
         self.evaluation.seed = seed;
         self.data.seed = seed;
         self.discriminator.seed = seed;
@@ -242,11 +252,13 @@ pub enum Stage {
     Heatmap,
     /// `optimism.json`.
     Optimism,
+    /// `ppo.json`, `curve_ppo.csv` and `curve.png` redrawn with SAC beside PPO.
+    Ppo,
 }
 
 impl Stage {
     /// Every stage, in order.
-    pub const ALL: [Stage; 7] = [
+    pub const ALL: [Stage; 8] = [
         Stage::Train,
         Stage::Export,
         Stage::Evaluate,
@@ -254,6 +266,7 @@ impl Stage {
         Stage::Discriminator,
         Stage::Heatmap,
         Stage::Optimism,
+        Stage::Ppo,
     ];
 
     /// The stages whose outputs this one reads.
@@ -265,6 +278,7 @@ impl Stage {
             Stage::Discriminator => &[Stage::Data],
             Stage::Heatmap => &[Stage::Discriminator],
             Stage::Optimism => &[Stage::Export, Stage::Data],
+            Stage::Ppo => &[Stage::Train],
         }
     }
 }
@@ -280,9 +294,10 @@ impl FromStr for Stage {
             "discriminator" => Stage::Discriminator,
             "heatmap" => Stage::Heatmap,
             "optimism" => Stage::Optimism,
+            "ppo" => Stage::Ppo,
             other => {
                 return Err(format!(
-                    "unknown stage `{other}`: train, export, evaluate, data, discriminator, heatmap, optimism"
+                    "unknown stage `{other}`: train, export, evaluate, data, discriminator, heatmap, optimism, ppo"
                 ));
             }
         })
@@ -365,6 +380,9 @@ pub struct RecipeReport {
     pub theta: ThetaReport,
     /// σ's optimism against execution.
     pub optimism: OptimismReport,
+    /// PPO's run beside SAC's.
+    #[serde(default)]
+    pub ppo: Option<PpoSummary>,
 }
 
 /// Where a recipe writes.
@@ -510,6 +528,15 @@ pub fn run_retrieve(
         },
     )?;
 
+    let ppo = ppo_stage(
+        &mut stages,
+        options,
+        &recipe.ppo,
+        vec_envs(recipe.training_envs, || {
+            RetrieveEnv::new(scenario.clone(), env_config.clone())
+        }),
+    )?;
+
     let report = RecipeReport {
         recipe: recipe.clone(),
         training,
@@ -518,6 +545,7 @@ pub fn run_retrieve(
         dataset: DatasetSummary::of(&dataset),
         theta,
         optimism,
+        ppo: Some(ppo),
     };
     write_reports(out, &report, &report_markdown(&report))?;
     Ok(report)
@@ -659,6 +687,9 @@ pub fn report_markdown(r: &RecipeReport) -> String {
             t.episodes,
             pct(t.last_100_success_rate)
         );
+        if let Some(p) = &r.ppo {
+            s += &ppo_markdown(p);
+        }
         if let Some(sel) = &t.selection {
             s += &format!(
                 "Exported: the checkpoint at {} steps, the best deterministic success over {} kinematic episodes (seeds of their own):\n\n| steps | success | off table |\n|---|---|---|\n",
@@ -790,6 +821,10 @@ mod tests {
             ]
         );
         assert_eq!(forced_closure(&[Stage::Heatmap]), vec![Stage::Heatmap]);
+        // PPO's comparison run stands beside SAC's: only a retraining redoes it.
+        assert_eq!("ppo".parse::<Stage>(), Ok(Stage::Ppo));
+        assert_eq!(forced_closure(&[Stage::Ppo]), vec![Stage::Ppo]);
+        assert!(!forced_closure(&[Stage::Export]).contains(&Stage::Ppo));
         assert_eq!(forced_closure(&[Stage::Train]).len(), Stage::ALL.len());
         assert!("dta".parse::<Stage>().unwrap_err().contains("dta"));
     }

@@ -24,11 +24,11 @@ use crate::recipe::{
     over_defaults, pct, write_json,
 };
 use crate::recipe_stages::{
-    Stages, dataset_stage, evaluate_modes, optimism_stage, theta_stage, train_and_export, vec_envs,
-    write_reports,
+    PpoSummary, Stages, dataset_stage, evaluate_modes, optimism_stage, ppo_markdown, ppo_stage,
+    theta_stage, train_and_export, vec_envs, write_reports,
 };
 use crate::theta::{ThetaReport, train_theta_on};
-use crate::{CnnDiscriminator, DiscriminatorConfig, SacConfig, TrainError};
+use crate::{CnnDiscriminator, DiscriminatorConfig, PpoConfig, SacConfig, TrainError};
 
 /// Everything that makes the EdgePush bundle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -54,6 +54,8 @@ pub struct EdgePushRecipe {
     pub discriminator: DiscriminatorConfig,
     /// σ's optimism against execution.
     pub optimism: OptimismConfig,
+    /// PPO beside SAC for the learning curves (SB3's defaults, SAC's steps).
+    pub ppo: PpoConfig,
 }
 
 impl Default for EdgePushRecipe {
@@ -96,6 +98,11 @@ impl Default for EdgePushRecipe {
                 ..DiscriminatorConfig::default()
             },
             optimism: OptimismConfig::default(),
+            ppo: PpoConfig {
+                total_steps: 10_000,
+                checkpoint_every: 10_000,
+                ..PpoConfig::default()
+            },
         }
     }
 }
@@ -124,6 +131,7 @@ impl EdgePushRecipe {
     /// Sets every stage's seed to `seed`.
     pub fn with_seed(mut self, seed: u64) -> Self {
         self.sac.seed = seed;
+        self.ppo.seed = seed;
         self.evaluation.seed = seed;
         self.data.seed = seed;
         self.discriminator.seed = seed;
@@ -169,6 +177,9 @@ pub struct EdgePushReport {
     pub theta: ThetaReport,
     /// σ's optimism against execution.
     pub optimism: OptimismReport,
+    /// PPO's run beside SAC's.
+    #[serde(default)]
+    pub ppo: Option<PpoSummary>,
 }
 
 /// Runs the EdgePush recipe into `options.out`.
@@ -294,6 +305,15 @@ pub fn run_edge_push(
         },
     )?;
 
+    let ppo = ppo_stage(
+        &mut stages,
+        options,
+        &recipe.ppo,
+        vec_envs(recipe.training_envs, || {
+            EdgePushEnv::new(scenario.clone(), env_config.clone())
+        }),
+    )?;
+
     let report = EdgePushReport {
         recipe: recipe.clone(),
         training,
@@ -302,6 +322,7 @@ pub fn run_edge_push(
         dataset: DatasetSummary::of(&dataset),
         theta,
         optimism,
+        ppo: Some(ppo),
     };
     write_reports(out, &report, &edge_push_report_markdown(&report))?;
     Ok(report)
@@ -318,6 +339,9 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
             t.episodes,
             pct(t.last_100_success_rate)
         );
+        if let Some(p) = &r.ppo {
+            s += &ppo_markdown(p);
+        }
     }
     s += "## Evaluation (deterministic policy.onnx, seeds disjoint from training)\n\n";
     s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";

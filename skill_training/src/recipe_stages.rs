@@ -5,22 +5,28 @@
 
 use std::path::Path;
 
-use serde::Serialize;
+use std::time::Instant;
+
 use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 use skill_envs::{Env, EnvError, ExecutionMode, VecEnv};
 use skills::{Space, SubGoalDataset, SubGoalGenerator};
 
 use crate::evaluate::{Actor, EvaluationReport, evaluate, skill_error};
 use crate::export::ExportNames;
 use crate::optimism::OptimismReport;
+use crate::plot::plot_return_curves;
 use crate::recipe::{
     EvaluationConfig, RecipeOptions, Stage, TrainingSummary, forced_closure, log, read_json,
     write_json,
 };
+use crate::run::read_curve;
 use crate::sac::Sac;
 use crate::select::Selection;
 use crate::theta::ThetaReport;
-use crate::{DiscriminatorNet, EpisodeRecord, RunDir, SacConfig, TrainError, train_sac};
+use crate::{
+    DiscriminatorNet, EpisodeRecord, PpoConfig, RunDir, SacConfig, TrainError, train_ppo, train_sac,
+};
 
 /// The stages a recipe run redoes: those the caller forced, and every stage downstream of
 /// one that ran (forced or because its output was missing), whose inputs are then new.
@@ -141,13 +147,90 @@ pub(crate) fn train_and_export<E: Env>(
     Ok(Some(summary))
 }
 
-/// Copies the run's `curve.png`, when it drew one, into the bundle folder `out`.
+/// Copies the run's `curve.png` and `curve.csv` (as `curve_sac.csv`), when it wrote them,
+/// into the bundle folder `out`.
 fn copy_curve(run: &RunDir, out: &Path) -> Result<(), TrainError> {
-    let curve = run.curve_png();
-    if curve.is_file() {
-        std::fs::copy(&curve, out.join("curve.png")).map_err(|e| TrainError::io(&curve, e))?;
+    for (from, to) in [
+        (run.curve_png(), "curve.png"),
+        (run.curve_csv(), "curve_sac.csv"),
+    ] {
+        if from.is_file() {
+            std::fs::copy(&from, out.join(to)).map_err(|e| TrainError::io(&from, e))?;
+        }
     }
     Ok(())
+}
+
+/// PPO's run beside SAC's: the paper's learning-curve comparison (same environments and
+/// steps; only its curve is kept, the policy stays SAC's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PpoSummary {
+    /// Environment steps asked for (the run ends on a whole rollout).
+    pub steps: u64,
+    /// Episodes of its learning curve.
+    pub episodes: usize,
+    /// Success rate of its last 100 training episodes (actions sampled).
+    pub last_100_success_rate: f64,
+    /// Wall time of the run in the process that trained it, s.
+    pub wall_s: f64,
+}
+
+/// Trains PPO over `make_envs` in `<run_dir>/ppo` unless `out/ppo.json` and
+/// `out/curve_ppo.csv` exist and the stage is not forced; then redraws `out/curve.png`
+/// with SAC's curve (`out/curve_sac.csv`, kept by the training stage) beside PPO's.
+pub(crate) fn ppo_stage<E: Env>(
+    stages: &mut Stages,
+    options: &RecipeOptions,
+    ppo: &PpoConfig,
+    make_envs: impl FnMut(u64) -> Result<VecEnv<E>, EnvError>,
+) -> Result<PpoSummary, TrainError> {
+    let out = &options.out;
+    let (summary_file, curve_file) = (out.join("ppo.json"), out.join("curve_ppo.csv"));
+    let summary = if stages.needs(Stage::Ppo, &[&summary_file, &curve_file]) {
+        let root = options.run_dir.join("ppo");
+        let checkpoints = root.join("checkpoints");
+        if stages.forced(Stage::Ppo) && checkpoints.exists() {
+            std::fs::remove_dir_all(&checkpoints).map_err(|e| TrainError::io(&checkpoints, e))?;
+        }
+        let run = RunDir::create(&root)?;
+        log(format!("training PPO in {}", run.path().display()));
+        let start = Instant::now();
+        let outcome = train_ppo(make_envs, ppo, &run)?;
+        let summary = PpoSummary {
+            steps: ppo.total_steps,
+            episodes: outcome.curve.len(),
+            last_100_success_rate: last_success_rate(&outcome.curve),
+            wall_s: start.elapsed().as_secs_f64(),
+        };
+        let csv = run.curve_csv();
+        std::fs::copy(&csv, &curve_file).map_err(|e| TrainError::io(&csv, e))?;
+        write_json(&summary_file, &summary)?;
+        stages.ran(Stage::Ppo);
+        summary
+    } else {
+        read_json(&summary_file)?
+    };
+    let sac_file = out.join("curve_sac.csv");
+    let mut curves = Vec::new();
+    if sac_file.is_file() {
+        curves.push(("SAC", read_curve(&sac_file)?));
+    }
+    curves.push(("PPO", read_curve(&curve_file)?));
+    let series: Vec<(&str, &[EpisodeRecord])> =
+        curves.iter().map(|(l, c)| (*l, c.as_slice())).collect();
+    plot_return_curves(&series, &out.join("curve.png"))?;
+    Ok(summary)
+}
+
+/// The report's lines on PPO's run.
+pub(crate) fn ppo_markdown(p: &PpoSummary) -> String {
+    format!(
+        "PPO beside it (SB3's defaults, same environments): {} environment steps, {} episodes, success of the last 100 training episodes {:.1} %, {:.0} s. The curves: `curve_sac.csv`, `curve_ppo.csv`.\n\n",
+        p.steps,
+        p.episodes,
+        100.0 * p.last_100_success_rate,
+        p.wall_s
+    )
 }
 
 /// The kinematic evaluation and, when `config.arm_episodes > 0`, the arm one.

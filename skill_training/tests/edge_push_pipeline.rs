@@ -208,6 +208,11 @@ flush_every = 3
 scenario = "{}"
 [discriminator]
 epochs = 3
+[ppo]
+total_steps = 128
+n_steps = 32
+batch_size = 32
+checkpoint_every = 128
 [optimism]
 initial_states = 3
 rollouts = 2
@@ -235,6 +240,11 @@ k = 3
     );
     let bundle = SkillBundle::open(&dir.join("edge-push")).unwrap();
     assert_eq!(bundle.manifest.name, "edgepush");
+    // PPO ran beside SAC; both curves are kept beside the bundle.
+    assert!(report.ppo.as_ref().is_some_and(|p| p.episodes > 0));
+    for f in ["curve_sac.csv", "curve_ppo.csv", "ppo.json", "curve.png"] {
+        assert!(dir.join("edge-push").join(f).is_file(), "{f}");
+    }
     let again = run_edge_push(&recipe, &options).unwrap();
     assert_eq!(again.theta, report.theta);
 }

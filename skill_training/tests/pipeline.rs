@@ -205,6 +205,11 @@ flush_every = 5
 epochs = 5
 [heatmap]
 cells = [40, 20]
+[ppo]
+total_steps = 128
+n_steps = 32
+batch_size = 32
+checkpoint_every = 128
 [optimism]
 initial_states = 5
 rollouts = 2
@@ -224,6 +229,9 @@ rollouts = 2
     );
     assert_eq!(report.evaluation.episodes, 20);
     assert_eq!(report.dataset.records, 30);
+    // PPO ran beside SAC on the same environments: 4 rollouts of 2 x 32 steps.
+    let ppo = report.ppo.as_ref().unwrap();
+    assert!(ppo.episodes > 0 && ppo.steps == 128, "{ppo:?}");
     let selection = report
         .training
         .as_ref()
@@ -240,6 +248,9 @@ rollouts = 2
         "discriminator.onnx",
         "dataset/format.toml",
         "curve.png",
+        "curve_sac.csv",
+        "curve_ppo.csv",
+        "ppo.json",
         "discriminator_loss.png",
         "heatmap.png",
         "report.json",
