@@ -41,6 +41,9 @@ pub struct EvaluationConfig {
     pub episodes: usize,
     /// Episodes with the simulated arm (0 skips it).
     pub arm_episodes: usize,
+    /// Episodes in the kinematic mode that refuses what the arm could not reach
+    /// (`ExecutionMode::KinematicInReach`; 0 skips it).
+    pub in_reach_episodes: usize,
     /// Base of the evaluation seeds.
     pub seed: u64,
 }
@@ -50,6 +53,7 @@ impl Default for EvaluationConfig {
         Self {
             episodes: 1_000,
             arm_episodes: 100,
+            in_reach_episodes: 300,
             seed: 0,
         }
     }
@@ -374,6 +378,9 @@ pub struct RecipeReport {
     pub evaluation: EvaluationReport,
     /// Arm evaluation, if run.
     pub arm_evaluation: Option<EvaluationReport>,
+    /// Evaluation within the arm's reach, if run.
+    #[serde(default)]
+    pub in_reach_evaluation: Option<EvaluationReport>,
     /// The dataset.
     pub dataset: DatasetSummary,
     /// Θ.
@@ -465,7 +472,7 @@ pub fn run_retrieve(
             ))
         }
     };
-    let (evaluation, arm_evaluation) =
+    let (evaluation, arm_evaluation, in_reach_evaluation) =
         evaluate_modes(&stages, out, &recipe.evaluation, recipe.workers, make)?;
     let dataset = dataset_stage(&mut stages, out, recipe.data.pairs, |dir| {
         generate_dataset(
@@ -542,6 +549,7 @@ pub fn run_retrieve(
         training,
         evaluation,
         arm_evaluation,
+        in_reach_evaluation,
         dataset: DatasetSummary::of(&dataset),
         theta,
         optimism,
@@ -709,8 +717,11 @@ pub fn report_markdown(r: &RecipeReport) -> String {
     s += "## Evaluation (deterministic policy.onnx, seeds disjoint from training)\n\n";
     s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";
     s += &eval_row(&r.evaluation);
-    if let Some(a) = &r.arm_evaluation {
-        s += &eval_row(a);
+    for e in [&r.arm_evaluation, &r.in_reach_evaluation]
+        .into_iter()
+        .flatten()
+    {
+        s += &eval_row(e);
     }
     let d = &r.dataset;
     s += &format!(

@@ -82,6 +82,7 @@ impl Default for EdgePushRecipe {
             evaluation: EvaluationConfig {
                 episodes: 1_000,
                 arm_episodes: 50,
+                in_reach_episodes: 300,
                 seed: 0,
             },
             // The data's scenes hold the serving scene's cup and bar about the plate: the
@@ -171,6 +172,9 @@ pub struct EdgePushReport {
     pub evaluation: EvaluationReport,
     /// Arm evaluation, if run.
     pub arm_evaluation: Option<EvaluationReport>,
+    /// Evaluation within the arm's reach, if run.
+    #[serde(default)]
+    pub in_reach_evaluation: Option<EvaluationReport>,
     /// The dataset.
     pub dataset: DatasetSummary,
     /// Θ.
@@ -240,7 +244,7 @@ pub fn run_edge_push(
         let (policy, observation, action) = (policy.clone(), observation.clone(), action.clone());
         move || Ok((env()?, OnnxActor::load(&policy, &observation, &action)?))
     };
-    let (evaluation, arm_evaluation) =
+    let (evaluation, arm_evaluation, in_reach_evaluation) =
         evaluate_modes(&stages, out, &recipe.evaluation, recipe.workers, |mode| {
             make(&scenario, mode)
         })?;
@@ -319,6 +323,7 @@ pub fn run_edge_push(
         training,
         evaluation,
         arm_evaluation,
+        in_reach_evaluation,
         dataset: DatasetSummary::of(&dataset),
         theta,
         optimism,
@@ -346,8 +351,11 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
     s += "## Evaluation (deterministic policy.onnx, seeds disjoint from training)\n\n";
     s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";
     s += &eval_row(&r.evaluation);
-    if let Some(a) = &r.arm_evaluation {
-        s += &eval_row(a);
+    for e in [&r.arm_evaluation, &r.in_reach_evaluation]
+        .into_iter()
+        .flatten()
+    {
+        s += &eval_row(e);
     }
     let d = &r.dataset;
     s += &format!(

@@ -236,33 +236,54 @@ pub(crate) fn ppo_markdown(p: &PpoSummary) -> String {
 /// The kinematic evaluation and, when `config.arm_episodes > 0`, the arm one.
 pub(crate) type Evaluations = (EvaluationReport, Option<EvaluationReport>);
 
-/// The policy's [`Evaluations`], cached in `out/evaluation.json`; `make(mode)` builds the
-/// environment and actor of one worker in `mode`.
+/// [`Evaluations`] and, when `config.in_reach_episodes > 0`, the one within the arm's
+/// reach.
+pub(crate) type AllEvaluations = (
+    EvaluationReport,
+    Option<EvaluationReport>,
+    Option<EvaluationReport>,
+);
+
+/// The policy's [`AllEvaluations`], cached in `out/evaluation.json` and (within reach)
+/// `out/evaluation_in_reach.json`; `make(mode)` builds the environment and actor of one
+/// worker in `mode`.
 pub(crate) fn evaluate_modes<E, A, M>(
     stages: &Stages,
     out: &Path,
     config: &EvaluationConfig,
     workers: usize,
     make: impl Fn(ExecutionMode) -> M,
-) -> Result<Evaluations, TrainError>
+) -> Result<AllEvaluations, TrainError>
 where
     E: Env,
     A: Actor,
     M: Fn() -> Result<(E, A), TrainError> + Sync,
 {
+    let evaluate_in = |episodes: usize, mode: ExecutionMode| {
+        let (report, _) = evaluate(episodes, workers, config.seed, mode, make(mode))?;
+        log(report.summary());
+        Ok::<_, TrainError>(report)
+    };
     let file = out.join("evaluation.json");
-    cached_json(&file, stages.needs(Stage::Evaluate, &[&file]), || {
-        let evaluate_in = |episodes: usize, mode: ExecutionMode| {
-            let (report, _) = evaluate(episodes, workers, config.seed, mode, make(mode))?;
-            log(report.summary());
-            Ok::<_, TrainError>(report)
-        };
-        let kinematic = evaluate_in(config.episodes, ExecutionMode::Kinematic)?;
-        let arm = (config.arm_episodes > 0)
-            .then(|| evaluate_in(config.arm_episodes, ExecutionMode::Arm))
-            .transpose()?;
-        Ok((kinematic, arm))
-    })
+    let (kinematic, arm): Evaluations =
+        cached_json(&file, stages.needs(Stage::Evaluate, &[&file]), || {
+            let kinematic = evaluate_in(config.episodes, ExecutionMode::Kinematic)?;
+            let arm = (config.arm_episodes > 0)
+                .then(|| evaluate_in(config.arm_episodes, ExecutionMode::Arm))
+                .transpose()?;
+            Ok((kinematic, arm))
+        })?;
+    let in_reach = if config.in_reach_episodes > 0 {
+        let file = out.join("evaluation_in_reach.json");
+        Some(cached_json(
+            &file,
+            stages.needs(Stage::Evaluate, &[&file]),
+            || evaluate_in(config.in_reach_episodes, ExecutionMode::KinematicInReach),
+        )?)
+    } else {
+        None
+    };
+    Ok((kinematic, arm, in_reach))
 }
 
 /// The dataset in `out/dataset`: removed first when Data is forced, reused when it holds

@@ -201,6 +201,7 @@ max_steps = 3
 [evaluation]
 episodes = 10
 arm_episodes = 1
+in_reach_episodes = 2
 [data]
 pairs = 6
 episodes_per_pair = 2

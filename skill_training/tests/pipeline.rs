@@ -197,6 +197,7 @@ max_steps = 3
 [evaluation]
 episodes = 20
 arm_episodes = 2
+in_reach_episodes = 2
 [data]
 pairs = 10
 episodes_per_pair = 3
