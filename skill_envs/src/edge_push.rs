@@ -16,7 +16,8 @@
 //!   `goal.weight` when the object is within `goal.tolerance` of the goal) and terminated
 //!   once an edge grasp is free ([`EdgeGraspCheck`]: the planner's edge grasps against the
 //!   tables, the other objects and the pusher where the push ended); `-fall_penalty` and
-//!   terminated when the object, or anything else, falls off its table; `-step_cost` otherwise; truncated after `max_steps`.
+//!   terminated when the object, or anything else, falls off its table; `-step_cost`
+//!   otherwise; truncated after `max_steps`.
 //! - Episode draw: the scene from the scenario's randomisation (`scenarios/edge-push.toml`:
 //!   cylinder or box, half extent, yaw, position, table-edge yaw), redrawn while the object
 //!   is already graspable.
@@ -235,8 +236,8 @@ impl EdgePushEnv {
             })
     }
 
-    /// The grasp obstacles of `object`: every table of the scene, every other object (where `pose_of`
-    /// puts it), and the pusher where a push ended.
+    /// The grasp obstacles of `object`: every table of the scene, every other object
+    /// (where `pose_of` puts it), and the pusher where a push ended.
     fn obstacles(
         object: &str,
         scene: &SceneInstance,
@@ -569,7 +570,8 @@ impl Env for EdgePushEnv {
 
     /// [`crate::edge_push_expert`]'s push from the privileged state: the object's pose and
     /// shape, its table, and the grasp check against every table, the other objects and
-    /// the pusher where the push would end. A goal, if set, is not pursued (the released skill has none).
+    /// the pusher where the push would end. A goal, if set, is not pursued (the released
+    /// skill has none).
     fn demonstration(&self) -> Option<Vec<f32>> {
         let e = self.episode.as_ref().filter(|e| !e.done)?;
         let shape = e.scene.object(&self.config.object)?.shape;

@@ -560,7 +560,9 @@ pub fn run_retrieve(
 }
 
 /// The learner to export: when `recipe.selection` scores episodes, the best of `run`'s
-/// checkpoints (SAC's actor can drift past its best late in the run), else `last`.
+/// checkpoints (SAC's actor can drift past its best late in the run), else `last`. The
+/// checkpoints are scored in the mode the run trained in (the arm's is too slow to score
+/// with: kinematic then).
 fn select_policy(
     recipe: &RetrieveRecipe,
     scenario: &scenario::Scenario,
@@ -570,14 +572,22 @@ fn select_policy(
     if recipe.selection.episodes == 0 {
         return Ok((last, None));
     }
-    let kinematic = RetrieveConfig {
-        mode: ExecutionMode::Kinematic,
+    let mode = match recipe.env.mode {
+        ExecutionMode::Arm => ExecutionMode::Kinematic,
+        trained => trained,
+    };
+    let config = RetrieveConfig {
+        mode,
         ..recipe.env.clone()
     };
-    let (sac, selection) =
-        select_checkpoint(run, &recipe.sac, &recipe.selection, recipe.workers, || {
-            Ok(RetrieveEnv::new(scenario.clone(), kinematic.clone())?)
-        })?;
+    let (sac, selection) = select_checkpoint(
+        run,
+        &recipe.sac,
+        &recipe.selection,
+        recipe.workers,
+        mode,
+        || Ok(RetrieveEnv::new(scenario.clone(), config.clone())?),
+    )?;
     log(format!(
         "selected the checkpoint at {} steps",
         selection.selected_steps
@@ -700,7 +710,7 @@ pub fn report_markdown(r: &RecipeReport) -> String {
         }
         if let Some(sel) = &t.selection {
             s += &format!(
-                "Exported: the checkpoint at {} steps, the best deterministic success over {} kinematic episodes (seeds of their own):\n\n| steps | success | off table |\n|---|---|---|\n",
+                "Exported: the checkpoint at {} steps, the best deterministic success over {} episodes in the mode it trained in (seeds of their own):\n\n| steps | success | off table |\n|---|---|---|\n",
                 sel.selected_steps, sel.episodes
             );
             for c in &sel.scores {

@@ -77,12 +77,14 @@ pub fn load_checkpoint(
 }
 
 /// Scores every checkpoint of `run` from `selection.from_steps` on and returns the best
-/// learner with the scores. `make_env` builds one kinematic-mode environment per worker.
+/// learner with the scores. `make_env` builds one environment per worker, in `mode` (the
+/// mode the run trained in; the scores are labelled with it).
 pub fn select_checkpoint<E, F>(
     run: &RunDir,
     config: &SacConfig,
     selection: &SelectionConfig,
     workers: usize,
+    mode: ExecutionMode,
     make_env: F,
 ) -> Result<(Sac, Selection), TrainError>
 where
@@ -109,13 +111,9 @@ where
     let mut best: Option<(f64, Sac, u64)> = None;
     for (steps, dir) in candidates {
         let sac = load_checkpoint(config, &observation, action.len(), &dir)?;
-        let (report, _) = evaluate(
-            selection.episodes,
-            workers,
-            selection.seed,
-            ExecutionMode::Kinematic,
-            || Ok((make_env()?, SacActor::new(&sac, &action))),
-        )?;
+        let (report, _) = evaluate(selection.episodes, workers, selection.seed, mode, || {
+            Ok((make_env()?, SacActor::new(&sac, &action)))
+        })?;
         crate::recipe::log(format!(
             "checkpoint {steps}: success {:.3} over {} episodes",
             report.success_rate, selection.episodes
