@@ -118,6 +118,13 @@ fn bench(c: &mut Criterion) {
             },
             &queries,
         );
+        print_distribution(
+            &format!("neighbourhood_share k={K}, {label}"),
+            |x| {
+                black_box(sigma.neighbourhood_share(x, K, reachable).unwrap());
+            },
+            &queries,
+        );
         let mut i = 0;
         c.bench_function(&format!("sub_goal query k={K} {label}"), |b| {
             b.iter(|| {
