@@ -52,7 +52,7 @@ pub use discriminator::{
 };
 pub use error::TrainError;
 pub use export::{ExportNames, export_discriminator_onnx, export_policy_onnx};
-pub use plot::{plot_loss_curves, plot_return_curves, plot_runs};
+pub use plot::{plot_curve_files, plot_loss_curves, plot_return_curves, plot_runs};
 pub use ppo::{Ppo, PpoConfig, PpoOutcome, train_ppo};
 pub use replay::ReplayBuffer;
 pub use run::{EpisodeRecord, RunDir, read_config, read_curve};

@@ -233,10 +233,21 @@ pub fn plot_loss_curves(
 /// `plot_runs(&[("SAC", &sac_run), ("PPO", &ppo_run)], "retrieve.png")`; runs without a
 /// curve yet are left out.
 pub fn plot_runs(runs: &[(&str, &crate::RunDir)], out: &Path) -> Result<(), TrainError> {
+    let files: Vec<_> = runs
+        .iter()
+        .map(|(label, run)| (*label, run.curve_csv()))
+        .collect();
+    plot_curve_files(&files, out)
+}
+
+/// [`plot_return_curves`] of learning-curve CSV files (`curve.csv`'s format), one line
+/// per label; files that do not exist are left out.
+pub fn plot_curve_files(files: &[(&str, impl AsRef<Path>)], out: &Path) -> Result<(), TrainError> {
     let mut curves = Vec::new();
-    for (label, run) in runs {
-        if run.curve_csv().is_file() {
-            curves.push((*label, crate::run::read_curve(&run.curve_csv())?));
+    for (label, file) in files {
+        let file = file.as_ref();
+        if file.is_file() {
+            curves.push((*label, crate::run::read_curve(file)?));
         }
     }
     let series: Vec<(&str, &[EpisodeRecord])> =

@@ -15,12 +15,11 @@ use skills::{Space, SubGoalDataset, SubGoalGenerator};
 use crate::evaluate::{Actor, EvaluationReport, evaluate, skill_error};
 use crate::export::ExportNames;
 use crate::optimism::OptimismReport;
-use crate::plot::plot_return_curves;
+use crate::plot::plot_curve_files;
 use crate::recipe::{
     EvaluationConfig, RecipeOptions, Stage, TrainingSummary, forced_closure, log, read_json,
     write_json,
 };
-use crate::run::read_curve;
 use crate::sac::Sac;
 use crate::select::Selection;
 use crate::theta::ThetaReport;
@@ -80,13 +79,16 @@ pub(crate) fn fresh_run_dir(
     options: &RecipeOptions,
     stages: &Stages,
 ) -> Result<RunDir, TrainError> {
-    if stages.forced(Stage::Train) {
-        let checkpoints = options.run_dir.join("checkpoints");
-        if checkpoints.exists() {
-            std::fs::remove_dir_all(&checkpoints).map_err(|e| TrainError::io(&checkpoints, e))?;
-        }
+    run_dir_at(&options.run_dir, stages.forced(Stage::Train))
+}
+
+/// The run folder at `root`, its checkpoints removed first when the run is to start over.
+fn run_dir_at(root: &Path, start_over: bool) -> Result<RunDir, TrainError> {
+    let checkpoints = root.join("checkpoints");
+    if start_over && checkpoints.exists() {
+        std::fs::remove_dir_all(&checkpoints).map_err(|e| TrainError::io(&checkpoints, e))?;
     }
-    RunDir::create(&options.run_dir)
+    RunDir::create(root)
 }
 
 /// The success rate of the last 100 episodes of `curve` (0 when it is empty).
@@ -187,12 +189,7 @@ pub(crate) fn ppo_stage<E: Env>(
     let out = &options.out;
     let (summary_file, curve_file) = (out.join("ppo.json"), out.join("curve_ppo.csv"));
     let summary = if stages.needs(Stage::Ppo, &[&summary_file, &curve_file]) {
-        let root = options.run_dir.join("ppo");
-        let checkpoints = root.join("checkpoints");
-        if stages.forced(Stage::Ppo) && checkpoints.exists() {
-            std::fs::remove_dir_all(&checkpoints).map_err(|e| TrainError::io(&checkpoints, e))?;
-        }
-        let run = RunDir::create(&root)?;
+        let run = run_dir_at(&options.run_dir.join("ppo"), stages.forced(Stage::Ppo))?;
         log(format!("training PPO in {}", run.path().display()));
         let start = Instant::now();
         let outcome = train_ppo(make_envs, ppo, &run)?;
@@ -211,14 +208,10 @@ pub(crate) fn ppo_stage<E: Env>(
         read_json(&summary_file)?
     };
     let sac_file = out.join("curve_sac.csv");
-    let mut curves = Vec::new();
-    if sac_file.is_file() {
-        curves.push(("SAC", read_curve(&sac_file)?));
-    }
-    curves.push(("PPO", read_curve(&curve_file)?));
-    let series: Vec<(&str, &[EpisodeRecord])> =
-        curves.iter().map(|(l, c)| (*l, c.as_slice())).collect();
-    plot_return_curves(&series, &out.join("curve.png"))?;
+    plot_curve_files(
+        &[("SAC", &sac_file), ("PPO", &curve_file)],
+        &out.join("curve.png"),
+    )?;
     Ok(summary)
 }
 
