@@ -6,6 +6,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 use orl_domain::observe::end_with_observation;
+use orl_domain::plan::Motion;
+use orl_domain::skill_actions::{SkillSettings, open_skills};
 use orl_domain::solve::{PlanningOptions, plan_scene};
 use orl_robot_model::Panda;
 use orl_scenario::Scenario;
@@ -28,6 +30,18 @@ pub struct PlanArgs {
     /// Write the plan as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Skill bundle folders whose actions join the domain (repeat for several).
+    #[arg(long = "skill", default_value = "models/retrieve")]
+    skills: Vec<PathBuf>,
+    /// Plan without any skill.
+    #[arg(long, conflicts_with = "skills")]
+    no_skills: bool,
+    /// Smallest optimism η a skill's sub-goal is grounded with.
+    #[arg(long, default_value_t = 0.5)]
+    min_optimism: f64,
+    /// Plan this many seeds from --seed (default 1) and print the tally instead of a plan.
+    #[arg(long)]
+    seeds: Option<u64>,
 }
 
 pub fn run(args: PlanArgs) -> anyhow::Result<()> {
@@ -47,12 +61,30 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     };
     let search = orl_pddlstream::search::SearchConfig::from_name(&args.search)
         .map_err(|e| anyhow::anyhow!("--search {}: {e}", args.search))?;
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&args.min_optimism),
+        "--min-optimism {} must lie in [0, 1]",
+        args.min_optimism
+    );
+    let skills = if args.no_skills {
+        Vec::new()
+    } else {
+        open_skills(&args.skills).context("loading the skills (--skill)")?
+    };
     let options = PlanningOptions {
         seed: args.seed.unwrap_or(0),
         search,
         max_time: Duration::from_secs_f64(args.max_time),
+        skills,
+        skill_settings: SkillSettings {
+            min_optimism: args.min_optimism,
+            ..SkillSettings::default()
+        },
         ..PlanningOptions::default()
     };
+    if let Some(count) = args.seeds {
+        return tally(&args, &scenario, &panda, &options, count);
+    }
     let mut plan = plan_scene(&scene, &panda, &options)
         .with_context(|| format!("planning {}", args.scenario.display()))?;
     // As the planner process does: the plan ends at a viewpoint of what it placed.
@@ -65,5 +97,68 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
         println!("plan written to {}", path.display());
     }
+    Ok(())
+}
+
+/// Plans `count` seeds of `scenario` and prints plan success, planning time (median, p95,
+/// max) and how often each skill was used.
+fn tally(
+    args: &PlanArgs,
+    scenario: &Scenario,
+    panda: &Panda,
+    options: &PlanningOptions,
+    count: u64,
+) -> anyhow::Result<()> {
+    let first = args.seed.unwrap_or(1);
+    let mut times = Vec::new();
+    let mut failures = Vec::new();
+    let mut skill_steps = 0usize;
+    for seed in first..first + count {
+        let scene = scenario.instantiate(seed)?;
+        let options = PlanningOptions {
+            seed,
+            ..options.clone()
+        };
+        let started = std::time::Instant::now();
+        let result = plan_scene(&scene, panda, &options);
+        let seconds = started.elapsed().as_secs_f64();
+        match result {
+            Ok(plan) => {
+                let skills = plan
+                    .steps
+                    .iter()
+                    .filter(|s| matches!(s.motion, Motion::Skill(_)))
+                    .count();
+                skill_steps += skills;
+                times.push(seconds);
+                println!(
+                    "seed {seed:3}: planned in {:7.1} ms, {} actions, {skills} skill action(s)",
+                    seconds * 1e3,
+                    plan.steps.len()
+                );
+            }
+            Err(e) => {
+                println!("seed {seed:3}: no plan after {:.1} ms: {e}", seconds * 1e3);
+                failures.push(seed);
+            }
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        if times.is_empty() {
+            f64::NAN
+        } else {
+            times[((q * (times.len() - 1) as f64).round()) as usize] * 1e3
+        }
+    };
+    println!(
+        "{}: planned {} of {count} (seeds {first}..{}); time median {:.1} ms, p95 {:.1} ms, max {:.1} ms; {skill_steps} skill actions; failed seeds {failures:?}",
+        args.scenario.display(),
+        times.len(),
+        first + count - 1,
+        at(0.5),
+        at(0.95),
+        at(1.0),
+    );
     Ok(())
 }

@@ -50,6 +50,51 @@ pub struct SkillManifest {
     pub discriminator: DiscriminatorSpec,
     /// The sub-goal dataset folder (see [`crate::dataset`]).
     pub dataset: PathBuf,
+    /// How a task planner grounds the operator's skill predicates; `None` for a bundle that
+    /// declares none (it can be run and evaluated, not planned with).
+    pub planning: Option<PlanningSpec>,
+}
+
+/// The `[planning]` table: which predicates of the operator Θ and σ decide, and how the
+/// skill's state x is built from the scene, so that a planner can add the skill's action and
+/// streams with no code of its own.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanningSpec {
+    /// Precondition predicate binding the skill's objects and their poses to its state:
+    /// `(STATE ?o1 ?p1 .. ?on ?pn ?x_0)`, x_0 the concatenated features of each pose.
+    pub state: String,
+    /// Number of objects in the state predicate (its arity is `2 * objects + 1`).
+    pub objects: usize,
+    /// Precondition predicate Θ decides: `(FROM ?x_0)`.
+    pub from: String,
+    /// Precondition predicate σ certifies: `(TO ?x_0 ?x_g)`.
+    pub to: String,
+    /// The operator parameter whose object the next action handles (Retrieve: the cup); σ's
+    /// optimism is judged on its effect pose.
+    pub target: String,
+    /// Features of one object's pose in the state vector.
+    pub object_state: ObjectState,
+    /// Whether π is conditioned on the sub-goal x_g (Retrieve's is, EdgePush's is not); a
+    /// policy that is not is judged by its neighbourhood's share of useful outcomes.
+    pub steered: bool,
+}
+
+/// The features of one object's pose in a skill's state vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectState {
+    /// `[x, y, yaw]` in the world frame, yaw folded into `[-pi/2, pi/2]` (objects that look
+    /// the same turned half a turn: a bar, a box).
+    XyYawHalfTurn,
+    /// `[x, y, yaw]` in the world frame, yaw in `[-pi, pi]`.
+    XyYaw,
+}
+
+impl ObjectState {
+    /// Number of state elements per object.
+    pub const fn features(self) -> usize {
+        3
+    }
 }
 
 /// Versions recorded in a bundle.
@@ -156,6 +201,18 @@ struct RawManifest {
     policy: RawPolicy,
     discriminator: RawDiscriminator,
     dataset: RawDataset,
+    planning: Option<RawPlanning>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPlanning {
+    state: Spanned<String>,
+    from: Spanned<String>,
+    to: Spanned<String>,
+    target: Spanned<String>,
+    object_state: Spanned<ObjectState>,
+    steered: bool,
 }
 
 #[derive(Deserialize)]
@@ -531,6 +588,10 @@ impl SkillManifest {
         }
 
         let dataset = at.existing(&dir, &raw.dataset.dir, "dataset.dir", true)?;
+        let planning = match &raw.planning {
+            Some(p) => Some(planning_spec(&at, p, &operator, &arguments, &spaces)?),
+            None => None,
+        };
 
         Ok(Self {
             file: file.to_path_buf(),
@@ -549,8 +610,146 @@ impl SkillManifest {
             policy,
             discriminator,
             dataset,
+            planning,
         })
     }
+}
+
+/// Checks `[planning]` against the operator and the state space.
+fn planning_spec(
+    at: &Locator,
+    raw: &RawPlanning,
+    operator: &str,
+    arguments: &[String],
+    spaces: &Spaces,
+) -> Result<PlanningSpec, SkillError> {
+    let atoms = operator_atoms(operator);
+    let arity = |name: &str| {
+        atoms
+            .iter()
+            .find(|a| a[0].eq_ignore_ascii_case(name))
+            .map(|a| a.len() - 1)
+    };
+    let mut names = Vec::new();
+    for (value, field) in [
+        (&raw.state, "planning.state"),
+        (&raw.from, "planning.from"),
+        (&raw.to, "planning.to"),
+    ] {
+        let name = value.get_ref().trim();
+        if arity(name).is_none() {
+            return Err(at.error(
+                value.span(),
+                field,
+                format!("`{name}` occurs in no atom of the operator"),
+            ));
+        }
+        names.push(name.to_string());
+    }
+    let object_state = *raw.object_state.get_ref();
+    let state_arity = arity(&names[0]).unwrap_or(0);
+    if state_arity < 3 || state_arity % 2 == 0 {
+        return Err(at.error(
+            raw.state.span(),
+            "planning.state",
+            format!(
+                "`{}` takes {state_arity} arguments; a state predicate takes an object and its pose per object, then the state (2n + 1)",
+                names[0]
+            ),
+        ));
+    }
+    let objects = (state_arity - 1) / 2;
+    if objects * object_state.features() != spaces.state.len() {
+        return Err(at.error(
+            raw.object_state.span(),
+            "planning.object_state",
+            format!(
+                "{objects} object(s) of {} features make {} state elements, spaces.state has {}",
+                object_state.features(),
+                objects * object_state.features(),
+                spaces.state.len()
+            ),
+        ));
+    }
+    for (name, want) in [(&names[1], 1), (&names[2], 2)] {
+        let got = arity(name).unwrap_or(0);
+        if got != want {
+            let field = if want == 1 {
+                "planning.from"
+            } else {
+                "planning.to"
+            };
+            return Err(at.error(
+                if want == 1 {
+                    raw.from.span()
+                } else {
+                    raw.to.span()
+                },
+                field,
+                format!("`{name}` takes {got} arguments in the operator, expected {want}"),
+            ));
+        }
+    }
+    let target = raw.target.get_ref().trim().to_string();
+    if !arguments.iter().any(|a| a.eq_ignore_ascii_case(&target)) {
+        return Err(at.error(
+            raw.target.span(),
+            "planning.target",
+            format!("`{target}` is not one of the arguments {arguments:?}"),
+        ));
+    }
+    Ok(PlanningSpec {
+        state: names[0].clone(),
+        objects,
+        from: names[1].clone(),
+        to: names[2].clone(),
+        target,
+        object_state,
+        steered: raw.steered,
+    })
+}
+
+/// The atoms `(name arg..)` of a PDDL text whose arguments are all symbols: enough to find a
+/// predicate's arity without the planner's parser.
+fn operator_atoms(text: &str) -> Vec<Vec<String>> {
+    let mut atoms = Vec::new();
+    let mut open: Vec<Vec<String>> = Vec::new();
+    let mut word = String::new();
+    let flush = |word: &mut String, open: &mut Vec<Vec<String>>| {
+        if !word.is_empty() {
+            if let Some(top) = open.last_mut() {
+                top.push(std::mem::take(word));
+            }
+            word.clear();
+        }
+    };
+    let mut nested = Vec::new();
+    for c in text.chars() {
+        match c {
+            '(' => {
+                flush(&mut word, &mut open);
+                if let Some(n) = nested.last_mut() {
+                    *n = true;
+                }
+                open.push(Vec::new());
+                nested.push(false);
+            }
+            ')' => {
+                flush(&mut word, &mut open);
+                let had_list = nested.pop().unwrap_or(true);
+                if let Some(list) = open.pop()
+                    && !had_list
+                    && !list.is_empty()
+                    && !list[0].starts_with([':', '?'])
+                {
+                    atoms.push(list);
+                }
+            }
+            c if c.is_whitespace() => flush(&mut word, &mut open),
+            c => word.push(c),
+        }
+    }
+    atoms
 }
 
 fn is_version(s: &str) -> bool {

@@ -9,12 +9,14 @@
     :outputs (?g) :certified (Grasp ?o ?g))
   (:stream inverse-kinematics
     :inputs (?o ?p ?g) :domain (and (Pose ?o ?p) (Grasp ?o ?g))
-    :outputs (?q ?t) :certified (and (Conf ?q) (Traj ?t) (Kin ?o ?p ?g ?q ?t)))
+    :outputs (?q ?t) :certified (and (Conf ?q) (Traj ?t) (Kin ?o ?p ?g ?q ?t) (GraspConf ?o ?g ?q)))
   (:stream plan-free-motion
     :inputs (?q1 ?q2) :domain (and (Conf ?q1) (Conf ?q2))
     :outputs (?t) :certified (and (Traj ?t) (FreeMotion ?q1 ?t ?q2)))
+  ; Holding ?o with ?g, the arm goes from where it grasped it so to where it puts it down so:
+  ; both ends are configurations of that grasp, which keeps the optimistic motions few.
   (:stream plan-holding-motion
-    :inputs (?q1 ?q2 ?o ?g) :domain (and (Conf ?q1) (Conf ?q2) (Grasp ?o ?g))
+    :inputs (?q1 ?q2 ?o ?g) :domain (and (GraspConf ?o ?g ?q1) (GraspConf ?o ?g ?q2))
     :outputs (?t) :certified (and (Traj ?t) (HoldingMotion ?q1 ?t ?q2 ?o ?g)))
   (:stream test-cfree-pose-pose
     :inputs (?o ?p ?o2 ?p2) :domain (and (Pose ?o ?p) (Pose ?o2 ?p2))

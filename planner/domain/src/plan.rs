@@ -7,6 +7,7 @@ use orl_pddlstream::stream::{PlannerStats, Solution, Value};
 use orl_robot_model::JointVector;
 use serde::{Deserialize, Serialize};
 
+use crate::skill_actions::{SkillEffect, SkillState};
 use crate::values::{Configuration, Grasp, GraspKind, ObjectPose, Trajectory};
 
 /// What the hand does at the end of an approach.
@@ -30,6 +31,29 @@ pub enum Motion {
         path: Vec<JointVector>,
         hand: HandAction,
     },
+    /// Run a learned skill closed loop from where the arm is; it returns the arm there.
+    Skill(SkillCall),
+    /// Take a scene estimate: the step's object is where perception sees it, which replaces
+    /// the pose the plan assumed (`object_pose`), and what follows is refined from it.
+    Observe,
+}
+
+/// A skill action as the plan grounds it (paper, III-D): the policy's goal and what the
+/// plan expects it to achieve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SkillCall {
+    /// The bundle's name.
+    pub skill: String,
+    /// The skill's state objects, in its order.
+    pub objects: Vec<String>,
+    /// x_0 when planned.
+    pub initial_state: Vec<f64>,
+    /// x_g, the sub-goal the policy is given.
+    pub sub_goal: Vec<f64>,
+    /// The effect state the rest of the plan was grounded on.
+    pub expected_effect: Vec<f64>,
+    /// η(x_g | x_0).
+    pub optimism: f64,
 }
 
 impl Motion {
@@ -40,6 +64,7 @@ impl Motion {
             Motion::Approach { path, .. } => {
                 vec![path.clone(), path.iter().rev().copied().collect()]
             }
+            Motion::Skill(_) | Motion::Observe => Vec::new(),
         }
     }
 }
@@ -135,9 +160,25 @@ fn describe(v: &Value) -> String {
         )
     } else if let Some(t) = v.downcast_ref::<Trajectory>() {
         format!("traj({} waypoints)", t.path.len())
+    } else if let Some(x) = v.downcast_ref::<SkillState>() {
+        format!("x0({})", numbers(&x.vector))
+    } else if let Some(e) = v.downcast_ref::<SkillEffect>() {
+        format!("xg({}; eta {:.2})", numbers(&e.sub_goal), e.optimism)
     } else {
         format!("{v}")
     }
+}
+
+fn numbers(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.3}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn pose_parts(pose: &nalgebra::Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
+    let q = pose.rotation.quaternion();
+    (pose.translation.vector.into(), [q.i, q.j, q.k, q.w])
 }
 
 impl Plan {
@@ -190,7 +231,35 @@ impl Plan {
                         },
                     }
                 }
-                other => return Err(PlanError::UnknownAction(other.to_string())),
+                "observe" => PlanStep {
+                    action: a.name.clone(),
+                    args,
+                    object: Some(name(a, 0)?),
+                    object_pose: Some(pose_parts(&arg::<ObjectPose>(a, 2, "an object pose")?.0)),
+                    motion: Motion::Observe,
+                },
+                // A skill's action, whatever its name: the one whose arguments hold a
+                // sub-goal from its σ.
+                other => {
+                    let Some(effect) = a.args.iter().find_map(|v| v.downcast_ref::<SkillEffect>())
+                    else {
+                        return Err(PlanError::UnknownAction(other.to_string()));
+                    };
+                    PlanStep {
+                        action: a.name.clone(),
+                        args,
+                        object: Some(effect.target.clone()),
+                        object_pose: None,
+                        motion: Motion::Skill(SkillCall {
+                            skill: effect.skill.clone(),
+                            objects: effect.objects.clone(),
+                            initial_state: effect.initial_state.clone(),
+                            sub_goal: effect.sub_goal.clone(),
+                            expected_effect: effect.expected_effect.clone(),
+                            optimism: effect.optimism,
+                        }),
+                    }
+                }
             };
             steps.push(step);
         }

@@ -3,7 +3,7 @@
 
 use orl_pddlstream::pddl::ParseError;
 use orl_pddlstream::stream::{Fact, StreamProblem, Value};
-use orl_scenario::SceneInstance;
+use orl_scenario::{ObjectRole, SceneInstance};
 
 use crate::placement::Surface;
 use crate::values::{Configuration, ObjectPose};
@@ -51,9 +51,13 @@ impl ManipulationProblem {
             if !grasps(&o.shape, hand).is_empty() {
                 init.push(Fact::new("Graspable", [name.clone()]));
             }
+            if o.role == ObjectRole::Tool {
+                init.push(Fact::new("Tool", [name.clone()]));
+            }
             let p0 = Value::custom(ObjectPose(o.pose));
             init.push(Fact::new("Pose", [name.clone(), p0.clone()]));
             init.push(Fact::new("AtPose", [name.clone(), p0.clone()]));
+            init.push(Fact::new("Resting", [name.clone(), p0.clone()]));
             for s in &surfaces {
                 init.push(Fact::new("Stackable", [name.clone(), Value::name(&s.name)]));
                 if s.supports(&o.shape, &o.pose) {

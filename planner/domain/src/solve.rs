@@ -10,6 +10,9 @@ use orl_scenario::SceneInstance;
 
 use crate::plan::{Plan, PlanError};
 use crate::problem::{ManipulationProblem, ProblemError};
+use crate::skill_actions::{
+    PlanningSkill, SkillLoadError, SkillSettings, add_skills, skill_streams,
+};
 use crate::streams::{SceneGeometry, StreamSettings, stream_map};
 
 /// Options of [`plan_scene`].
@@ -21,6 +24,10 @@ pub struct PlanningOptions {
     pub search_sample_ratio: f64,
     pub search: SearchConfig,
     pub streams: StreamSettings,
+    /// Skills whose actions join the domain (opened with
+    /// [`crate::skill_actions::open_skills`]).
+    pub skills: Vec<Arc<PlanningSkill>>,
+    pub skill_settings: SkillSettings,
 }
 
 impl Default for PlanningOptions {
@@ -34,6 +41,8 @@ impl Default for PlanningOptions {
             // the same plans as the authors' eager ff-wastar3 here, in half the search time.
             search: SearchConfig::ff_lazy_wastar(3.0),
             streams: StreamSettings::default(),
+            skills: Vec::new(),
+            skill_settings: SkillSettings::default(),
         }
     }
 }
@@ -42,18 +51,22 @@ impl Default for PlanningOptions {
 pub enum PlanningError {
     #[error(transparent)]
     Problem(#[from] ProblemError),
+    #[error(transparent)]
+    Skill(#[from] SkillLoadError),
     #[error("collision world: {0}")]
     World(#[from] orl_motion::WorldError),
     #[error("planner setup: {0}")]
     Setup(String),
     #[error(
-        "no plan: {status:?} after {seconds:.2} s ({searches} searches, complexity {complexity})"
+        "no plan: {status:?} after {seconds:.2} s ({searches} searches, complexity {complexity}); {failed}"
     )]
     NotSolved {
         status: PlanStatus,
         seconds: f64,
         searches: usize,
         complexity: u32,
+        /// The streams that came back empty, with how often: where the geometry said no.
+        failed: String,
     },
     #[error(transparent)]
     Plan(#[from] PlanError),
@@ -65,13 +78,19 @@ pub fn plan_scene(
     panda: &Panda,
     options: &PlanningOptions,
 ) -> Result<Plan, PlanningError> {
-    let problem = ManipulationProblem::from_scene(scene, &options.streams.hand)?;
+    let mut problem = ManipulationProblem::from_scene(scene, &options.streams.hand)?;
+    add_skills(&mut problem.problem, &options.skills)?;
     let geometry = Arc::new(SceneGeometry::new(
         scene,
         panda.clone(),
         options.streams.clone(),
     )?);
-    let mut streams = stream_map(geometry, options.seed);
+    let mut streams = skill_streams(
+        stream_map(geometry.clone(), options.seed),
+        geometry,
+        &options.skills,
+        &options.skill_settings,
+    );
     let adaptive = AdaptiveOptions {
         max_time: options.max_time,
         initial_complexity: options.initial_complexity,
@@ -83,11 +102,23 @@ pub fn plan_scene(
     let outcome = solve_adaptive(&problem.problem, &mut streams, &adaptive)
         .map_err(|e| PlanningError::Setup(e.to_string()))?;
     let Some(solution) = outcome.solution else {
+        let failed: Vec<String> = outcome
+            .stats
+            .streams
+            .iter()
+            .filter(|(_, s)| s.successes < s.calls)
+            .map(|(name, s)| format!("{name} {} of {} calls", s.calls - s.successes, s.calls))
+            .collect();
         return Err(PlanningError::NotSolved {
             status: outcome.status,
             seconds: outcome.stats.total_seconds,
             searches: outcome.stats.searches,
             complexity: outcome.stats.final_complexity,
+            failed: if failed.is_empty() {
+                "no stream came back empty".into()
+            } else {
+                format!("streams that came back empty: {}", failed.join(", "))
+            },
         });
     };
     Ok(Plan::from_solution(

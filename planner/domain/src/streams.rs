@@ -162,6 +162,26 @@ impl SceneGeometry {
             .collect()
     }
 
+    /// The predicate σ's optimism is judged by for a Pick that follows a skill: some grasp of
+    /// `object` at `pose` has an IK solution with a straight approach clear of the fixed
+    /// scene and of each of `others` at its pose.
+    pub fn pick_possible(
+        &self,
+        object: &str,
+        pose: &Isometry3<f64>,
+        others: &[(String, Isometry3<f64>)],
+    ) -> bool {
+        let Some(o) = self.scene.object(object) else {
+            return false;
+        };
+        grasps(&o.shape, &self.settings.hand).iter().any(|g| {
+            others
+                .iter()
+                .all(|(name, p)| self.approach_clear(pose, g, name, p))
+                && !self.inverse_kinematics(pose, g).is_empty()
+        })
+    }
+
     /// True when the hand and fingers, with the TCP anywhere on the approach of `grasp` to
     /// `object` at `pose`, stay clear of `other` at `other_pose`.
     fn approach_clear(

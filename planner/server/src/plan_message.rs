@@ -28,6 +28,15 @@ pub enum PlanMessageError {
         action: String,
         source: PlanBuildError,
     },
+    #[error(
+        "plan step {step} ({action}): {what} steps are not carried by the Plan message yet: \
+         the executive does not run learned skills, so the plan is refused before any motion"
+    )]
+    NotCarried {
+        step: usize,
+        action: String,
+        what: &'static str,
+    },
     #[error("plan step {step} ({action}): waypoint {waypoint} is not finite: {q:?}")]
     NotFinite {
         step: usize,
@@ -78,6 +87,8 @@ fn step_actions(step: &PlanStep) -> Vec<Action> {
     let hold = GripperCommand::default();
     match &step.motion {
         Motion::Path { path } => vec![(step.action.clone(), args, path.clone(), hold)],
+        // Refused by write_plan before it gets here.
+        Motion::Skill(_) | Motion::Observe => Vec::new(),
         Motion::Approach { path, hand } => {
             let back: Vec<[f64; JOINTS]> = path.iter().rev().copied().collect();
             let retreat_args = step.object.iter().cloned().collect();
@@ -105,6 +116,22 @@ fn step_actions(step: &PlanStep) -> Vec<Action> {
 /// Sequences, times and the planning time are the caller's.
 pub fn write_plan(plan: &Plan, out: &mut orl_messages::Plan) -> Result<(), PlanMessageError> {
     out.clear();
+    if let Some((i, step)) = plan
+        .steps
+        .iter()
+        .enumerate()
+        .find(|(_, s)| matches!(s.motion, Motion::Skill(_) | Motion::Observe))
+    {
+        return Err(PlanMessageError::NotCarried {
+            step: i,
+            action: step.action.clone(),
+            what: if matches!(step.motion, Motion::Skill(_)) {
+                "skill"
+            } else {
+                "observe"
+            },
+        });
+    }
     let result = plan.steps.iter().enumerate().try_for_each(|(i, step)| {
         for (name, args, path, gripper) in step_actions(step) {
             if let Some((w, q)) = path

@@ -5,12 +5,14 @@
 //! many seconds is under way. Requests that arrive meanwhile wait in the subscriber's buffer.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use orl_domain::observe::end_with_observation;
+use orl_domain::skill_actions::{PlanningSkill, open_skills};
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
 use orl_messages::services::{PLAN, PLAN_REQUEST, SCENE_ESTIMATE};
 use orl_messages::{Ipc, PlanOutcome, PlanRequest, SceneEstimate};
@@ -41,6 +43,8 @@ pub struct PlannerConfig {
     pub time_limit_s: f64,
     /// Oldest scene estimate a `perception` request is planned from, s.
     pub max_estimate_age_s: f64,
+    /// Skill bundle folders whose actions join the domain.
+    pub skills: Vec<PathBuf>,
 }
 
 impl PlannerConfig {
@@ -52,6 +56,7 @@ impl PlannerConfig {
             scene_source: SceneSource::Scenario,
             time_limit_s: 150.0,
             max_estimate_age_s: 1.0,
+            skills: Vec::new(),
         }
     }
 }
@@ -64,6 +69,8 @@ pub enum PlannerError {
         path: PathBuf,
         source: ScenarioError,
     },
+    #[error("skill bundle: {0}")]
+    Skill(#[from] orl_domain::skill_actions::SkillLoadError),
     #[error("robot description {path}: {source}")]
     Robot {
         path: PathBuf,
@@ -87,6 +94,7 @@ impl PlannerError {
         matches!(
             self,
             PlannerError::Scenario { .. }
+                | PlannerError::Skill(_)
                 | PlannerError::Robot { .. }
                 | PlannerError::Setting { .. }
         )
@@ -173,6 +181,7 @@ pub struct Planner {
     config: PlannerConfig,
     scenario: Scenario,
     panda: Panda,
+    skills: Vec<Arc<PlanningSkill>>,
 }
 
 impl Planner {
@@ -204,10 +213,16 @@ impl Planner {
             })?,
             None => Panda::new(),
         };
+        // A bundle that cannot be planned with stops the process at start-up, not a request.
+        let skills = open_skills(&config.skills)?;
+        for s in &skills {
+            tracing::info!(skill = s.name(), bundle = %s.manifest.dir.display(), "skill loaded");
+        }
         Ok(Self {
             config,
             scenario,
             panda,
+            skills,
         })
     }
 
@@ -263,6 +278,7 @@ impl Planner {
         let options = PlanningOptions {
             seed: job.request.seed,
             max_time: self.time_limit(&job.request),
+            skills: self.skills.clone(),
             ..PlanningOptions::default()
         };
         let mut plan = plan_scene(&scene, &self.panda, &options)?;

@@ -227,3 +227,33 @@ fn orl_planner_plans_from_a_fresh_scene_estimate_and_refuses_a_stale_one() {
         .expect("orl-planner stops on SIGTERM");
     assert!(status.success(), "exit {status}:\n{}", planner.log());
 }
+
+#[test]
+fn a_bundle_the_planner_cannot_use_stops_it_at_start_up_naming_the_file() {
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    let namespace = format!("orltest_planner_skill_{}", std::process::id());
+    let scenario = orl_test_support::scenario("retrieve");
+    // EdgePush's Θ reads an image the planner does not render yet.
+    let bundle = orl_test_support::workspace_root().join("models/edge-push");
+    let program = Path::new(env!("CARGO_BIN_EXE_orl-planner"));
+    let args = [
+        "--scenario",
+        scenario.to_str().expect("a UTF-8 path"),
+        "--namespace",
+        &namespace,
+        "--skill",
+        bundle.to_str().expect("a UTF-8 path"),
+    ];
+    let mut planner = ChildProcess::spawn("orl-planner", &namespace, program, &args);
+    let status = planner
+        .wait_exit(Duration::from_secs(60))
+        .unwrap_or_else(|| panic!("still running:\n{}", planner.log()));
+    let log = planner.log();
+    assert_eq!(status.code(), Some(2), "{log}");
+    assert!(
+        log.contains("edge-push/skill.toml") && log.contains("observation"),
+        "{log}"
+    );
+}

@@ -124,6 +124,15 @@ pub fn replay(plan: &Plan, world: &mut SimWorld) -> ReplayReport {
                     break;
                 }
             }
+            // A kinematic replay has no skill runner: the replay stops there, a failure.
+            Motion::Skill(call) => {
+                report.failures.push(format!(
+                    "step {i}: skill {} is not replayed kinematically",
+                    call.skill
+                ));
+                break;
+            }
+            Motion::Observe => {}
         }
     }
     // Let everything settle before the goal is judged.

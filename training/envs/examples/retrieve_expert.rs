@@ -1,6 +1,6 @@
 //! Success of the scripted Retrieve demonstrator over seeded episodes:
 //! `cargo run --profile test -p orl-skill-envs --example retrieve_expert -- [episodes] [kinematic|kinematic_in_reach|arm]
-//! [scenario.toml]` (default `scenarios/retrieve.toml`): success overall and by the cup's
+//! [scenario.toml]` (default `scenarios/retrieve-released.toml`): success overall and by the cup's
 //! distance from the base; with 10 episodes or fewer, every step is printed too. Within the
 //! arm's reach (`kinematic_in_reach`, `arm`) the demonstrator turns to oblique pulls where
 //! the square one is out of reach.
@@ -15,7 +15,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         config.mode = mode.parse::<ExecutionMode>()?;
     }
     let scenario = args.next().unwrap_or_else(|| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml").into()
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/retrieve-released.toml"
+        )
+        .into()
     });
     let mut env = RetrieveEnv::load(&scenario, config)?;
     let (mut success, mut fell, mut steps) = (0, 0, 0);

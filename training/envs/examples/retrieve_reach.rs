@@ -23,7 +23,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let scenes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
     let path = args.next().unwrap_or_else(|| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml").into()
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/retrieve-released.toml"
+        )
+        .into()
     });
     let scenario = orl_scenario::Scenario::load(&path)?;
     let config = RetrieveConfig {

@@ -113,7 +113,8 @@ mod tests {
 
     fn reach() -> HandReach {
         let scenario = orl_scenario::Scenario::load(
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/retrieve.toml"),
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../scenarios/retrieve-released.toml"),
         )
         .expect("retrieve scenario");
         HandReach::new(&scenario.nominal()).expect("the Panda")

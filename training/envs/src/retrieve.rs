@@ -24,7 +24,7 @@
 //! - Reward: `+success_reward` and terminated when the object is within `goal_tolerance` of
 //!   the goal; `-off_table_penalty` and terminated when the object or the bar falls off its
 //!   table; `-step_cost` otherwise; truncated after `max_steps`. Defaults +20 / -5 / -1 / 20.
-//! - Episode draw: the scene from the scenario's randomisation (`scenarios/retrieve.toml`:
+//! - Episode draw: the scene from the scenario's randomisation (`scenarios/retrieve-released.toml`:
 //!   cup pose, size and friction, bar pose), the goal uniformly over the part of the object's
 //!   table that lies between `goal_radius` from the robot base (REFERENCE.md's success ring,
 //!   0.35 to 0.6 m).

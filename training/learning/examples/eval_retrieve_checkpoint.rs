@@ -13,7 +13,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let config: SacConfig = read_config(args.next().ok_or("config")?.as_ref())?;
     let episodes: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
     let seed: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(7);
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml");
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/retrieve-released.toml"
+    );
     let env = RetrieveEnv::load(scenario, RetrieveConfig::default())?;
     let action = env.action_space().clone();
     for (steps, dir) in run.checkpoints()? {

@@ -17,7 +17,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|m| m.parse::<orl_skill_envs::ExecutionMode>())
         .transpose()?
         .unwrap_or_default();
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml");
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/retrieve-released.toml"
+    );
     let config = RetrieveConfig {
         mode,
         ..RetrieveConfig::default()

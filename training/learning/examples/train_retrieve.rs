@@ -29,7 +29,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(p) = args.next() {
         env_config.off_table_penalty = p.parse()?;
     }
-    let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/retrieve.toml");
+    let scenario =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/retrieve-released.toml");
     let run = RunDir::create(&run_dir)?;
     let started = std::time::Instant::now();
     let out = train_sac(

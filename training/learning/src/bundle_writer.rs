@@ -10,20 +10,49 @@ use orl_skill_envs::BoxSpace;
 use crate::TrainError;
 use crate::evaluate::skill_error;
 
-/// Retrieve's PDDL operator (paper, Table I).
+/// Retrieve's PDDL parameters: the object, its pose, the bar, its pose, x_0 and x_g.
+pub const RETRIEVE_ARGUMENTS: [&str; 6] = ["?o", "?p", "?b", "?pb", "?x_0", "?x_g"];
+
+/// Retrieve's PDDL operator (paper, Listing 1) in the vocabulary of the Panda cell's domain
+/// (`planner/domain/pddl/domain.pddl`): x_0 is bound to the poses of bar and object by
+/// `RetrieveState`, the bar moves with the object (both end `Around` the sub-goal, for an
+/// Observe to settle), and nothing starts while a pose is uncertain.
 pub const RETRIEVE_OPERATOR: &str = "(:action Retrieve
-  :parameters (?a ?o ?p ?x_0 ?x_g)
-  :precondition (and (Arm ?a) (Pose ?o ?p) (HandEmpty ?a) (AtPose ?o ?p)
+  :parameters (?o ?p ?b ?pb ?x_0 ?x_g)
+  :precondition (and (Tool ?b) (Graspable ?o) (AtPose ?o ?p) (AtPose ?b ?pb) (HandEmpty)
+                     (not (Uncertain))
+                     (RetrieveState ?b ?pb ?o ?p ?x_0)
                      (CanRetrieveFrom ?x_0) (CanRetrieveTo ?x_0 ?x_g))
-  :effect (and (not (AtPose ?o ?p)) (Around ?o ?x_g)))";
+  :effect (and (not (AtPose ?o ?p)) (not (AtPose ?b ?pb)) (Around ?o ?x_g) (Around ?b ?x_g)
+               (CanMove) (increase (total-cost) 1)))";
+
+/// Retrieve's `[planning]` table: x_0 = [bar x, y, yaw, object x, y, yaw] (docs/skills.md).
+pub const RETRIEVE_PLANNING: &str = "state = \"RetrieveState\"
+from = \"CanRetrieveFrom\"
+to = \"CanRetrieveTo\"
+target = \"?o\"
+object_state = \"xy_yaw_half_turn\"
+steered = true";
+
+/// EdgePush's PDDL parameters: the object, its pose, x_0 and x_g.
+pub const EDGE_PUSH_ARGUMENTS: [&str; 4] = ["?o", "?p", "?x_0", "?x_g"];
 
 /// EdgePush's PDDL operator: its sub-goal `?x_g` is where the push leaves the object (the
 /// nearest edge that frees a grasp; implicit in the policy, which takes no goal).
 pub const EDGE_PUSH_OPERATOR: &str = "(:action EdgePush
-  :parameters (?a ?o ?p ?x_0 ?x_g)
-  :precondition (and (Arm ?a) (Pose ?o ?p) (HandEmpty ?a) (AtPose ?o ?p)
+  :parameters (?o ?p ?x_0 ?x_g)
+  :precondition (and (Graspable ?o) (AtPose ?o ?p) (HandEmpty) (not (Uncertain))
+                     (EdgePushState ?o ?p ?x_0)
                      (CanEdgePushFrom ?x_0) (CanEdgePushTo ?x_0 ?x_g))
-  :effect (and (not (AtPose ?o ?p)) (Around ?o ?x_g)))";
+  :effect (and (not (AtPose ?o ?p)) (Around ?o ?x_g) (CanMove) (increase (total-cost) 1)))";
+
+/// EdgePush's `[planning]` table: x_0 = [object x, y, yaw].
+pub const EDGE_PUSH_PLANNING: &str = "state = \"EdgePushState\"
+from = \"CanEdgePushFrom\"
+to = \"CanEdgePushTo\"
+target = \"?o\"
+object_state = \"xy_yaw\"
+steered = false";
 
 /// What the manifest says about one skill.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,6 +79,8 @@ pub struct BundleSpec {
     pub threshold: f64,
     /// What Θ reads: x0 (`State`), or the policy's observation (`Observation`, image skills).
     pub discriminator_input: orl_skills::DiscriminatorInput,
+    /// The `[planning]` table's body, if the planner may use the skill.
+    pub planning: Option<String>,
 }
 
 /// The default-domain opset an .onnx file imports.
@@ -139,6 +170,9 @@ pub fn manifest_text(spec: &BundleSpec, opset: i64, ort: &str) -> String {
     let _ = writeln!(out, "threshold = {}", spec.threshold);
     let _ = writeln!(out, "\n[dataset]");
     let _ = writeln!(out, "dir = \"dataset\"");
+    if let Some(planning) = &spec.planning {
+        let _ = writeln!(out, "\n[planning]\n{planning}");
+    }
     out
 }
 

@@ -368,8 +368,8 @@ mod tests {
     use super::*;
 
     fn scene() -> SceneInstance {
-        let path =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/retrieve.toml");
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenarios/retrieve-released.toml");
         Scenario::load(path).unwrap().nominal()
     }
 

@@ -17,7 +17,9 @@ use orl_skills::SubGoalDataset;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Deserializer, Serialize};
 
-use crate::bundle_writer::{BundleSpec, RETRIEVE_OPERATOR, write_bundle};
+use crate::bundle_writer::{
+    BundleSpec, RETRIEVE_ARGUMENTS, RETRIEVE_OPERATOR, RETRIEVE_PLANNING, write_bundle,
+};
 use crate::datagen::{DataConfig, generate_dataset, retrieve_goal_space, retrieve_state_space};
 use crate::evaluate::{EvaluationReport, OnnxActor, skill_error};
 use crate::export::ExportNames;
@@ -107,7 +109,7 @@ pub struct RetrieveRecipe {
 impl Default for RetrieveRecipe {
     fn default() -> Self {
         Self {
-            scenario: PathBuf::from("scenarios/retrieve.toml"),
+            scenario: PathBuf::from("scenarios/retrieve-released.toml"),
             workers: 0,
             training_envs: 2,
             // 6,000 demonstrated steps seed the buffer and are cloned; hindsight goals
@@ -515,9 +517,7 @@ pub fn run_retrieve(
     // The bundle (cheap; always rewritten so that it matches the files).
     let spec = BundleSpec {
         name: "retrieve".into(),
-        arguments: ["?a", "?o", "?p", "?x_0", "?x_g"]
-            .map(String::from)
-            .to_vec(),
+        arguments: RETRIEVE_ARGUMENTS.map(String::from).to_vec(),
         operator: RETRIEVE_OPERATOR.into(),
         epsilon: env_config.goal_tolerance,
         k: recipe.optimism.k,
@@ -527,6 +527,7 @@ pub fn run_retrieve(
         action: action.clone(),
         threshold: f64::from(recipe.discriminator.threshold),
         discriminator_input: orl_skills::DiscriminatorInput::State,
+        planning: Some(RETRIEVE_PLANNING.into()),
     };
     let mut bundle = write_bundle(out, &spec)?;
     log(format!("bundle {} opens", out.display()));

@@ -11,7 +11,9 @@ use std::path::PathBuf;
 use orl_skill_envs::{EdgePushConfig, EdgePushEnv, Env, ExecutionMode};
 use serde::{Deserialize, Serialize};
 
-use crate::bundle_writer::{BundleSpec, EDGE_PUSH_OPERATOR, write_bundle};
+use crate::bundle_writer::{
+    BundleSpec, EDGE_PUSH_ARGUMENTS, EDGE_PUSH_OPERATOR, EDGE_PUSH_PLANNING, write_bundle,
+};
 use crate::edge_push_data::{
     EdgePushDataConfig, edge_push_goal_space, edge_push_observation_space, edge_push_state_space,
     generate_edge_push_dataset, labelled_initial_observations, measure_edge_push_optimism,
@@ -274,9 +276,7 @@ pub fn run_edge_push(
     let spec = BundleSpec {
         // The PDDL action's name (the folder is `edge-push`).
         name: "edgepush".into(),
-        arguments: ["?a", "?o", "?p", "?x_0", "?x_g"]
-            .map(String::from)
-            .to_vec(),
+        arguments: EDGE_PUSH_ARGUMENTS.map(String::from).to_vec(),
         operator: EDGE_PUSH_OPERATOR.into(),
         // The sub-goal is the mean of the pair's effects: a few cm of spread.
         epsilon: 0.05,
@@ -287,6 +287,7 @@ pub fn run_edge_push(
         action: action.clone(),
         threshold: f64::from(recipe.discriminator.threshold),
         discriminator_input: orl_skills::DiscriminatorInput::Observation,
+        planning: Some(EDGE_PUSH_PLANNING.into()),
     };
     let bundle = write_bundle(out, &spec)?;
     log(format!("bundle {} opens", out.display()));

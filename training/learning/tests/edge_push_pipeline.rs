@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use orl_skill_envs::{EdgePushConfig, EdgePushEnv, Env};
 use orl_skills::{SkillBundle, SubGoalDataset};
-use orl_training::bundle_writer::EDGE_PUSH_OPERATOR;
+use orl_training::bundle_writer::{EDGE_PUSH_ARGUMENTS, EDGE_PUSH_OPERATOR, EDGE_PUSH_PLANNING};
 use orl_training::edge_push_data::{
     EdgePushDataConfig, edge_push_goal_space, edge_push_observation_space, edge_push_state_space,
     generate_edge_push_dataset, labelled_initial_observations,
@@ -155,9 +155,7 @@ fn edge_push_data_is_the_same_for_one_and_two_workers_and_the_bundle_opens() {
     let state = edge_push_state_space(&scenario, &probe).unwrap();
     let spec = BundleSpec {
         name: "edgepush".into(),
-        arguments: ["?a", "?o", "?p", "?x_0", "?x_g"]
-            .map(String::from)
-            .to_vec(),
+        arguments: EDGE_PUSH_ARGUMENTS.map(String::from).to_vec(),
         operator: EDGE_PUSH_OPERATOR.into(),
         epsilon: 0.05,
         k: 2,
@@ -167,6 +165,7 @@ fn edge_push_data_is_the_same_for_one_and_two_workers_and_the_bundle_opens() {
         action: probe.action_space().clone(),
         threshold: 0.5,
         discriminator_input: orl_skills::DiscriminatorInput::Observation,
+        planning: Some(EDGE_PUSH_PLANNING.into()),
     };
     let mut bundle = write_bundle(&bundle_dir, &spec).unwrap();
     let reopened = SkillBundle::open(&bundle_dir).unwrap();

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use orl_skill_envs::{Env, RetrieveConfig, RetrieveEnv};
 use orl_skills::{SkillBundle, SubGoalDataset};
-use orl_training::bundle_writer::RETRIEVE_OPERATOR;
+use orl_training::bundle_writer::{RETRIEVE_ARGUMENTS, RETRIEVE_OPERATOR, RETRIEVE_PLANNING};
 use orl_training::datagen::{retrieve_goal_space, retrieve_state_space};
 use orl_training::export::ExportNames;
 use orl_training::{
@@ -19,7 +19,7 @@ use orl_training::{
 };
 
 fn scenario_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/retrieve.toml")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/retrieve-released.toml")
 }
 
 /// Short episodes keep the simulated time small.
@@ -134,9 +134,7 @@ fn a_written_bundle_opens_and_holds_its_data() {
         .unwrap();
     let spec = BundleSpec {
         name: "retrieve".into(),
-        arguments: ["?a", "?o", "?p", "?x_0", "?x_g"]
-            .map(String::from)
-            .to_vec(),
+        arguments: RETRIEVE_ARGUMENTS.map(String::from).to_vec(),
         operator: RETRIEVE_OPERATOR.into(),
         epsilon: 0.05,
         k: 10,
@@ -146,6 +144,7 @@ fn a_written_bundle_opens_and_holds_its_data() {
         action: env.action_space().clone(),
         threshold: 0.5,
         discriminator_input: orl_skills::DiscriminatorInput::State,
+        planning: Some(RETRIEVE_PLANNING.into()),
     };
     write_bundle(&dir, &spec).unwrap_or_else(|e| panic!("{e}"));
     let mut bundle = SkillBundle::open(&dir).unwrap_or_else(|e| panic!("{e}"));

@@ -155,6 +155,17 @@ impl Context {
         cfg.max_time = Some(self.remaining());
         let out = search(&task, &cfg);
         self.evaluations += out.stats.evaluated as u64;
+        // Progress a person can follow: one line per search.
+        tracing::info!(
+            search = self.stats.searches + 1,
+            elapsed_s = format!("{:.2}", self.start.elapsed().as_secs_f64()),
+            facts = task.facts.len(),
+            actions = task.actions.len(),
+            axioms = task.axioms.len(),
+            expanded = out.stats.expanded,
+            found = out.plan.is_some(),
+            "search"
+        );
         Ok((task, out))
     }
 
@@ -167,6 +178,21 @@ impl Context {
         let mut mode = opts.optimistic_objects;
         loop {
             let world = instantiate(&mut self.store, map, complexity, mode);
+            if tracing::enabled!(tracing::Level::DEBUG) {
+                let mut per_stream: std::collections::BTreeMap<&str, usize> = Default::default();
+                for r in &world.results {
+                    *per_stream
+                        .entry(self.store.streams[r.stream].name.as_str())
+                        .or_default() += 1;
+                }
+                tracing::debug!(
+                    complexity,
+                    facts = world.facts.len(),
+                    results = world.results.len(),
+                    ?per_stream,
+                    "optimistic instantiation"
+                );
+            }
             let (task, out) = self.search(
                 world.facts.keys(),
                 world.function_values.iter().map(|(k, v)| (k, *v)),

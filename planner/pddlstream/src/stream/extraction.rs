@@ -223,22 +223,42 @@ pub(crate) fn extract(
     for k in &needed_functions {
         work.extend(world.opt_functions[k].domain.iter().cloned());
     }
+    // A fact several results certify (outputs shared by instances on the same objects) is
+    // settled last, by a result already chosen where there is one, so that one optimistic
+    // object keeps one producer.
     let mut visited: BTreeSet<Key> = BTreeSet::new();
-    while let Some(k) = work.pop() {
-        if !visited.insert(k.clone()) || store.facts.contains_key(&k) {
+    let mut deferred: Vec<Key> = Vec::new();
+    loop {
+        let (k, settle) = match work.pop() {
+            Some(k) => (k, false),
+            None => match deferred.pop() {
+                Some(k) => (k, true),
+                None => break,
+            },
+        };
+        if store.facts.contains_key(&k) || (!settle && visited.contains(&k)) {
             continue;
         }
         let Some(prods) = world.producers.get(&k) else {
             continue;
         };
+        if prods.iter().any(|r| chosen.contains(r)) {
+            visited.insert(k);
+            continue;
+        }
+        if prods.len() > 1 && !settle {
+            if visited.insert(k.clone()) {
+                deferred.push(k);
+            }
+            continue;
+        }
+        visited.insert(k);
         let best = *prods
             .iter()
             .min_by_key(|&&r| (world.results[r].complexity, r))
             .expect("non-empty");
-        if !chosen.contains(&best) {
-            chosen.push(best);
-            work.extend(world.results[best].domain.iter().cloned());
-        }
+        chosen.push(best);
+        work.extend(world.results[best].domain.iter().cloned());
     }
     // Which chosen result produces each optimistic object.
     let mut producer_of: HashMap<ObjRef, usize> = HashMap::new();

@@ -113,6 +113,12 @@ pub struct StreamInfo {
     pub overhead: f64,
     /// Value assumed for a `:function` before it can be evaluated (should be a lower bound).
     pub optimistic_value: f64,
+    /// One optimistic object per output for all instances on the same named objects (the
+    /// inputs that are names), whatever their other inputs: for a stream whose outputs feed
+    /// its own inputs (a skill's effect pose, from which the skill could start again), so the
+    /// optimistic problem does not grow by a level of new objects at every complexity step.
+    #[serde(default)]
+    pub optimistic_by_objects: bool,
 }
 
 impl Default for StreamInfo {
@@ -121,6 +127,7 @@ impl Default for StreamInfo {
             p_success: 1.0,
             overhead: 1.0,
             optimistic_value: 1.0,
+            optimistic_by_objects: false,
         }
     }
 }

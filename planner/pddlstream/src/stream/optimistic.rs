@@ -40,6 +40,8 @@ pub(crate) struct OptFunction {
 enum OptKey {
     Unique(usize, Vec<ObjRef>, usize),
     Shared(usize, usize),
+    /// Stream, the inputs that are names, output.
+    ByObjects(usize, Vec<u32>, usize),
 }
 
 /// The optimistic problem of one round.
@@ -192,6 +194,20 @@ pub(crate) fn instantiate(
                 let mut outputs = Vec::new();
                 for o in 0..stream.num_outputs {
                     let key = match mode {
+                        _ if stream.info.optimistic_by_objects => {
+                            let names = inputs
+                                .iter()
+                                .filter_map(|i| match *i {
+                                    ObjRef::Real(v)
+                                        if store.values[v as usize].as_name().is_some() =>
+                                    {
+                                        Some(v)
+                                    }
+                                    _ => None,
+                                })
+                                .collect();
+                            OptKey::ByObjects(s, names, o)
+                        }
                         OptimisticObjects::Unique => OptKey::Unique(s, inputs.clone(), o),
                         OptimisticObjects::Shared => OptKey::Shared(s, o),
                     };

@@ -61,9 +61,15 @@ pub(crate) enum Processed {
 #[derive(Default)]
 pub(crate) struct SkeletonQueue {
     pub skeletons: Vec<Skeleton>,
+    /// Skeletons no binding can complete (see [`SkeletonQueue::doomed`]): their bindings are
+    /// dropped when popped.
+    dead: Vec<bool>,
     heap: BinaryHeap<Queued>,
     seq: u64,
 }
+
+/// Most input tuples [`SkeletonQueue::doomed`] enumerates for one step.
+const MAX_TUPLES: usize = 256;
 
 impl SkeletonQueue {
     pub fn is_empty(&self) -> bool {
@@ -76,6 +82,7 @@ impl SkeletonQueue {
 
     pub fn add(&mut self, sk: Skeleton) {
         self.skeletons.push(sk);
+        self.dead.push(false);
         let b = Binding {
             skeleton: self.skeletons.len() - 1,
             index: 0,
@@ -105,11 +112,86 @@ impl SkeletonQueue {
         }
     }
 
+    /// Every real value optimistic object `o` of skeleton `sk` can take, when that set is
+    /// final: its producer's instances for every possible input are exhausted. `None` when
+    /// some instance may still produce more (or was never called).
+    fn final_values(sk: &Skeleton, o: ObjRef, store: &Store) -> Option<Vec<u32>> {
+        if let ObjRef::Real(i) = o {
+            return Some(vec![i]);
+        }
+        let (stream, inputs, position) = sk.steps.iter().find_map(|s| match s {
+            Step::Stream {
+                stream,
+                inputs,
+                outputs,
+            } => outputs
+                .iter()
+                .position(|x| *x == o)
+                .map(|p| (*stream, inputs, p)),
+            Step::Function { .. } => None,
+        })?;
+        let mut values = Vec::new();
+        for ids in Self::tuples(sk, inputs, store)? {
+            let inst = store.instances.get(&(stream, ids))?;
+            if !inst.exhausted {
+                return None;
+            }
+            values.extend(inst.outputs.iter().map(|t| t[position]));
+        }
+        values.sort_unstable();
+        values.dedup();
+        Some(values)
+    }
+
+    /// The input tuples `inputs` can take (see [`Self::final_values`]), at most [`MAX_TUPLES`].
+    fn tuples(sk: &Skeleton, inputs: &[ObjRef], store: &Store) -> Option<Vec<Vec<u32>>> {
+        let mut tuples = vec![Vec::new()];
+        for &i in inputs {
+            let values = Self::final_values(sk, i, store)?;
+            if tuples.len() * values.len() > MAX_TUPLES {
+                return None;
+            }
+            tuples = tuples
+                .iter()
+                .flat_map(|t| {
+                    values.iter().map(move |&v| {
+                        let mut t = t.clone();
+                        t.push(v);
+                        t
+                    })
+                })
+                .collect();
+        }
+        Some(tuples)
+    }
+
+    /// True when step `j` of `sk` fails whatever the bindings: for every input tuple it can
+    /// be given, its instance was called, is exhausted and produced nothing. Retrying the
+    /// earlier steps of such a skeleton (sampling placement after placement for a pick whose
+    /// inverse kinematics has no solution) could only waste the sampling budget and fill the
+    /// next search with useless objects.
+    fn doomed(sk: &Skeleton, j: usize, store: &Store) -> bool {
+        let Step::Stream { stream, inputs, .. } = &sk.steps[j] else {
+            return false;
+        };
+        Self::tuples(sk, inputs, store).is_some_and(|tuples| {
+            tuples.iter().all(|ids| {
+                store
+                    .instances
+                    .get(&(*stream, ids.clone()))
+                    .is_some_and(|inst| inst.exhausted && inst.outputs.is_empty())
+            })
+        })
+    }
+
     /// Processes the best binding.
     pub fn process_one(&mut self, store: &mut Store, map: &mut StreamMap) -> Processed {
         let Some(Queued { binding: mut b, .. }) = self.heap.pop() else {
             return Processed::Empty;
         };
+        if self.dead[b.skeleton] {
+            return Processed::Progress;
+        }
         let sk = &self.skeletons[b.skeleton];
         if b.index == sk.steps.len() {
             return Processed::Complete(b);
@@ -172,6 +254,17 @@ impl SkeletonQueue {
                     b.cursor += 1;
                 }
                 let inst = &store.instances[&key];
+                if inst.exhausted && inst.outputs.is_empty() {
+                    if Self::doomed(&self.skeletons[b.skeleton], b.index, store) {
+                        tracing::debug!(
+                            skeleton = b.skeleton,
+                            step = b.index,
+                            "skeleton dropped: a step fails for every binding"
+                        );
+                        self.dead[b.skeleton] = true;
+                    }
+                    return Processed::Progress;
+                }
                 if !(inst.exhausted && b.cursor >= inst.outputs.len()) {
                     b.attempts += 1;
                     self.push(b);

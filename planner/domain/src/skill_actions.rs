@@ -1,0 +1,664 @@
+//! Skills as planning actions (paper, III-C to III-E): a bundle's operator merged into the
+//! cell's domain, and the streams that ground it.
+//!
+//! For a skill whose `skill.toml` has a `[planning]` table naming its state predicate
+//! `(STATE ?o1 ?p1 .. ?on ?pn ?x_0)`, Θ's predicate `(FROM ?x_0)` and σ's `(TO ?x_0 ?x_g)`,
+//! one stream `NAME-sub-goal` is declared and implemented here, with no code of the skill's
+//! own. Given the objects' poses it builds x_0 (`[x, y, yaw]` each, as the skill was trained),
+//! certifies `FROM` where Θ(x_0) reaches the bundle's threshold (ONNX Runtime through `ort`),
+//! and then yields σ's candidate substitutions κ = (x_g, {x̂_g}) among the k nearest initial
+//! states, ranked by optimism η(x_g | x) = the share of κ's effect states in which the next
+//! action's predicate holds (a Pick of the target object: a grasp with IK and a clear
+//! approach, the other objects where the same effect state puts them): one per call, best
+//! first, those with η at or above [`SkillSettings::min_optimism`], each with `TO` and the
+//! effect pose of every object (`Observes ?o ?x_g ?p`), which the domain's `observe` turns
+//! into `AtPose`. One stream rather than three (state, Θ, σ) because each stream level costs
+//! the adaptive algorithm a complexity step, and every step multiplies the optimistic
+//! motions and collision axioms the search grounds.
+
+use std::collections::HashMap;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use orl_pddlstream::pddl::{Formula, PredicateDecl, TypedName, parse_domain, parse_stream_file};
+use orl_pddlstream::stream::{StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
+use orl_skills::{
+    Discriminator, DiscriminatorInput, ObjectState, PlanningSpec, SkillBundle, SkillError,
+    SkillManifest, SubGoalGenerator,
+};
+
+use crate::streams::SceneGeometry;
+use crate::values::ObjectPose;
+
+/// A skill the planner can use: its manifest, Θ and σ.
+pub struct PlanningSkill {
+    pub manifest: SkillManifest,
+    pub spec: PlanningSpec,
+    discriminator: Mutex<Discriminator>,
+    sub_goals: SubGoalGenerator,
+}
+
+impl fmt::Debug for PlanningSkill {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("PlanningSkill")
+            .field("name", &self.manifest.name)
+            .field("bundle", &self.manifest.dir)
+            .finish()
+    }
+}
+
+/// Why a bundle cannot be planned with.
+#[derive(Debug, thiserror::Error)]
+pub enum SkillLoadError {
+    #[error("{0}")]
+    Bundle(#[from] SkillError),
+    #[error("{}: {reason}", file.display())]
+    Unusable { file: PathBuf, reason: String },
+}
+
+impl SkillLoadError {
+    fn unusable(manifest: &SkillManifest, reason: impl Into<String>) -> Self {
+        Self::Unusable {
+            file: manifest.file.clone(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl PlanningSkill {
+    /// Opens the bundle folder `dir` (manifest, both models through ONNX Runtime, dataset)
+    /// and checks that the planner can ground it.
+    pub fn open(dir: &Path) -> Result<Self, SkillLoadError> {
+        let bundle = SkillBundle::open(dir)?;
+        let manifest = bundle.manifest;
+        let Some(spec) = manifest.planning.clone() else {
+            return Err(SkillLoadError::unusable(
+                &manifest,
+                "no [planning] table: the planner cannot tell which predicates Θ and σ decide",
+            ));
+        };
+        if manifest.discriminator.input_space == DiscriminatorInput::Observation {
+            return Err(SkillLoadError::unusable(
+                &manifest,
+                "discriminator.input_space is \"observation\": Θ reads the policy's observation \
+                 (an image), which the planner does not render from a scene estimate yet",
+            ));
+        }
+        Ok(Self {
+            manifest,
+            spec,
+            discriminator: Mutex::new(bundle.discriminator),
+            sub_goals: bundle.sub_goals,
+        })
+    }
+
+    /// The PDDL action's name.
+    pub fn name(&self) -> &str {
+        &self.manifest.name
+    }
+
+    /// x_0 in the skill's state space for `poses` (one per state object, in order).
+    pub fn state_of(&self, poses: &[Isometry3<f64>]) -> Vec<f64> {
+        poses
+            .iter()
+            .flat_map(|p| {
+                let t = p.translation.vector;
+                let yaw = yaw_of(p);
+                let yaw = match self.spec.object_state {
+                    ObjectState::XyYawHalfTurn => fold_half_turn(yaw),
+                    ObjectState::XyYaw => yaw,
+                };
+                [t.x, t.y, yaw]
+            })
+            .collect()
+    }
+
+    /// Θ(x_0) >= threshold; false for a state outside the skill's state space (Θ was never
+    /// trained there).
+    pub fn accepts(&self, state: &[f64]) -> Result<bool, SkillError> {
+        let space = &self.manifest.spaces.state;
+        let inside = state
+            .iter()
+            .zip(space.low().iter().zip(space.high()))
+            .all(|(x, (lo, hi))| (lo - 1e-9..=hi + 1e-9).contains(x));
+        if !inside {
+            return Ok(false);
+        }
+        let input: Vec<f32> = state.iter().map(|&x| x as f32).collect();
+        self.discriminator
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .accepts(&input)
+    }
+
+    /// σ(x) ranked by η under `predicate`: candidates with η >= `min_optimism`, best first,
+    /// at most `limit`. For a policy not steered by x_g, one candidate: the nearest
+    /// substitution, with η the neighbourhood's share of useful outcomes.
+    pub fn rank_sub_goals(
+        &self,
+        state: &[f64],
+        min_optimism: f64,
+        limit: usize,
+        mut predicate: impl FnMut(&[f64]) -> bool,
+    ) -> Result<Vec<RankedSubGoal>, SkillError> {
+        let k = self.manifest.k;
+        let neighbourhood = self.sub_goals.query(state, k)?;
+        let mut ranked = Vec::new();
+        if !self.spec.steered {
+            let Some(share) = self
+                .sub_goals
+                .neighbourhood_share(state, k, &mut predicate)?
+            else {
+                return Ok(ranked);
+            };
+            if let Some(s) = neighbourhood.substitutions.first()
+                && share >= min_optimism
+            {
+                let good: Vec<&[f64]> = s.effect_states().filter(|x| predicate(x)).collect();
+                if let Some(effect) = medoid(&good) {
+                    ranked.push(RankedSubGoal {
+                        sub_goal: s.sub_goal().to_vec(),
+                        effect: effect.to_vec(),
+                        optimism: share,
+                        success_rate: s.success_rate(),
+                        distance: s.distance,
+                    });
+                }
+            }
+            return Ok(ranked);
+        }
+        for s in &neighbourhood.substitutions {
+            let good: Vec<&[f64]> = s.effect_states().filter(|x| predicate(x)).collect();
+            let optimism = good.len() as f64 / s.successes as f64;
+            if optimism < min_optimism {
+                continue;
+            }
+            if let Some(effect) = medoid(&good) {
+                ranked.push(RankedSubGoal {
+                    sub_goal: s.sub_goal().to_vec(),
+                    effect: effect.to_vec(),
+                    optimism,
+                    success_rate: s.success_rate(),
+                    distance: s.distance,
+                });
+            }
+        }
+        ranked.sort_by(|a, b| {
+            b.optimism
+                .total_cmp(&a.optimism)
+                .then(b.success_rate.total_cmp(&a.success_rate))
+                .then(a.distance.total_cmp(&b.distance))
+        });
+        ranked.truncate(limit);
+        Ok(ranked)
+    }
+}
+
+/// One of σ's substitutions as the planner grounds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankedSubGoal {
+    /// x_g.
+    pub sub_goal: Vec<f64>,
+    /// The effect state the plan assumes: of κ's effect states that satisfy the next action's
+    /// predicate, the one nearest the others.
+    pub effect: Vec<f64>,
+    /// η(x_g | x).
+    pub optimism: f64,
+    /// Share of κ's episodes that succeeded.
+    pub success_rate: f64,
+    /// Distance of κ's initial state from x, in σ's normalised units.
+    pub distance: f64,
+}
+
+/// The value of `?x_0`: a skill's state built from the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkillState {
+    pub skill: String,
+    /// The state objects, in the skill's order.
+    pub objects: Vec<String>,
+    /// Their poses when the state was taken.
+    pub poses: Vec<Isometry3<f64>>,
+    pub vector: Vec<f64>,
+}
+
+/// The value of `?x_g`: the sub-goal the skill is run with and what the plan expects of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkillEffect {
+    pub skill: String,
+    pub objects: Vec<String>,
+    /// The object the next action handles.
+    pub target: String,
+    /// x_0 the skill starts from.
+    pub initial_state: Vec<f64>,
+    /// x_g, the policy's goal.
+    pub sub_goal: Vec<f64>,
+    /// The effect state the plan assumes until an observe replaces it.
+    pub expected_effect: Vec<f64>,
+    /// η of the sub-goal.
+    pub optimism: f64,
+}
+
+/// Settings of the skill streams.
+#[derive(Debug, Clone)]
+pub struct SkillSettings {
+    /// Smallest η a sub-goal is grounded with: below it the planner looks elsewhere.
+    pub min_optimism: f64,
+    /// Most substitutions one state yields (best first).
+    pub max_sub_goals: usize,
+}
+
+impl Default for SkillSettings {
+    fn default() -> Self {
+        Self {
+            min_optimism: 0.5,
+            max_sub_goals: 3,
+        }
+    }
+}
+
+/// Opens each bundle folder in `dirs`; the first that cannot be planned with is the error.
+pub fn open_skills(dirs: &[PathBuf]) -> Result<Vec<Arc<PlanningSkill>>, SkillLoadError> {
+    dirs.iter()
+        .map(|d| PlanningSkill::open(d).map(Arc::new))
+        .collect()
+}
+
+fn yaw_of(p: &Isometry3<f64>) -> f64 {
+    let x = p.rotation * nalgebra::Vector3::x();
+    x.y.atan2(x.x)
+}
+
+/// `yaw` folded into `[-pi/2, pi/2]` (half a turn looks the same).
+fn fold_half_turn(yaw: f64) -> f64 {
+    let mut y = yaw.rem_euclid(PI);
+    if y > FRAC_PI_2 {
+        y -= PI;
+    }
+    y
+}
+
+/// The element of `states` with the smallest summed distance to the others.
+fn medoid<'a>(states: &[&'a [f64]]) -> Option<&'a [f64]> {
+    let distance = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f64>()
+            .sqrt()
+    };
+    states
+        .iter()
+        .map(|&s| (s, states.iter().map(|o| distance(s, o)).sum::<f64>()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(s, _)| s)
+}
+
+/// Predicates some action adds or deletes: the others are facts of the scene.
+fn fluents(problem: &StreamProblem) -> Vec<String> {
+    let mut names: Vec<String> = problem
+        .domain
+        .actions
+        .iter()
+        .flat_map(|a| {
+            a.add
+                .iter()
+                .chain(&a.delete)
+                .map(|x| x.predicate.clone())
+                .chain(a.effects.iter().flat_map(|e| {
+                    e.add
+                        .iter()
+                        .chain(&e.delete)
+                        .map(|x| x.predicate.clone())
+                        .collect::<Vec<_>>()
+                }))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    names.extend(
+        problem
+            .domain
+            .derived_predicates()
+            .into_iter()
+            .map(String::from),
+    );
+    names.sort();
+    names.dedup();
+    names
+}
+
+fn atoms_of(f: &Formula) -> Vec<&orl_pddlstream::pddl::Atom> {
+    match f {
+        Formula::Atom(a) => vec![a],
+        Formula::And(parts) => parts.iter().flat_map(atoms_of).collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Merges each skill's operator and predicates into `problem`'s domain and declares its three
+/// streams. Refuses an operator that does not parse against the cell's predicates, or one
+/// that repeats an action's name, naming the bundle's manifest.
+pub fn add_skills(
+    problem: &mut StreamProblem,
+    skills: &[Arc<PlanningSkill>],
+) -> Result<(), SkillLoadError> {
+    for skill in skills {
+        let m = &skill.manifest;
+        let spec = &skill.spec;
+        let n = spec.objects;
+        let params = |k: usize| -> Vec<TypedName> {
+            (0..k)
+                .map(|i| TypedName {
+                    name: format!("?a{i}"),
+                    ty: None,
+                })
+                .collect()
+        };
+        let mut declared = problem.domain.predicates.clone();
+        for (name, arity) in [(&spec.state, 2 * n + 1), (&spec.from, 1), (&spec.to, 2)] {
+            if declared.iter().any(|p| p.name.eq_ignore_ascii_case(name)) {
+                return Err(SkillLoadError::unusable(
+                    m,
+                    format!("planning predicate `{name}` is already a predicate of the domain"),
+                ));
+            }
+            declared.push(PredicateDecl {
+                name: name.to_lowercase(),
+                params: params(arity),
+            });
+        }
+        let predicates: String = declared
+            .iter()
+            .map(|p| {
+                let args: Vec<&str> = p.params.iter().map(|t| t.name.as_str()).collect();
+                format!("({} {})", p.name, args.join(" "))
+            })
+            .collect::<Vec<_>>()
+            .join(" ");
+        // The operator starts on line 2, so a parse error's line minus one is the operator's.
+        let wrapper = format!(
+            "(define (domain skill) (:requirements :strips :negative-preconditions :equality :action-costs) (:predicates {predicates}) (:functions (total-cost))\n{}\n)",
+            m.operator
+        );
+        let parsed = parse_domain(&wrapper, &m.file.display().to_string()).map_err(|e| {
+            SkillLoadError::unusable(
+                m,
+                format!(
+                    "field `operator`, line {} of the operator: {} in `{}`",
+                    e.line.saturating_sub(1),
+                    e.message,
+                    e.form
+                ),
+            )
+        })?;
+        let Some(action) = parsed.actions.into_iter().next() else {
+            return Err(SkillLoadError::unusable(
+                m,
+                "field `operator` holds no action",
+            ));
+        };
+        if problem
+            .domain
+            .actions
+            .iter()
+            .any(|a| a.name.eq_ignore_ascii_case(&action.name))
+        {
+            return Err(SkillLoadError::unusable(
+                m,
+                format!("action `{}` is already in the domain", action.name),
+            ));
+        }
+        let precondition = atoms_of(&action.precondition);
+        let state_atom = precondition
+            .iter()
+            .find(|a| a.predicate.eq_ignore_ascii_case(&spec.state))
+            .ok_or_else(|| {
+                SkillLoadError::unusable(
+                    m,
+                    format!(
+                        "planning.state `{}` is not a positive precondition of the operator",
+                        spec.state
+                    ),
+                )
+            })?;
+        let vars: Vec<String> = state_atom
+            .args
+            .iter()
+            .map(|t| t.as_var().cloned().unwrap_or_default())
+            .collect();
+        if vars.iter().any(String::is_empty) {
+            return Err(SkillLoadError::unusable(
+                m,
+                format!("`{}` must take variables only", spec.state),
+            ));
+        }
+        problem.domain.predicates = declared;
+        let fluents = fluents(problem);
+        // Scene facts the operator asks of each state object restrict where x_0 is built.
+        let mut domain = Vec::new();
+        for i in 0..n {
+            domain.push(format!("(Resting ?o{i} ?p{i})"));
+            for a in &precondition {
+                if a.args.len() == 1
+                    && a.args[0].as_var() == Some(&vars[2 * i])
+                    && !fluents.iter().any(|f| f.eq_ignore_ascii_case(&a.predicate))
+                {
+                    domain.push(format!("({} ?o{i})", a.predicate));
+                }
+            }
+        }
+        let inputs: Vec<String> = (0..n).map(|i| format!("?o{i} ?p{i}")).collect();
+        let inputs = inputs.join(" ");
+        let state = format!("({} {inputs} ?x)", spec.state);
+        let effects: Vec<String> = (0..n).map(|i| format!("?e{i}")).collect();
+        let certified: Vec<String> = (0..n)
+            .map(|i| format!("(Pose ?o{i} ?e{i}) (Resting ?o{i} ?e{i}) (Observes ?o{i} ?g ?e{i})"))
+            .collect();
+        let name = m.name.to_lowercase();
+        let text = format!(
+            "(define (stream {name})
+  (:stream {name}-sub-goal
+    :inputs ({inputs}) :domain (and {})
+    :outputs (?x ?g {})
+    :certified (and {state} ({} ?x) ({} ?x ?g) {})))",
+            domain.join(" "),
+            effects.join(" "),
+            spec.from,
+            spec.to,
+            certified.join(" ")
+        );
+        let streams = parse_stream_file(&text, &format!("{} (streams)", m.file.display()))
+            .map_err(|e| SkillLoadError::unusable(m, format!("its streams: {e}")))?;
+        problem.domain.actions.push(action);
+        problem.streams.streams.extend(streams.streams);
+    }
+    Ok(())
+}
+
+/// The pose an effect state gives object `i`: its x, y and yaw; its height and tilt as when
+/// the state was taken (the skills slide objects on their table).
+fn effect_pose(state: &SkillState, effect: &[f64], i: usize) -> Isometry3<f64> {
+    let before = state.poses[i];
+    let (x, y, yaw) = (effect[3 * i], effect[3 * i + 1], effect[3 * i + 2]);
+    Isometry3::from_parts(
+        Translation3::new(x, y, before.translation.vector.z),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+    )
+}
+
+fn name_of(v: &Value) -> &str {
+    v.as_name()
+        .expect("stream inputs are checked by the domain")
+}
+
+fn custom<T: 'static>(v: &Value) -> &T {
+    v.downcast_ref::<T>()
+        .expect("stream inputs are certified by the domain")
+}
+
+/// The implementations of each skill's streams over one scene, added to `map`.
+pub fn skill_streams(
+    mut map: StreamMap,
+    geometry: Arc<SceneGeometry>,
+    skills: &[Arc<PlanningSkill>],
+    settings: &SkillSettings,
+) -> StreamMap {
+    for skill in skills {
+        let name = skill.manifest.name.to_lowercase();
+        let n = skill.spec.objects;
+        let target = target_index(skill);
+
+        let s = skill.clone();
+        let g = geometry.clone();
+        let settings = settings.clone();
+        // Each state's ranked substitutions, and how many have been handed out.
+        let mut cursors: HashMap<Vec<u64>, (SkillState, Vec<RankedSubGoal>, usize)> =
+            HashMap::new();
+        map = map.stream(&format!("{name}-sub-goal"), move |inputs: &[Value]| {
+            let objects: Vec<String> = (0..n).map(|i| name_of(&inputs[2 * i]).into()).collect();
+            if (1..n).any(|i| objects[..i].contains(&objects[i])) {
+                return StreamResult::exhausted();
+            }
+            let poses: Vec<Isometry3<f64>> = (0..n)
+                .map(|i| custom::<ObjectPose>(&inputs[2 * i + 1]).0)
+                .collect();
+            let vector = s.state_of(&poses);
+            let key: Vec<u64> = vector.iter().map(|x| x.to_bits()).collect();
+            let (state, ranked, next) = cursors.entry(key).or_insert_with(|| {
+                let state = SkillState {
+                    skill: s.name().to_string(),
+                    objects,
+                    poses,
+                    vector,
+                };
+                // Θ verifies the precondition; only then does σ look for sub-goals.
+                let accepted = s.accepts(&state.vector).unwrap_or(false);
+                let ranked = if accepted {
+                    s.rank_sub_goals(
+                        &state.vector,
+                        settings.min_optimism,
+                        settings.max_sub_goals,
+                        |effect| next_pick_possible(&g, &state, effect, target),
+                    )
+                    .unwrap_or_default()
+                } else {
+                    Vec::new()
+                };
+                tracing::debug!(
+                    skill = s.name(),
+                    objects = ?state.objects,
+                    x0 = ?state.vector,
+                    theta = accepted,
+                    sub_goals = ranked.len(),
+                    best_optimism = ranked.first().map(|r| r.optimism),
+                    "skill sub-goals"
+                );
+                (state, ranked, 0)
+            });
+            let Some(kappa) = ranked.get(*next) else {
+                return StreamResult::exhausted();
+            };
+            *next += 1;
+            let mut out = vec![
+                Value::custom(state.clone()),
+                Value::custom(SkillEffect {
+                    skill: s.name().to_string(),
+                    objects: state.objects.clone(),
+                    target: state.objects[target].clone(),
+                    initial_state: state.vector.clone(),
+                    sub_goal: kappa.sub_goal.clone(),
+                    expected_effect: kappa.effect.clone(),
+                    optimism: kappa.optimism,
+                }),
+            ];
+            out.extend(
+                (0..n).map(|i| Value::custom(ObjectPose(effect_pose(state, &kappa.effect, i)))),
+            );
+            if *next == ranked.len() {
+                StreamResult::last(vec![out])
+            } else {
+                StreamResult::some(vec![out])
+            }
+        });
+        map = map.info(
+            &format!("{name}-sub-goal"),
+            StreamInfo {
+                p_success: 0.8,
+                overhead: 2.0,
+                optimistic_by_objects: true,
+                ..StreamInfo::default()
+            },
+        );
+    }
+    map
+}
+
+/// Index of the planning target among the state objects.
+fn target_index(skill: &PlanningSkill) -> usize {
+    // The state predicate lists (object, pose) pairs; the target is one of the objects. The
+    // operator was checked at load; fall back to the last object (Retrieve's object).
+    let op = skill.manifest.operator.to_lowercase();
+    let key = format!("({}", skill.spec.state.to_lowercase());
+    op.find(&key)
+        .and_then(|at| {
+            let rest = &op[at + key.len()..];
+            let end = rest.find(')')?;
+            let vars: Vec<&str> = rest[..end].split_whitespace().collect();
+            vars.iter()
+                .step_by(2)
+                .position(|v| v.eq_ignore_ascii_case(&skill.spec.target))
+        })
+        .unwrap_or(skill.spec.objects - 1)
+}
+
+/// The next action's predicate on one effect state: some grasp of the target object, where
+/// the effect state puts it, has an IK solution with a straight approach clear of the fixed
+/// scene and of the skill's other objects where the same effect state puts them.
+fn next_pick_possible(
+    geometry: &SceneGeometry,
+    state: &SkillState,
+    effect: &[f64],
+    target: usize,
+) -> bool {
+    let pose = effect_pose(state, effect, target);
+    let object = &state.objects[target];
+    let others: Vec<(String, Isometry3<f64>)> = (0..state.objects.len())
+        .filter(|&i| i != target)
+        .map(|i| (state.objects[i].clone(), effect_pose(state, effect, i)))
+        .collect();
+    geometry.pick_possible(object, &pose, &others)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_turns_fold_into_a_quarter_turn_either_side() {
+        for (yaw, want) in [
+            (0.0, 0.0),
+            (PI, 0.0),
+            (-PI, 0.0),
+            (1.0, 1.0),
+            (1.0 + PI, 1.0),
+            (-1.0, -1.0),
+            (2.0, 2.0 - PI),
+            (-2.0, PI - 2.0),
+        ] {
+            assert!((fold_half_turn(yaw) - want).abs() < 1e-12, "{yaw}");
+        }
+    }
+
+    #[test]
+    fn the_medoid_is_the_state_nearest_the_others() {
+        let a = [0.0, 0.0];
+        let b = [1.0, 0.0];
+        let c = [1.1, 0.0];
+        let d = [5.0, 0.0];
+        let states: Vec<&[f64]> = vec![&a, &b, &c, &d];
+        assert_eq!(medoid(&states), Some(&b[..]));
+        assert_eq!(medoid(&[]), None);
+    }
+}

@@ -1,0 +1,327 @@
+//! Skills inside the planner: a bundle's operator joins the domain at load, malformed
+//! bundles are refused with the file named, Θ and σ as the planner calls them against the
+//! models and a brute-force k-NN, and the Retrieve scenario planned through the skill.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use orl_domain::plan::Motion;
+use orl_domain::problem::ManipulationProblem;
+use orl_domain::skill_actions::{PlanningSkill, SkillLoadError, add_skills, open_skills};
+use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
+use orl_grasps::HandGeometry;
+use orl_robot_model::Panda;
+use orl_scenario::Scenario;
+use orl_skills::{SkillBundle, SubGoalDataset};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn bundle_dir(name: &str) -> PathBuf {
+    orl_test_support::workspace_root().join("models").join(name)
+}
+
+/// The committed Retrieve bundle, or `None` when the ONNX Runtime cannot be had (and the
+/// test may skip).
+fn retrieve() -> Option<Arc<PlanningSkill>> {
+    if !orl_test_support::onnxruntime() {
+        return None;
+    }
+    Some(Arc::new(
+        PlanningSkill::open(&bundle_dir("retrieve")).unwrap_or_else(|e| panic!("{e}")),
+    ))
+}
+
+/// A copy of the Retrieve bundle in a scratch folder, its manifest passed through `edit`.
+fn edited_copy(test: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let dir = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), test);
+    let from = bundle_dir("retrieve");
+    for entry in ["skill.toml", "policy.onnx", "discriminator.onnx"] {
+        std::fs::copy(from.join(entry), dir.join(entry)).unwrap();
+    }
+    std::fs::create_dir_all(dir.join("dataset")).unwrap();
+    for entry in std::fs::read_dir(from.join("dataset")).unwrap().flatten() {
+        std::fs::copy(entry.path(), dir.join("dataset").join(entry.file_name())).unwrap();
+    }
+    let manifest = dir.join("skill.toml");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    std::fs::write(&manifest, edit(text)).unwrap();
+    dir
+}
+
+fn problem(scenario: &str) -> ManipulationProblem {
+    let scene = Scenario::load(orl_test_support::scenario(scenario))
+        .unwrap()
+        .nominal();
+    ManipulationProblem::from_scene(&scene, &HandGeometry::default()).unwrap()
+}
+
+#[test]
+fn a_bundles_operator_and_its_stream_join_the_domain_at_load() {
+    let Some(skill) = retrieve() else { return };
+    let mut p = problem("retrieve");
+    let actions = p.problem.domain.actions.len();
+    assert!(
+        !p.problem
+            .domain
+            .actions
+            .iter()
+            .any(|a| a.name == "retrieve")
+    );
+    add_skills(&mut p.problem, std::slice::from_ref(&skill)).unwrap();
+    assert_eq!(p.problem.domain.actions.len(), actions + 1);
+    let action = p.problem.domain.actions.last().unwrap();
+    assert_eq!(action.name, "retrieve");
+    assert_eq!(action.params.len(), 6);
+    for predicate in ["retrievestate", "canretrievefrom", "canretrieveto"] {
+        assert!(
+            p.problem
+                .domain
+                .predicates
+                .iter()
+                .any(|d| d.name == predicate),
+            "{predicate} not declared"
+        );
+    }
+    let stream = p
+        .problem
+        .streams
+        .streams
+        .iter()
+        .find(|s| s.name == "retrieve-sub-goal")
+        .expect("the skill's stream is declared");
+    assert_eq!(stream.inputs.len(), 4);
+    assert_eq!(stream.outputs.len(), 4);
+    // Twice is refused: the action already exists.
+    let err = add_skills(&mut p.problem, &[skill]).unwrap_err();
+    assert!(err.to_string().contains("already"), "{err}");
+}
+
+#[test]
+fn malformed_bundles_are_refused_naming_the_file_and_the_reason() {
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    // An operator that uses a predicate the cell does not have.
+    let dir = edited_copy("bad-operator", |t| t.replace("(Tool ?b)", "(Toool ?b)"));
+    let skill = Arc::new(PlanningSkill::open(&dir).unwrap());
+    let mut p = problem("retrieve");
+    let err = add_skills(&mut p.problem, &[skill])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains(&dir.join("skill.toml").display().to_string())
+            && err.contains("operator")
+            && err.contains("toool"),
+        "{err}"
+    );
+    // A [planning] predicate the operator does not use.
+    let dir = edited_copy("bad-planning", |t| {
+        t.replace("from = \"CanRetrieveFrom\"", "from = \"CanFetchFrom\"")
+    });
+    let err = PlanningSkill::open(&dir).unwrap_err().to_string();
+    assert!(
+        err.contains("skill.toml") && err.contains("planning.from") && err.contains("CanFetchFrom"),
+        "{err}"
+    );
+    // No [planning] table: the planner cannot ground it.
+    let dir = edited_copy("no-planning", |t| {
+        t[..t.find("[planning]").unwrap()].to_string()
+    });
+    match PlanningSkill::open(&dir) {
+        Err(SkillLoadError::Unusable { file, reason }) => {
+            assert_eq!(file, dir.join("skill.toml"));
+            assert!(reason.contains("[planning]"), "{reason}");
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+    // A missing model.
+    let dir = edited_copy("no-model", |t| t);
+    std::fs::remove_file(dir.join("discriminator.onnx")).unwrap();
+    let err = open_skills(std::slice::from_ref(&dir))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("discriminator.onnx"), "{err}");
+    // EdgePush's Θ reads an image the planner does not render yet: refused, not guessed.
+    let err = PlanningSkill::open(&bundle_dir("edge-push"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("edge-push") && err.contains("observation"),
+        "{err}"
+    );
+}
+
+#[test]
+fn theta_is_the_discriminator_and_sigma_is_the_k_nearest_neighbours_ranked_by_optimism() {
+    let Some(skill) = retrieve() else { return };
+    let mut bundle = SkillBundle::open(&bundle_dir("retrieve")).unwrap();
+    let data = SubGoalDataset::read(&skill.manifest.dataset).unwrap();
+    let space = &skill.manifest.spaces.state;
+    let (low, high) = (space.low().to_vec(), space.high().to_vec());
+    let k = skill.manifest.k;
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut accepted = 0;
+    for case in 0..40 {
+        let state: Vec<f64> = low
+            .iter()
+            .zip(&high)
+            .map(|(l, h)| rng.random_range(*l..*h))
+            .collect();
+        // Θ: the model's probability against the bundle's threshold.
+        let input: Vec<f32> = state.iter().map(|&x| x as f32).collect();
+        let p = bundle.discriminator.success_probability(&input).unwrap();
+        let want = f64::from(p) >= bundle.discriminator.threshold();
+        assert_eq!(skill.accepts(&state).unwrap(), want, "case {case}: p = {p}");
+        accepted += usize::from(want);
+
+        // σ, brute force: the k nearest distinct initial states in bounds-normalised units,
+        // their pairs with a success, η = satisfied / successes under the predicate.
+        let predicate = |x: &[f64]| x[3].hypot(x[4]) < 0.6;
+        let norm = |x: &[f64]| -> Vec<f64> {
+            x.iter()
+                .zip(low.iter().zip(&high))
+                .map(|(v, (l, h))| (v - l) / (h - l))
+                .collect()
+        };
+        let q = norm(&state);
+        let mut starts: Vec<(f64, Vec<f64>)> = Vec::new();
+        for pair in 0..data.pairs() {
+            let x0 = data.initial_state(pair).to_vec();
+            if !starts.iter().any(|(_, s)| *s == x0) {
+                let d = norm(&x0)
+                    .iter()
+                    .zip(&q)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+                    .sqrt();
+                starts.push((d, x0));
+            }
+        }
+        starts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        starts.truncate(k);
+        let n = data.shape().effects_per_pair;
+        let mut brute: Vec<f64> = Vec::new();
+        for pair in 0..data.pairs() {
+            if !starts.iter().any(|(_, s)| s == data.initial_state(pair)) {
+                continue;
+            }
+            let successes = (0..n).filter(|&e| data.success(pair, e)).count();
+            if successes == 0 {
+                continue;
+            }
+            let satisfied = (0..n)
+                .filter(|&e| data.success(pair, e) && predicate(data.effect_state(pair, e)))
+                .count();
+            if satisfied > 0 {
+                brute.push(satisfied as f64 / successes as f64);
+            }
+        }
+        brute.sort_by(|a, b| b.total_cmp(a));
+        let ranked = skill
+            .rank_sub_goals(&state, 1e-9, usize::MAX, predicate)
+            .unwrap();
+        let got: Vec<f64> = ranked.iter().map(|r| r.optimism).collect();
+        assert_eq!(got, brute, "case {case}");
+        for r in &ranked {
+            assert!(
+                predicate(&r.effect),
+                "case {case}: the assumed effect must satisfy p"
+            );
+        }
+        // The threshold keeps only what reaches it, best first.
+        let kept = skill.rank_sub_goals(&state, 0.75, 2, predicate).unwrap();
+        assert!(kept.len() <= 2 && kept.iter().all(|r| r.optimism >= 0.75));
+        assert_eq!(
+            kept.first().map(|r| r.optimism),
+            brute.first().copied().filter(|&b| b >= 0.75)
+        );
+    }
+    assert!(
+        (5..35).contains(&accepted),
+        "Θ accepted {accepted} of 40 random states: the sample says nothing"
+    );
+    // Outside the state space Θ never saw a state: refused.
+    let mut outside = low.clone();
+    outside[3] = high[3] + 0.5;
+    assert!(!skill.accepts(&outside).unwrap());
+}
+
+#[test]
+fn the_retrieve_scenario_is_planned_through_the_skill_then_observed_then_picked() {
+    let Some(skill) = retrieve() else { return };
+    let scenario = Scenario::load(orl_test_support::scenario("retrieve")).unwrap();
+    let panda = Panda::new();
+    for seed in [1, 2, 3] {
+        let scene = scenario.instantiate(seed).unwrap();
+        let options = PlanningOptions {
+            seed,
+            skills: vec![skill.clone()],
+            ..PlanningOptions::default()
+        };
+        let plan =
+            plan_scene(&scene, &panda, &options).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
+        let at = actions
+            .iter()
+            .position(|a| *a == "retrieve")
+            .unwrap_or_else(|| panic!("seed {seed}: no retrieve in {actions:?}"));
+        let Motion::Skill(call) = &plan.steps[at].motion else {
+            panic!("seed {seed}: retrieve is a skill step")
+        };
+        assert_eq!(call.objects, ["bar", "cup"]);
+        assert!(call.optimism >= 0.5, "seed {seed}: η {}", call.optimism);
+        // The cup starts out of reach and the sub-goal is within it.
+        assert!(call.initial_state[3].hypot(call.initial_state[4]) > 0.7);
+        assert!(call.sub_goal[0].hypot(call.sub_goal[1]) < 0.7);
+        // Both objects are observed before anything moves, then the cup is picked where the
+        // observe put it.
+        let observed: Vec<&str> = plan.steps[at + 1..at + 3]
+            .iter()
+            .map(|s| {
+                assert!(
+                    matches!(s.motion, Motion::Observe),
+                    "seed {seed}: {actions:?}"
+                );
+                s.object.as_deref().unwrap()
+            })
+            .collect();
+        assert!(
+            observed.contains(&"cup") && observed.contains(&"bar"),
+            "{observed:?}"
+        );
+        let observe_cup = plan.steps[at + 1..at + 3]
+            .iter()
+            .find(|s| s.object.as_deref() == Some("cup"))
+            .unwrap();
+        let pick = plan.steps[at + 3..]
+            .iter()
+            .find(|s| s.action == "pick")
+            .unwrap_or_else(|| panic!("seed {seed}: no pick after the observe: {actions:?}"));
+        assert_eq!(pick.object.as_deref(), Some("cup"));
+        assert_eq!(pick.object_pose, observe_cup.object_pose);
+        let (p, _) = pick.object_pose.unwrap();
+        assert!((p[0] - call.expected_effect[3]).abs() < 1e-9);
+        assert!((p[1] - call.expected_effect[4]).abs() < 1e-9);
+        assert_eq!(actions.last(), Some(&"place"), "seed {seed}: {actions:?}");
+    }
+}
+
+#[test]
+fn without_the_skill_an_out_of_reach_cup_is_refused_quickly_not_timed_out() {
+    let scenario = Scenario::load(orl_test_support::scenario("retrieve")).unwrap();
+    let scene = scenario.instantiate(1).unwrap();
+    let options = PlanningOptions {
+        seed: 1,
+        max_time: std::time::Duration::from_secs(30),
+        ..PlanningOptions::default()
+    };
+    match plan_scene(&scene, &Panda::new(), &options) {
+        Err(PlanningError::NotSolved {
+            status, seconds, ..
+        }) => {
+            assert_eq!(status, orl_pddlstream::stream::PlanStatus::Infeasible);
+            assert!(seconds < 30.0);
+        }
+        other => panic!("expected no plan, got {:?}", other.map(|p| p.steps.len())),
+    }
+}
