@@ -10,6 +10,7 @@ pub mod observe;
 pub mod placement;
 pub mod plan;
 pub mod problem;
+pub mod refine;
 pub mod skill_actions;
 pub mod solve;
 pub mod streams;

@@ -147,6 +147,7 @@ pub fn observation_step(
                     args: vec![object.clone()],
                     object: Some(object),
                     object_pose: None,
+                    grasp: None,
                     motion: Motion::Path {
                         path: path.waypoints,
                     },

@@ -79,6 +79,10 @@ pub struct PlanStep {
     pub object: Option<String>,
     /// Where that object is (pick) or will be (place), world frame: position and xyzw.
     pub object_pose: Option<([f64; 3], [f64; 4])>,
+    /// The grasp of a pick or place, so the step can be grounded again where the object is
+    /// seen (plan refinement).
+    #[serde(default)]
+    pub grasp: Option<Grasp>,
     pub motion: Motion,
 }
 
@@ -198,6 +202,7 @@ impl Plan {
                     args,
                     object: None,
                     object_pose: None,
+                    grasp: None,
                     motion: Motion::Path {
                         path: arg::<Trajectory>(a, 2, "a trajectory")?.path.clone(),
                     },
@@ -207,6 +212,7 @@ impl Plan {
                     args,
                     object: Some(name(a, 2)?),
                     object_pose: None,
+                    grasp: None,
                     motion: Motion::Path {
                         path: arg::<Trajectory>(a, 4, "a trajectory")?.path.clone(),
                     },
@@ -225,6 +231,7 @@ impl Plan {
                         args,
                         object: Some(name(a, 0)?),
                         object_pose: Some((pose.translation.vector.into(), [q.i, q.j, q.k, q.w])),
+                        grasp: Some(*grasp),
                         motion: Motion::Approach {
                             path: arg::<Trajectory>(a, 4, "a trajectory")?.path.clone(),
                             hand,
@@ -236,6 +243,7 @@ impl Plan {
                     args,
                     object: Some(name(a, 0)?),
                     object_pose: Some(pose_parts(&arg::<ObjectPose>(a, 2, "an object pose")?.0)),
+                    grasp: None,
                     motion: Motion::Observe,
                 },
                 // A skill's action, whatever its name: the one whose arguments hold a
@@ -250,6 +258,7 @@ impl Plan {
                         args,
                         object: Some(effect.target.clone()),
                         object_pose: None,
+                        grasp: None,
                         motion: Motion::Skill(SkillCall {
                             skill: effect.skill.clone(),
                             objects: effect.objects.clone(),

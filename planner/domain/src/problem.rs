@@ -3,7 +3,7 @@
 
 use orl_pddlstream::pddl::ParseError;
 use orl_pddlstream::stream::{Fact, StreamProblem, Value};
-use orl_scenario::{ObjectRole, SceneInstance};
+use orl_scenario::{ObjectRole, SceneInstance, Shape};
 
 use crate::placement::Surface;
 use crate::values::{Configuration, ObjectPose};
@@ -73,6 +73,21 @@ impl ManipulationProblem {
         for fact in &scene.goal {
             match (fact.predicate.as_str(), fact.args.as_slice()) {
                 ("on", [o, s]) if surfaces.iter().any(|x| &x.name == s) => {
+                    // Only a pick moves an object onto a surface: say so rather than search.
+                    if let Some(object) = scene.object(o)
+                        && grasps(&object.shape, hand).is_empty()
+                    {
+                        return Err(ProblemError::Goal {
+                            fact: fact.to_string(),
+                            reason: format!(
+                                "`{o}` has no grasp the hand can make ({}; the hand opens {:.3} m, \
+                                 {:.3} m clearance a side)",
+                                footprint(&object.shape),
+                                hand.max_width,
+                                hand.clearance
+                            ),
+                        });
+                    }
                     goal.push(Fact::new("On", [Value::name(o), Value::name(s)]));
                 }
                 _ => {
@@ -89,6 +104,16 @@ impl ManipulationProblem {
             initial_poses,
             surfaces,
         })
+    }
+}
+
+/// An object's footprint as people read it.
+fn footprint(shape: &Shape) -> String {
+    match *shape {
+        Shape::Cuboid { half_extents: h } => {
+            format!("a box {:.3} x {:.3} m", 2.0 * h.x, 2.0 * h.y)
+        }
+        Shape::Cylinder { radius, .. } => format!("a cylinder {:.3} m across", 2.0 * radius),
     }
 }
 

@@ -108,7 +108,7 @@ impl SceneGeometry {
 
     /// The fixed world with `object` held at `grasp` and the fingers closed on it; it may
     /// touch the tables near where it rests at `ends`.
-    fn holding_world(
+    pub(crate) fn holding_world(
         &self,
         object: &str,
         grasp: &Grasp,
@@ -126,7 +126,25 @@ impl SceneGeometry {
         Some(world)
     }
 
-    fn inverse_kinematics(
+    /// The fixed world with each of `others` at its pose, holding `held` (object, grasp)
+    /// where given, for a motion between `ends`: what a refined motion must stay clear of.
+    pub(crate) fn world_with(
+        &self,
+        others: &[(String, Isometry3<f64>)],
+        held: Option<(&str, &Grasp)>,
+        ends: &[JointVector],
+    ) -> Option<CollisionWorld> {
+        let mut world = match held {
+            Some((object, grasp)) => self.holding_world(object, grasp, ends)?,
+            None => self.fixed.clone(),
+        };
+        for (name, pose) in others {
+            world.add_obstacle(name, self.shape(name), *pose).ok()?;
+        }
+        Some(world)
+    }
+
+    pub(crate) fn inverse_kinematics(
         &self,
         pose: &Isometry3<f64>,
         grasp: &Grasp,
@@ -184,7 +202,7 @@ impl SceneGeometry {
 
     /// True when the hand and fingers, with the TCP anywhere on the approach of `grasp` to
     /// `object` at `pose`, stay clear of `other` at `other_pose`.
-    fn approach_clear(
+    pub(crate) fn approach_clear(
         &self,
         pose: &Isometry3<f64>,
         grasp: &Grasp,

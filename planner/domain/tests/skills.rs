@@ -325,3 +325,128 @@ fn without_the_skill_an_out_of_reach_cup_is_refused_quickly_not_timed_out() {
         other => panic!("expected no plan, got {:?}", other.map(|p| p.steps.len())),
     }
 }
+
+/// The retrieve plan of seed 1 and where its observes put cup and bar.
+fn retrieve_plan(
+    skill: &Arc<PlanningSkill>,
+) -> (
+    orl_scenario::SceneInstance,
+    PlanningOptions,
+    orl_domain::plan::Plan,
+    usize,
+) {
+    let scenario = Scenario::load(orl_test_support::scenario("retrieve")).unwrap();
+    let scene = scenario.instantiate(1).unwrap();
+    let options = PlanningOptions {
+        seed: 1,
+        skills: vec![skill.clone()],
+        ..PlanningOptions::default()
+    };
+    let plan = plan_scene(&scene, &Panda::new(), &options).unwrap();
+    let observe = plan
+        .steps
+        .iter()
+        .position(|s| matches!(s.motion, Motion::Observe))
+        .expect("an observe follows the skill");
+    (scene, options, plan, observe)
+}
+
+fn planned_pose(plan: &orl_domain::plan::Plan, object: &str) -> nalgebra::Isometry3<f64> {
+    let step = plan
+        .steps
+        .iter()
+        .find(|s| matches!(s.motion, Motion::Observe) && s.object.as_deref() == Some(object))
+        .unwrap();
+    let (t, q) = step.object_pose.unwrap();
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(t[0], t[1], t[2]),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[3], q[0], q[1], q[2],
+        )),
+    )
+}
+
+#[test]
+fn after_a_displaced_observe_the_motions_are_refined_and_the_pick_is_where_the_cup_is_seen() {
+    use orl_domain::refine::{Observation, Refinement, after_observes, refine};
+    let Some(skill) = retrieve() else { return };
+    let (scene, options, plan, observe) = retrieve_plan(&skill);
+    let panda = Panda::new();
+    // The cup came to rest 4 cm nearer the robot and 2 cm aside of where the plan assumed
+    // (the bar lies beyond it), turned a little.
+    let mut cup = planned_pose(&plan, "cup");
+    cup.translation.vector += nalgebra::Vector3::new(-0.04, 0.02, 0.0);
+    cup.rotation = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 0.1) * cup.rotation;
+    let observation = Observation {
+        poses: vec![
+            ("cup".into(), cup),
+            ("bar".into(), planned_pose(&plan, "bar")),
+        ],
+        configuration: scene.robot.home,
+    };
+    let following = after_observes(&plan, observe);
+    let refined = refine(&scene, &panda, following, &observation, &options, 2).unwrap();
+    assert_eq!(refined.how, Refinement::Motions, "{:?}", refined.failures);
+    let actions = |steps: &[orl_domain::plan::PlanStep]| -> Vec<String> {
+        steps.iter().map(|s| s.action.clone()).collect()
+    };
+    assert_eq!(actions(&refined.steps), actions(following));
+    // The first motion leaves from where the arm is and ends where the new approach starts.
+    let Motion::Path { path } = &refined.steps[0].motion else {
+        panic!("a move first")
+    };
+    let Motion::Approach { path: approach, .. } = &refined.steps[1].motion else {
+        panic!("then the pick")
+    };
+    assert_eq!(path.first(), Some(&scene.robot.home));
+    assert_eq!(path.last(), approach.first());
+    let (p, _) = refined.steps[1].object_pose.unwrap();
+    assert!((p[0] - cup.translation.x).abs() < 1e-9 && (p[1] - cup.translation.y).abs() < 1e-9);
+    // The grasp's TCP at the end of the approach is where the seen cup puts it.
+    let grasp = refined.steps[1].grasp.unwrap();
+    let tcp = scene.robot.base * panda.tcp_pose(approach.last().unwrap());
+    let want = grasp.tcp_pose(&cup);
+    assert!((tcp.translation.vector - want.translation.vector).norm() < 1e-3);
+    // The placement is the plan's.
+    let place = |steps: &[orl_domain::plan::PlanStep]| {
+        steps
+            .iter()
+            .find(|s| s.action == "place")
+            .unwrap()
+            .object_pose
+    };
+    assert_eq!(place(&refined.steps), place(following));
+}
+
+#[test]
+fn where_the_motions_cannot_be_refined_the_task_is_planned_again_from_what_was_seen() {
+    use orl_domain::refine::{Observation, Refinement, after_observes, refine};
+    let Some(skill) = retrieve() else { return };
+    let (scene, options, plan, observe) = retrieve_plan(&skill);
+    // The pull barely moved the cup: it is still out of reach, where no pick of the plan
+    // can take it, so the task is planned again, and it needs Retrieve again.
+    let mut cup = planned_pose(&plan, "cup");
+    cup.translation.vector.x = 0.95;
+    cup.translation.vector.y = 0.0;
+    let observation = Observation {
+        poses: vec![
+            ("cup".into(), cup),
+            ("bar".into(), planned_pose(&plan, "bar")),
+        ],
+        configuration: scene.robot.home,
+    };
+    let following = after_observes(&plan, observe);
+    let refined = refine(&scene, &Panda::new(), following, &observation, &options, 2).unwrap();
+    assert!(
+        matches!(refined.how, Refinement::Task { attempt: 1 }),
+        "{:?}",
+        refined.how
+    );
+    assert_eq!(refined.failures.len(), 1);
+    assert!(refined.failures[0].contains("IK"), "{:?}", refined.failures);
+    assert!(
+        refined.steps.iter().any(|s| s.action == "retrieve"),
+        "{:?}",
+        refined.steps.iter().map(|s| &s.action).collect::<Vec<_>>()
+    );
+}

@@ -1,0 +1,318 @@
+//! Plan refinement (paper, III-E): after a skill and its observe, what follows is grounded
+//! again from what was seen. First the motions: the same actions, the same grasps and
+//! placements, each pick's configuration solved again where the object is seen and every
+//! motion planned again among the objects where they are. Where that fails (the object came
+//! to rest where no grasp of the plan reaches it), the task itself is planned again from the
+//! observed scene and the arm's configuration, a bounded number of times, each failure kept
+//! with its cause.
+
+use std::sync::Arc;
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use orl_motion::rrt_connect;
+use orl_robot_model::{JointVector, Panda};
+use orl_scenario::SceneInstance;
+
+use crate::plan::{Motion, Plan, PlanStep};
+use crate::solve::{PlanningError, PlanningOptions, plan_scene};
+use crate::streams::SceneGeometry;
+
+/// What the camera saw after a skill, and where the arm is.
+#[derive(Debug, Clone)]
+pub struct Observation {
+    /// Objects and their observed poses (the others are taken where the plan had them).
+    pub poses: Vec<(String, Isometry3<f64>)>,
+    /// The arm's configuration now.
+    pub configuration: JointVector,
+}
+
+/// How a refinement came about.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refinement {
+    /// The plan's actions kept, their motions planned again.
+    Motions,
+    /// The task planned again from the observed scene, at the given try.
+    Task { attempt: usize },
+}
+
+/// The steps to run after an observe, and how they were found.
+#[derive(Debug, Clone)]
+pub struct Refined {
+    pub steps: Vec<PlanStep>,
+    pub how: Refinement,
+    /// Each try that failed before, with its cause.
+    pub failures: Vec<String>,
+}
+
+/// Why nothing could be refined.
+#[derive(Debug, thiserror::Error)]
+#[error("no refinement after the observe: {}", failures.join("; "))]
+pub struct RefineError {
+    pub failures: Vec<String>,
+}
+
+fn pose_of(p: &([f64; 3], [f64; 4])) -> Isometry3<f64> {
+    let (t, q) = p;
+    Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2])),
+    )
+}
+
+fn parts(p: &Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
+    let q = p.rotation.quaternion();
+    (p.translation.vector.into(), [q.i, q.j, q.k, q.w])
+}
+
+/// The scene as planned up to the observe, with the observed poses in.
+fn observed_scene(scene: &SceneInstance, observation: &Observation) -> SceneInstance {
+    let mut now = scene.clone();
+    for (name, pose) in &observation.poses {
+        if let Some(o) = now.objects.iter_mut().find(|o| &o.name == name) {
+            o.pose = *pose;
+        }
+    }
+    now.robot.home = observation.configuration;
+    now
+}
+
+/// Grounds `following` (the steps after an observe, up to the next skill) again from
+/// `observation`: the motions first, else the task from the observed scene
+/// (`max_task_tries` times, seeds `options.seed + 1 ..`). `scene` holds the objects where the
+/// plan has them at the observe (the goal, tables and shapes as planned).
+pub fn refine(
+    scene: &SceneInstance,
+    panda: &Panda,
+    following: &[PlanStep],
+    observation: &Observation,
+    options: &PlanningOptions,
+    max_task_tries: usize,
+) -> Result<Refined, RefineError> {
+    let now = observed_scene(scene, observation);
+    let mut failures = Vec::new();
+    match refine_motions(&now, panda, following, observation, options) {
+        Ok(steps) => {
+            return Ok(Refined {
+                steps,
+                how: Refinement::Motions,
+                failures,
+            });
+        }
+        Err(cause) => {
+            tracing::info!(%cause, "motion refinement failed; planning the task again");
+            failures.push(format!("motions: {cause}"));
+        }
+    }
+    for attempt in 1..=max_task_tries {
+        let options = PlanningOptions {
+            seed: options.seed + attempt as u64,
+            ..options.clone()
+        };
+        match plan_scene(&now, panda, &options) {
+            Ok(plan) => {
+                return Ok(Refined {
+                    steps: plan.steps,
+                    how: Refinement::Task { attempt },
+                    failures,
+                });
+            }
+            Err(e) => {
+                tracing::info!(attempt, cause = %e, "task replan failed");
+                failures.push(format!("task, try {attempt}: {e}"));
+            }
+        }
+    }
+    Err(RefineError { failures })
+}
+
+/// The same actions with their configurations and motions grounded again.
+fn refine_motions(
+    now: &SceneInstance,
+    panda: &Panda,
+    following: &[PlanStep],
+    observation: &Observation,
+    options: &PlanningOptions,
+) -> Result<Vec<PlanStep>, String> {
+    let geometry = Arc::new(
+        SceneGeometry::new(now, panda.clone(), options.streams.clone())
+            .map_err(|e| format!("collision world: {e}"))?,
+    );
+    // Where each object is as the steps go; what the hand holds.
+    let mut poses: Vec<(String, Isometry3<f64>)> = now
+        .objects
+        .iter()
+        .map(|o| (o.name.clone(), o.pose))
+        .collect();
+    let mut held: Option<(String, orl_grasps::Grasp)> = None;
+    let mut q = observation.configuration;
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < following.len() {
+        let step = &following[i];
+        match (&step.motion, step.action.as_str()) {
+            // A later skill or observe: refined after its own observe.
+            (Motion::Skill(_) | Motion::Observe, _) => {
+                out.extend(following[i..].iter().cloned());
+                return Ok(out);
+            }
+            (Motion::Path { .. }, "move_free" | "move_holding") => {
+                let Some(next) = following.get(i + 1) else {
+                    return Err(format!("step {i} ({}) ends the plan", step.action));
+                };
+                let (grounded, start) = ground_approach(&geometry, next, &poses, &held, i + 1)?;
+                let others: Vec<(String, Isometry3<f64>)> = poses
+                    .iter()
+                    .filter(|(n, _)| held.as_ref().is_none_or(|(h, _)| h != n))
+                    .cloned()
+                    .collect();
+                let world = geometry
+                    .world_with(
+                        &others,
+                        held.as_ref().map(|(o, g)| (o.as_str(), g)),
+                        &[q, start],
+                    )
+                    .ok_or_else(|| format!("step {i}: no collision world for the motion"))?;
+                let path = rrt_connect(&world, &q, &start, &options.streams.rrt)
+                    .map_err(|e| format!("step {i} ({}): {e}", step.action))?;
+                let mut moved = step.clone();
+                moved.motion = Motion::Path {
+                    path: path.waypoints,
+                };
+                out.push(moved);
+                // The approach returns to where it started.
+                q = start;
+                apply(&grounded, &mut poses, &mut held);
+                out.push(grounded);
+                i += 2;
+            }
+            (Motion::Approach { .. }, _) => {
+                let (grounded, start) = ground_approach(&geometry, step, &poses, &held, i)?;
+                if orl_motion::joint_distance(&start, &q) > 1e-6 {
+                    return Err(format!(
+                        "step {i} ({}): the arm is not where its approach starts",
+                        step.action
+                    ));
+                }
+                apply(&grounded, &mut poses, &mut held);
+                out.push(grounded);
+                i += 1;
+            }
+            (Motion::Path { path }, _) => {
+                // Any other path (the closing viewpoint): planned again from where the arm is.
+                let Some(goal) = path.last() else {
+                    i += 1;
+                    continue;
+                };
+                let others: Vec<(String, Isometry3<f64>)> = poses.clone();
+                let world = geometry
+                    .world_with(&others, None, &[q, *goal])
+                    .ok_or_else(|| format!("step {i}: no collision world"))?;
+                let path = rrt_connect(&world, &q, goal, &options.streams.rrt)
+                    .map_err(|e| format!("step {i} ({}): {e}", step.action))?;
+                let mut moved = step.clone();
+                moved.motion = Motion::Path {
+                    path: path.waypoints,
+                };
+                out.push(moved);
+                q = *goal;
+                i += 1;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A pick grounded where its object is now, or a place as planned (its grasp and placement
+/// unchanged) with its approach checked against the objects where they are now; and the
+/// configuration its approach starts from.
+fn ground_approach(
+    geometry: &SceneGeometry,
+    step: &PlanStep,
+    poses: &[(String, Isometry3<f64>)],
+    held: &Option<(String, orl_grasps::Grasp)>,
+    index: usize,
+) -> Result<(PlanStep, JointVector), String> {
+    let what = |m: &str| format!("step {index} ({}): {m}", step.action);
+    let (Some(object), Some(grasp), Motion::Approach { path, hand }) =
+        (&step.object, &step.grasp, &step.motion)
+    else {
+        return Err(what("not a pick or place with its grasp"));
+    };
+    let pose = if step.action == "pick" {
+        poses
+            .iter()
+            .find(|(n, _)| n == object)
+            .map(|(_, p)| *p)
+            .ok_or_else(|| what("its object is not in the scene"))?
+    } else {
+        pose_of(&step.object_pose.ok_or_else(|| what("no placement"))?)
+    };
+    let others: Vec<&(String, Isometry3<f64>)> = poses
+        .iter()
+        .filter(|(n, _)| n != object && held.as_ref().is_none_or(|(h, _)| h != n))
+        .collect();
+    if let Some((n, _)) = others
+        .iter()
+        .find(|(n, p)| !geometry.approach_clear(&pose, grasp, n, p))
+    {
+        return Err(what(&format!("its approach meets `{n}` where it is now")));
+    }
+    if step.action == "place" {
+        let start = *path.first().ok_or_else(|| what("empty approach"))?;
+        return Ok((step.clone(), start));
+    }
+    let (start, trajectory) = geometry
+        .inverse_kinematics(&pose, grasp)
+        .into_iter()
+        .next()
+        .ok_or_else(|| what("no IK solution with a straight approach where the object is seen"))?;
+    let mut grounded = step.clone();
+    grounded.object_pose = Some(parts(&pose));
+    grounded.motion = Motion::Approach {
+        path: trajectory.path,
+        hand: *hand,
+    };
+    Ok((grounded, start))
+}
+
+/// The scene after `step`: a pick holds its object, a place puts it at its placement.
+fn apply(
+    step: &PlanStep,
+    poses: &mut [(String, Isometry3<f64>)],
+    held: &mut Option<(String, orl_grasps::Grasp)>,
+) {
+    let (Some(object), Some(grasp)) = (&step.object, &step.grasp) else {
+        return;
+    };
+    if step.action == "pick" {
+        *held = Some((object.clone(), *grasp));
+    } else if step.action == "place" {
+        *held = None;
+        if let (Some(p), Some(entry)) = (
+            step.object_pose.as_ref(),
+            poses.iter_mut().find(|(n, _)| n == object),
+        ) {
+            entry.1 = pose_of(p);
+        }
+    }
+}
+
+/// The steps of `plan` after its observe at `index` (and any observes right after it), up
+/// to the end: what [`refine`] grounds again.
+pub fn after_observes(plan: &Plan, index: usize) -> &[PlanStep] {
+    let mut i = index;
+    while plan
+        .steps
+        .get(i)
+        .is_some_and(|s| matches!(s.motion, Motion::Observe))
+    {
+        i += 1;
+    }
+    &plan.steps[i.min(plan.steps.len())..]
+}
+
+impl From<RefineError> for PlanningError {
+    fn from(e: RefineError) -> Self {
+        PlanningError::Setup(e.to_string())
+    }
+}
