@@ -71,14 +71,11 @@ fn final_scene(scene: &SceneInstance, plan: &Plan) -> SceneInstance {
         if step.action != "place" {
             continue;
         }
-        let (Some(name), Some((p, q))) = (&step.object, &step.object_pose) else {
+        let (Some(name), Some(pose)) = (&step.object, step.object_isometry()) else {
             continue;
         };
         if let Some(o) = after.objects.iter_mut().find(|o| &o.name == name) {
-            o.pose = Isometry3::from_parts(
-                Translation3::new(p[0], p[1], p[2]),
-                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2])),
-            );
+            o.pose = pose;
         }
     }
     after

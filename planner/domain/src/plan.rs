@@ -180,9 +180,27 @@ fn numbers(v: &[f64]) -> String {
         .join(" ")
 }
 
-fn pose_parts(pose: &nalgebra::Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
+/// A pose as a plan step holds it: position and quaternion xyzw.
+pub fn pose_parts(pose: &nalgebra::Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
     let q = pose.rotation.quaternion();
     (pose.translation.vector.into(), [q.i, q.j, q.k, q.w])
+}
+
+/// The pose [`pose_parts`] wrote.
+pub fn pose_from_parts((t, q): &([f64; 3], [f64; 4])) -> nalgebra::Isometry3<f64> {
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(t[0], t[1], t[2]),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[3], q[0], q[1], q[2],
+        )),
+    )
+}
+
+impl PlanStep {
+    /// Where the step's object is (pick, observe) or will be (place).
+    pub fn object_isometry(&self) -> Option<nalgebra::Isometry3<f64>> {
+        self.object_pose.as_ref().map(pose_from_parts)
+    }
 }
 
 impl Plan {
@@ -225,12 +243,11 @@ impl Plan {
                     } else {
                         HandAction::Release { width: 0.08 }
                     };
-                    let q = pose.rotation.quaternion();
                     PlanStep {
                         action: a.name.clone(),
                         args,
                         object: Some(name(a, 0)?),
-                        object_pose: Some((pose.translation.vector.into(), [q.i, q.j, q.k, q.w])),
+                        object_pose: Some(pose_parts(&pose)),
                         grasp: Some(*grasp),
                         motion: Motion::Approach {
                             path: arg::<Trajectory>(a, 4, "a trajectory")?.path.clone(),

@@ -8,12 +8,12 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::Isometry3;
 use orl_motion::rrt_connect;
 use orl_robot_model::{JointVector, Panda};
 use orl_scenario::SceneInstance;
 
-use crate::plan::{Motion, Plan, PlanStep};
+use crate::plan::{Motion, Plan, PlanStep, pose_parts};
 use crate::solve::{PlanningError, PlanningOptions, plan_scene};
 use crate::streams::SceneGeometry;
 
@@ -49,19 +49,6 @@ pub struct Refined {
 #[error("no refinement after the observe: {}", failures.join("; "))]
 pub struct RefineError {
     pub failures: Vec<String>,
-}
-
-fn pose_of(p: &([f64; 3], [f64; 4])) -> Isometry3<f64> {
-    let (t, q) = p;
-    Isometry3::from_parts(
-        Translation3::new(t[0], t[1], t[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2])),
-    )
-}
-
-fn parts(p: &Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
-    let q = p.rotation.quaternion();
-    (p.translation.vector.into(), [q.i, q.j, q.k, q.w])
 }
 
 /// The scene as planned up to the observe, with the observed poses in.
@@ -245,7 +232,7 @@ fn ground_approach(
             .map(|(_, p)| *p)
             .ok_or_else(|| what("its object is not in the scene"))?
     } else {
-        pose_of(&step.object_pose.ok_or_else(|| what("no placement"))?)
+        step.object_isometry().ok_or_else(|| what("no placement"))?
     };
     let others: Vec<&(String, Isometry3<f64>)> = poses
         .iter()
@@ -267,7 +254,7 @@ fn ground_approach(
         .next()
         .ok_or_else(|| what("no IK solution with a straight approach where the object is seen"))?;
     let mut grounded = step.clone();
-    grounded.object_pose = Some(parts(&pose));
+    grounded.object_pose = Some(pose_parts(&pose));
     grounded.motion = Motion::Approach {
         path: trajectory.path,
         hand: *hand,
@@ -289,10 +276,10 @@ fn apply(
     } else if step.action == "place" {
         *held = None;
         if let (Some(p), Some(entry)) = (
-            step.object_pose.as_ref(),
+            step.object_isometry(),
             poses.iter_mut().find(|(n, _)| n == object),
         ) {
-            entry.1 = pose_of(p);
+            entry.1 = p;
         }
     }
 }

@@ -109,16 +109,23 @@ pub fn plan_scene(
             .filter(|(_, s)| s.successes < s.calls)
             .map(|(name, s)| format!("{name} {} of {} calls", s.calls - s.successes, s.calls))
             .collect();
+        let mut why = if failed.is_empty() {
+            "no stream came back empty".to_string()
+        } else {
+            format!("streams that came back empty: {}", failed.join(", "))
+        };
+        if !outcome.stats.unreached_goals.is_empty() {
+            why = format!(
+                "no action reaches {}; {why}",
+                outcome.stats.unreached_goals.join(", ")
+            );
+        }
         return Err(PlanningError::NotSolved {
             status: outcome.status,
             seconds: outcome.stats.total_seconds,
             searches: outcome.stats.searches,
             complexity: outcome.stats.final_complexity,
-            failed: if failed.is_empty() {
-                "no stream came back empty".into()
-            } else {
-                format!("streams that came back empty: {}", failed.join(", "))
-            },
+            failed: why,
         });
     };
     Ok(Plan::from_solution(

@@ -316,11 +316,20 @@ fn without_the_skill_an_out_of_reach_cup_is_refused_quickly_not_timed_out() {
         ..PlanningOptions::default()
     };
     match plan_scene(&scene, &Panda::new(), &options) {
-        Err(PlanningError::NotSolved {
-            status, seconds, ..
-        }) => {
+        Err(
+            e @ PlanningError::NotSolved {
+                status, seconds, ..
+            },
+        ) => {
             assert_eq!(status, orl_pddlstream::stream::PlanStatus::Infeasible);
             assert!(seconds < 30.0);
+            // The reason names the goal no action reaches and the stream that said no.
+            let why = e.to_string();
+            assert!(
+                why.contains("no action reaches (on cup goal_region)")
+                    && why.contains("inverse-kinematics"),
+                "{why}"
+            );
         }
         other => panic!("expected no plan, got {:?}", other.map(|p| p.steps.len())),
     }
@@ -357,13 +366,7 @@ fn planned_pose(plan: &orl_domain::plan::Plan, object: &str) -> nalgebra::Isomet
         .iter()
         .find(|s| matches!(s.motion, Motion::Observe) && s.object.as_deref() == Some(object))
         .unwrap();
-    let (t, q) = step.object_pose.unwrap();
-    nalgebra::Isometry3::from_parts(
-        nalgebra::Translation3::new(t[0], t[1], t[2]),
-        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            q[3], q[0], q[1], q[2],
-        )),
-    )
+    step.object_isometry().unwrap()
 }
 
 #[test]

@@ -32,6 +32,8 @@ struct Context {
     evaluations: u64,
     /// Predicates certified by streams.
     certified: Vec<String>,
+    /// The goal's facts, as the grounded tasks name them.
+    goal_atoms: Vec<GroundAtom>,
 }
 
 enum Round {
@@ -103,6 +105,21 @@ impl Context {
             .collect();
         certified.sort();
         certified.dedup();
+        let goal_atoms = problem
+            .goal_facts
+            .iter()
+            .map(|f| GroundAtom {
+                predicate: f.predicate.to_lowercase(),
+                args: f
+                    .args
+                    .iter()
+                    .map(|v| {
+                        let id = store.intern(v);
+                        store.names[id as usize].clone()
+                    })
+                    .collect(),
+            })
+            .collect();
         Ok(Self {
             store,
             normal,
@@ -111,6 +128,7 @@ impl Context {
             stats: PlannerStats::default(),
             evaluations: 0,
             certified,
+            goal_atoms,
         })
     }
 
@@ -155,6 +173,17 @@ impl Context {
         cfg.max_time = Some(self.remaining());
         let out = search(&task, &cfg);
         self.evaluations += out.stats.evaluated as u64;
+        // The goal facts no action reaches even optimistically (grounding keeps only what a
+        // relaxed plan reaches): the reason a failed search gives.
+        self.stats.unreached_goals = if out.plan.is_none() {
+            self.goal_atoms
+                .iter()
+                .filter(|a| !task.fact_index.contains_key(*a))
+                .map(|a| format!("({} {})", a.predicate, a.args.join(" ")))
+                .collect()
+        } else {
+            Vec::new()
+        };
         // Progress a person can follow: one line per search.
         tracing::info!(
             search = self.stats.searches + 1,

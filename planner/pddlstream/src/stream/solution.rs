@@ -52,6 +52,9 @@ pub struct PlannerStats {
     pub skeletons: usize,
     pub final_complexity: u32,
     pub streams: BTreeMap<String, StreamStats>,
+    /// Goal facts the last search without a plan could not reach even optimistically.
+    #[serde(default)]
+    pub unreached_goals: Vec<String>,
 }
 
 /// Status, solution (when solved) and statistics.
