@@ -72,6 +72,8 @@ pub struct PlanningSpec {
     /// The operator parameter whose object the next action handles (Retrieve: the cup); σ's
     /// optimism is judged on its effect pose.
     pub target: String,
+    /// Its place among the state predicate's objects (0-based).
+    pub target_index: usize,
     /// Features of one object's pose in the state vector.
     pub object_state: ObjectState,
     /// Whether π is conditioned on the sub-goal x_g (Retrieve's is, EdgePush's is not); a
@@ -698,12 +700,32 @@ fn planning_spec(
             format!("`{target}` is not one of the arguments {arguments:?}"),
         ));
     }
+    let state_atom = atoms
+        .iter()
+        .find(|a| a[0].eq_ignore_ascii_case(&names[0]))
+        .expect("found above");
+    let Some(target_index) = state_atom[1..]
+        .iter()
+        .step_by(2)
+        .position(|v| v.eq_ignore_ascii_case(&target))
+    else {
+        return Err(at.error(
+            raw.target.span(),
+            "planning.target",
+            format!(
+                "`{target}` is not one of the objects of `{}` ({})",
+                names[0],
+                state_atom[1..].join(" ")
+            ),
+        ));
+    };
     Ok(PlanningSpec {
         state: names[0].clone(),
         objects,
         from: names[1].clone(),
         to: names[2].clone(),
         target,
+        target_index,
         object_state,
         steered: raw.steered,
     })

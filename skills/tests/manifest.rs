@@ -173,3 +173,66 @@ fn bad_values_name_line_and_field() {
         assert!(got_message.contains(message), "{test}: {got_message}");
     }
 }
+
+/// A copy of the committed Retrieve bundle with its manifest passed through `edit`.
+fn retrieve_copy(test: &str, edit: impl Fn(&str) -> String) -> std::path::PathBuf {
+    let from = orl_test_support::workspace_root().join("models/retrieve");
+    let dir = scratch(test);
+    for file in ["policy.onnx", "discriminator.onnx"] {
+        std::fs::copy(from.join(file), dir.join(file)).unwrap();
+    }
+    std::fs::create_dir_all(dir.join("dataset")).unwrap();
+    for entry in std::fs::read_dir(from.join("dataset")).unwrap().flatten() {
+        std::fs::copy(entry.path(), dir.join("dataset").join(entry.file_name())).unwrap();
+    }
+    let text = std::fs::read_to_string(from.join("skill.toml")).unwrap();
+    std::fs::write(dir.join("skill.toml"), edit(&text)).unwrap();
+    dir
+}
+
+#[test]
+fn the_planning_table_is_checked_against_the_operator_and_the_state_space() {
+    let m = SkillManifest::load(&retrieve_copy("planning-ok", str::to_string)).unwrap();
+    let p = m.planning.expect("the committed bundle plans");
+    assert_eq!(p.state, "RetrieveState");
+    assert_eq!((p.objects, p.target_index, p.steered), (2, 1, true));
+    assert_eq!(
+        (p.from.as_str(), p.to.as_str()),
+        ("CanRetrieveFrom", "CanRetrieveTo")
+    );
+
+    let refused = |test: &str, from: &str, to: &str| -> (String, String) {
+        let dir = retrieve_copy(test, |t| t.replace(from, to));
+        match SkillManifest::load(&dir) {
+            Err(SkillError::Manifest { field, message, .. }) => (field, message),
+            other => panic!("{test}: expected a refusal, got {other:?}"),
+        }
+    };
+    // The target must be one of the state's objects, not a pose.
+    let (field, message) = refused("planning-target", "target = \"?o\"", "target = \"?pb\"");
+    assert_eq!(field, "planning.target");
+    assert!(message.contains("RetrieveState"), "{message}");
+    // A state predicate takes (object, pose) pairs and the state.
+    let (field, message) = refused(
+        "planning-state",
+        "state = \"RetrieveState\"",
+        "state = \"CanRetrieveTo\"",
+    );
+    assert_eq!(field, "planning.state");
+    assert!(message.contains("2 arguments"), "{message}");
+    // A predicate the operator does not use.
+    let (field, _) = refused(
+        "planning-from",
+        "from = \"CanRetrieveFrom\"",
+        "from = \"Nope\"",
+    );
+    assert_eq!(field, "planning.from");
+    // Two objects of three features fill the 6-element state; one object would not.
+    let (field, message) = refused(
+        "planning-features",
+        "(RetrieveState ?b ?pb ?o ?p ?x_0)",
+        "(RetrieveState ?o ?p ?x_0)",
+    );
+    assert_eq!(field, "planning.object_state");
+    assert!(message.contains("spaces.state has 6"), "{message}");
+}

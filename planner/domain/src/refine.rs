@@ -13,7 +13,7 @@ use orl_motion::rrt_connect;
 use orl_robot_model::{JointVector, Panda};
 use orl_scenario::SceneInstance;
 
-use crate::plan::{Motion, Plan, PlanStep, pose_parts};
+use crate::plan::{HandAction, Motion, Plan, PlanStep, pose_parts};
 use crate::solve::{PlanningError, PlanningOptions, plan_scene};
 use crate::streams::SceneGeometry;
 
@@ -209,9 +209,10 @@ fn refine_motions(
     Ok(out)
 }
 
-/// A pick grounded where its object is now, or a place as planned (its grasp and placement
-/// unchanged) with its approach checked against the objects where they are now; and the
-/// configuration its approach starts from.
+/// A pick grounded where its object is now (the plan's grasp if it still works there, else
+/// another grasp of the object, which its place then uses too), or a place at its planned
+/// placement (solved again when its pick changed grasp), its approach checked against the
+/// objects where they are now; and the configuration its approach starts from.
 fn ground_approach(
     geometry: &SceneGeometry,
     step: &PlanStep,
@@ -220,12 +221,13 @@ fn ground_approach(
     index: usize,
 ) -> Result<(PlanStep, JointVector), String> {
     let what = |m: &str| format!("step {index} ({}): {m}", step.action);
-    let (Some(object), Some(grasp), Motion::Approach { path, hand }) =
+    let (Some(object), Some(planned), Motion::Approach { path, hand }) =
         (&step.object, &step.grasp, &step.motion)
     else {
         return Err(what("not a pick or place with its grasp"));
     };
-    let pose = if step.action == "pick" {
+    let pick = step.action == "pick";
+    let pose = if pick {
         poses
             .iter()
             .find(|(n, _)| n == object)
@@ -238,28 +240,61 @@ fn ground_approach(
         .iter()
         .filter(|(n, _)| n != object && held.as_ref().is_none_or(|(h, _)| h != n))
         .collect();
-    if let Some((n, _)) = others
-        .iter()
-        .find(|(n, p)| !geometry.approach_clear(&pose, grasp, n, p))
-    {
-        return Err(what(&format!("its approach meets `{n}` where it is now")));
-    }
-    if step.action == "place" {
+    let clear = |g: &orl_grasps::Grasp| {
+        others
+            .iter()
+            .find(|(n, p)| !geometry.approach_clear(&pose, g, n, p))
+            .map(|(n, _)| n.clone())
+    };
+    // A place keeps the grasp its object is held with.
+    let in_hand = held.as_ref().filter(|(h, _)| h == object).map(|(_, g)| *g);
+    if !pick && in_hand.is_none_or(|g| g == *planned) {
+        if let Some(n) = clear(planned) {
+            return Err(what(&format!("its approach meets `{n}` where it is now")));
+        }
         let start = *path.first().ok_or_else(|| what("empty approach"))?;
         return Ok((step.clone(), start));
     }
-    let (start, trajectory) = geometry
-        .inverse_kinematics(&pose, grasp)
-        .into_iter()
-        .next()
-        .ok_or_else(|| what("no IK solution with a straight approach where the object is seen"))?;
-    let mut grounded = step.clone();
-    grounded.object_pose = Some(pose_parts(&pose));
-    grounded.motion = Motion::Approach {
-        path: trajectory.path,
-        hand: *hand,
-    };
-    Ok((grounded, start))
+    // The plan's grasp first, then the object's others (a pick only).
+    let mut candidates = vec![in_hand.unwrap_or(*planned)];
+    if pick && let Some(o) = geometry.scene.object(object) {
+        candidates.extend(
+            orl_grasps::grasps(&o.shape, &geometry.settings.hand)
+                .into_iter()
+                .filter(|g| g != planned),
+        );
+    }
+    let mut why = Vec::new();
+    for grasp in candidates {
+        if let Some(n) = clear(&grasp) {
+            why.push(format!("approach meets `{n}`"));
+            continue;
+        }
+        let Some((start, trajectory)) = geometry
+            .inverse_kinematics(&pose, &grasp)
+            .into_iter()
+            .next()
+        else {
+            why.push("no IK solution with a straight approach".into());
+            continue;
+        };
+        let mut grounded = step.clone();
+        grounded.object_pose = Some(pose_parts(&pose));
+        grounded.grasp = Some(grasp);
+        grounded.motion = Motion::Approach {
+            path: trajectory.path,
+            hand: match hand {
+                HandAction::Grasp { .. } => HandAction::Grasp { width: grasp.width },
+                other => *other,
+            },
+        };
+        return Ok((grounded, start));
+    }
+    why.dedup();
+    Err(what(&format!(
+        "no grasp works where the object is seen ({})",
+        why.join(", ")
+    )))
 }
 
 /// The scene after `step`: a pick holds its object, a place puts it at its placement.

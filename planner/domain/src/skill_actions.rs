@@ -508,7 +508,7 @@ pub fn skill_streams(
     for skill in skills {
         let name = skill.manifest.name.to_lowercase();
         let n = skill.spec.objects;
-        let target = target_index(skill);
+        let target = skill.spec.target_index;
 
         let s = skill.clone();
         let g = geometry.clone();
@@ -593,24 +593,6 @@ pub fn skill_streams(
         );
     }
     map
-}
-
-/// Index of the planning target among the state objects.
-fn target_index(skill: &PlanningSkill) -> usize {
-    // The state predicate lists (object, pose) pairs; the target is one of the objects. The
-    // operator was checked at load; fall back to the last object (Retrieve's object).
-    let op = skill.manifest.operator.to_lowercase();
-    let key = format!("({}", skill.spec.state.to_lowercase());
-    op.find(&key)
-        .and_then(|at| {
-            let rest = &op[at + key.len()..];
-            let end = rest.find(')')?;
-            let vars: Vec<&str> = rest[..end].split_whitespace().collect();
-            vars.iter()
-                .step_by(2)
-                .position(|v| v.eq_ignore_ascii_case(&skill.spec.target))
-        })
-        .unwrap_or(skill.spec.objects - 1)
 }
 
 /// The next action's predicate on one effect state: some grasp of the target object, where

@@ -453,3 +453,61 @@ fn where_the_motions_cannot_be_refined_the_task_is_planned_again_from_what_was_s
         refined.steps.iter().map(|s| &s.action).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn a_bar_seen_where_the_plans_grasp_closes_has_the_cup_picked_and_placed_with_another_grasp() {
+    use orl_domain::refine::{Observation, Refinement, after_observes, refine};
+    let Some(skill) = retrieve() else { return };
+    let (scene, options, plan, observe) = retrieve_plan(&skill);
+    // The cup where the plan assumed it, the bar seen lying alongside it, 5.5 cm off on the
+    // side the planned grasp's fingers close from: that grasp would meet the bar, one turned
+    // a quarter turn would not.
+    let cup = planned_pose(&plan, "cup");
+    let planned_grasp = plan
+        .steps
+        .iter()
+        .find(|s| s.action == "pick")
+        .and_then(|s| s.grasp)
+        .unwrap();
+    let closing = planned_grasp.tcp_pose(&cup).rotation * nalgebra::Vector3::y();
+    let closing = nalgebra::Vector3::new(closing.x, closing.y, 0.0).normalize();
+    let mut bar = planned_pose(&plan, "bar");
+    bar.translation.vector = cup.translation.vector + closing * 0.055;
+    bar.translation.vector.z = planned_pose(&plan, "bar").translation.vector.z;
+    // The bar's long side (its x) across the closing direction.
+    let along = closing.y.atan2(closing.x) + std::f64::consts::FRAC_PI_2;
+    bar.rotation = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, along);
+    let observation = Observation {
+        poses: vec![("cup".into(), cup), ("bar".into(), bar)],
+        configuration: scene.robot.home,
+    };
+    let following = after_observes(&plan, observe);
+    let refined = refine(&scene, &Panda::new(), following, &observation, &options, 1).unwrap();
+    assert_eq!(refined.how, Refinement::Motions, "{:?}", refined.failures);
+    let grasp_of = |steps: &[orl_domain::plan::PlanStep], action: &str| {
+        steps
+            .iter()
+            .find(|s| s.action == action)
+            .and_then(|s| s.grasp)
+            .unwrap()
+    };
+    let (planned, picked) = (
+        grasp_of(following, "pick"),
+        grasp_of(&refined.steps, "pick"),
+    );
+    assert_ne!(
+        picked, planned,
+        "the plan's grasp was expected to be blocked"
+    );
+    assert_eq!(grasp_of(&refined.steps, "place"), picked);
+    // The place was solved again for the new grasp: its approach ends where that grasp puts
+    // the TCP over the planned placement.
+    let place = refined.steps.iter().find(|s| s.action == "place").unwrap();
+    let Motion::Approach { path, .. } = &place.motion else {
+        panic!("a place approaches")
+    };
+    let panda = Panda::new();
+    let tcp = scene.robot.base * panda.tcp_pose(path.last().unwrap());
+    let want = picked.tcp_pose(&place.object_isometry().unwrap());
+    assert!((tcp.translation.vector - want.translation.vector).norm() < 1e-3);
+}
