@@ -15,7 +15,6 @@
     (HoldingMotion ?q1 ?t ?q2 ?o ?g)
     (CFreePosePose ?o ?p ?o2 ?p2)
     (CFreeApproachPose ?o ?p ?g ?o2 ?p2)
-    (CFreeTrajPose ?t ?o2 ?p2)
     ; a skill's effect value ?x puts ?o at ?p once observed (certified by the skill's sigma)
     (Observes ?o ?x ?p)
     ; ?o can be found at ?p without the plan placing it there: where the scene has it, or
@@ -27,7 +26,7 @@
     ; ?o lies somewhere near a skill's sub-goal ?x, its pose not yet seen
     (Around ?o ?x)
     ; derived
-    (On ?o ?s) (Holding ?o) (UnsafePose ?o ?p) (UnsafeApproach ?o ?p ?g) (UnsafeTraj ?t)
+    (On ?o ?s) (Holding ?o) (UnsafePose ?o ?p) (UnsafeApproach ?o ?p ?g)
     (Uncertain))
   (:functions (total-cost) (Distance ?q1 ?q2))
 
@@ -36,13 +35,13 @@
   (:action move_free
     :parameters (?q1 ?q2 ?t)
     :precondition (and (FreeMotion ?q1 ?t ?q2) (AtConf ?q1) (HandEmpty) (CanMove)
-                       (not (UnsafeTraj ?t)) (not (Uncertain)))
+                       (not (Uncertain)))
     :effect (and (AtConf ?q2) (not (AtConf ?q1)) (not (CanMove))
                  (increase (total-cost) (Distance ?q1 ?q2))))
   (:action move_holding
     :parameters (?q1 ?q2 ?o ?g ?t)
     :precondition (and (HoldingMotion ?q1 ?t ?q2 ?o ?g) (AtConf ?q1) (AtGrasp ?o ?g) (CanMove)
-                       (not (UnsafeTraj ?t)) (not (Uncertain)))
+                       (not (Uncertain)))
     :effect (and (AtConf ?q2) (not (AtConf ?q1)) (not (CanMove))
                  (increase (total-cost) (Distance ?q1 ?q2))))
   ; ?q is the grasp configuration, ?t the straight approach from the pre-grasp and back.
@@ -79,7 +78,4 @@
                            (not (CFreePosePose ?o ?p ?o2 ?p2)))))
   (:derived (UnsafeApproach ?o ?p ?g)
     (exists (?o2 ?p2) (and (Pose ?o ?p) (Grasp ?o ?g) (Pose ?o2 ?p2) (AtPose ?o2 ?p2)
-                           (not (= ?o ?o2)) (not (CFreeApproachPose ?o ?p ?g ?o2 ?p2)))))
-  (:derived (UnsafeTraj ?t)
-    (exists (?o2 ?p2) (and (Traj ?t) (Pose ?o2 ?p2) (AtPose ?o2 ?p2)
-                           (not (CFreeTrajPose ?t ?o2 ?p2))))))
+                           (not (= ?o ?o2)) (not (CFreeApproachPose ?o ?p ?g ?o2 ?p2))))))

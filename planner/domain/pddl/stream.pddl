@@ -1,5 +1,6 @@
 ; Streams of the tamp domain: samplers of placements and grasps, inverse kinematics with a
-; straight approach, RRT-Connect motions (free and holding), and collision tests.
+; straight approach, RRT-Connect motions (free and holding) among the objects where they
+; stand, and collision tests.
 (define (stream tamp)
   (:stream sample-pose
     :inputs (?o ?s) :domain (Stackable ?o ?s)
@@ -10,21 +11,23 @@
   (:stream inverse-kinematics
     :inputs (?o ?p ?g) :domain (and (Pose ?o ?p) (Grasp ?o ?g))
     :outputs (?q ?t) :certified (and (Conf ?q) (Traj ?t) (Kin ?o ?p ?g ?q ?t) (GraspConf ?o ?g ?q)))
+  ; Motions read the state (PDDLStream's fluent streams): each is planned among the objects
+  ; where they stand when the plan makes it, so no collision test between a motion and a pose
+  ; is needed, and none is instantiated for every optimistic motion and every pose.
   (:stream plan-free-motion
     :inputs (?q1 ?q2) :domain (and (Conf ?q1) (Conf ?q2))
-    :outputs (?t) :certified (and (Traj ?t) (FreeMotion ?q1 ?t ?q2)))
+    :fluents (AtPose)
+    :outputs (?t) :certified (FreeMotion ?q1 ?t ?q2))
   ; Holding ?o with ?g, the arm goes from where it grasped it so to where it puts it down so:
   ; both ends are configurations of that grasp, which keeps the optimistic motions few.
   (:stream plan-holding-motion
     :inputs (?q1 ?q2 ?o ?g) :domain (and (GraspConf ?o ?g ?q1) (GraspConf ?o ?g ?q2))
-    :outputs (?t) :certified (and (Traj ?t) (HoldingMotion ?q1 ?t ?q2 ?o ?g)))
+    :fluents (AtPose)
+    :outputs (?t) :certified (HoldingMotion ?q1 ?t ?q2 ?o ?g))
   (:stream test-cfree-pose-pose
     :inputs (?o ?p ?o2 ?p2) :domain (and (Pose ?o ?p) (Pose ?o2 ?p2))
     :certified (CFreePosePose ?o ?p ?o2 ?p2))
   (:stream test-cfree-approach-pose
     :inputs (?o ?p ?g ?o2 ?p2) :domain (and (Pose ?o ?p) (Grasp ?o ?g) (Pose ?o2 ?p2))
     :certified (CFreeApproachPose ?o ?p ?g ?o2 ?p2))
-  (:stream test-cfree-traj-pose
-    :inputs (?t ?o2 ?p2) :domain (and (Traj ?t) (Pose ?o2 ?p2))
-    :certified (CFreeTrajPose ?t ?o2 ?p2))
   (:function (Distance ?q1 ?q2) (and (Conf ?q1) (Conf ?q2))))

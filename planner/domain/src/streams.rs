@@ -13,7 +13,9 @@ use orl_motion::{
     CartesianOptions, CollisionOptions, CollisionShape, CollisionWorld, HeldObject, LineFrame,
     RrtOptions, approach_line, joint_distance, rrt_connect,
 };
-use orl_pddlstream::stream::{Sampler, StreamInfo, StreamMap, StreamResult, Value};
+use orl_pddlstream::stream::{
+    Fact, FluentStream, Sampler, StreamInfo, StreamMap, StreamResult, Value,
+};
 use orl_robot_model::{IkOptions, JointVector, LinkId, Panda};
 use orl_scenario::SceneInstance;
 
@@ -233,64 +235,26 @@ impl SceneGeometry {
             })
         })
     }
+}
 
-    /// True when no configuration along `trajectory` (and no object it carries) comes near
-    /// `other` at `other_pose`.
-    fn trajectory_clear(
-        &self,
-        trajectory: &Trajectory,
-        other: &str,
-        other_pose: &Isometry3<f64>,
-    ) -> bool {
-        if let Carrying::Object { name, .. } = &trajectory.carrying
-            && name == other
-        {
-            return true;
-        }
-        let finger = match &trajectory.carrying {
-            Carrying::Nothing => self.panda.limits().gripper.finger_max,
-            Carrying::Object { grasp, .. } => 0.5 * grasp.width,
-        };
-        let options = CollisionOptions {
-            margin: self.settings.margin,
-            finger: Some(finger),
-            floor_z: None,
-            excluded: Vec::new(),
-        };
-        let Ok(mut world) =
-            CollisionWorld::new(self.panda.clone(), self.scene.robot.base, &options)
-        else {
-            return false;
-        };
-        if world
-            .add_obstacle(other, self.shape(other), *other_pose)
-            .is_err()
-        {
-            return false;
-        }
-        if let Carrying::Object { name, grasp } = &trajectory.carrying {
-            let held = HeldObject::new(
-                name.clone(),
-                self.shape(name),
-                grasp.object_to_tcp.inverse(),
-            );
-            if world.attach(held).is_err() {
-                return false;
-            }
-        }
-        let path = &trajectory.path;
-        path.iter().all(|q| world.is_free(q))
-            && path
-                .windows(2)
-                .all(|w| world.segment_free(&w[0], &w[1], self.settings.check_resolution))
-    }
+/// The objects where the state puts them: its `AtPose` facts (what a motion must avoid).
+fn standing(fluents: &[Fact]) -> Vec<(String, Isometry3<f64>)> {
+    fluents
+        .iter()
+        .filter(|f| f.predicate == "atpose")
+        .map(|f| {
+            (
+                name_of(&f.args[0]).to_string(),
+                custom::<ObjectPose>(&f.args[1]).0,
+            )
+        })
+        .collect()
 }
 
 /// The stream implementations of `pddl/stream.pddl` for one scene.
 pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
     let g = geometry;
-    let (g1, g2, g3, g4, g5, g6, g7, g8) = (
-        g.clone(),
+    let (g1, g2, g3, g4, g5, g6, g7) = (
         g.clone(),
         g.clone(),
         g.clone(),
@@ -337,49 +301,59 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                 .collect();
             StreamResult::last(out)
         })
-        .stream("plan-free-motion", move |inputs: &[Value]| {
-            let (a, b) = (
-                custom::<Configuration>(&inputs[0]).0,
-                custom::<Configuration>(&inputs[1]).0,
-            );
-            motion_calls += 1;
-            let opts = RrtOptions {
-                seed: seed ^ motion_calls.wrapping_mul(0x9E37_79B9_7F4A_7C15),
-                ..g4.settings.rrt.clone()
-            };
-            match rrt_connect(&g4.fixed, &a, &b, &opts) {
-                Ok(path) => StreamResult::last(vec![vec![Value::custom(Trajectory {
-                    path: path.waypoints,
-                    carrying: Carrying::Nothing,
-                })]]),
-                Err(_) => StreamResult::none(),
-            }
-        })
-        .stream("plan-holding-motion", move |inputs: &[Value]| {
-            let (a, b) = (
-                custom::<Configuration>(&inputs[0]).0,
-                custom::<Configuration>(&inputs[1]).0,
-            );
-            let (o, grasp) = (name_of(&inputs[2]), custom::<Grasp>(&inputs[3]));
-            let Some(world) = g5.holding_world(o, grasp, &[a, b]) else {
-                return StreamResult::exhausted();
-            };
-            holding_calls += 1;
-            let opts = RrtOptions {
-                seed: seed ^ holding_calls.wrapping_mul(0xD1B5_4A32_D192_ED03),
-                ..g5.settings.rrt.clone()
-            };
-            match rrt_connect(&world, &a, &b, &opts) {
-                Ok(path) => StreamResult::last(vec![vec![Value::custom(Trajectory {
-                    path: path.waypoints,
-                    carrying: Carrying::Object {
-                        name: o.to_string(),
-                        grasp: *grasp,
-                    },
-                })]]),
-                Err(_) => StreamResult::none(),
-            }
-        })
+        .stream(
+            "plan-free-motion",
+            FluentStream(move |inputs: &[Value], fluents: &[Fact]| {
+                let (a, b) = (
+                    custom::<Configuration>(&inputs[0]).0,
+                    custom::<Configuration>(&inputs[1]).0,
+                );
+                let Some(world) = g4.world_with(&standing(fluents), None, &[a, b]) else {
+                    return StreamResult::none();
+                };
+                motion_calls += 1;
+                let opts = RrtOptions {
+                    seed: seed ^ motion_calls.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                    ..g4.settings.rrt.clone()
+                };
+                match rrt_connect(&world, &a, &b, &opts) {
+                    Ok(path) => StreamResult::last(vec![vec![Value::custom(Trajectory {
+                        path: path.waypoints,
+                        carrying: Carrying::Nothing,
+                    })]]),
+                    Err(_) => StreamResult::none(),
+                }
+            }),
+        )
+        .stream(
+            "plan-holding-motion",
+            FluentStream(move |inputs: &[Value], fluents: &[Fact]| {
+                let (a, b) = (
+                    custom::<Configuration>(&inputs[0]).0,
+                    custom::<Configuration>(&inputs[1]).0,
+                );
+                let (o, grasp) = (name_of(&inputs[2]), custom::<Grasp>(&inputs[3]));
+                let Some(world) = g5.world_with(&standing(fluents), Some((o, grasp)), &[a, b])
+                else {
+                    return StreamResult::exhausted();
+                };
+                holding_calls += 1;
+                let opts = RrtOptions {
+                    seed: seed ^ holding_calls.wrapping_mul(0xD1B5_4A32_D192_ED03),
+                    ..g5.settings.rrt.clone()
+                };
+                match rrt_connect(&world, &a, &b, &opts) {
+                    Ok(path) => StreamResult::last(vec![vec![Value::custom(Trajectory {
+                        path: path.waypoints,
+                        carrying: Carrying::Object {
+                            name: o.to_string(),
+                            grasp: *grasp,
+                        },
+                    })]]),
+                    Err(_) => StreamResult::none(),
+                }
+            }),
+        )
         .stream("test-cfree-pose-pose", move |inputs: &[Value]| {
             let (o, p) = (name_of(&inputs[0]), custom::<ObjectPose>(&inputs[1]).0);
             let (o2, p2) = (name_of(&inputs[2]), custom::<ObjectPose>(&inputs[3]).0);
@@ -394,11 +368,6 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
             let grasp = custom::<Grasp>(&inputs[2]);
             let (o2, p2) = (name_of(&inputs[3]), custom::<ObjectPose>(&inputs[4]).0);
             StreamResult::test(o == o2 || g7.approach_clear(&p, grasp, o2, &p2))
-        })
-        .stream("test-cfree-traj-pose", move |inputs: &[Value]| {
-            let t = custom::<Trajectory>(&inputs[0]);
-            let (o2, p2) = (name_of(&inputs[1]), custom::<ObjectPose>(&inputs[2]).0);
-            StreamResult::test(g8.trajectory_clear(t, o2, &p2))
         })
         .function("distance", |inputs: &[Value]| {
             Some(joint_distance(

@@ -303,7 +303,81 @@ fn the_retrieve_scenario_is_planned_through_the_skill_then_observed_then_picked(
         assert!((p[0] - call.expected_effect[3]).abs() < 1e-9);
         assert!((p[1] - call.expected_effect[4]).abs() < 1e-9);
         assert_eq!(actions.last(), Some(&"place"), "seed {seed}: {actions:?}");
+        motions_clear_of_the_objects(&scene, &panda, &plan);
     }
+}
+
+/// Replays `plan`'s object poses (initial, observed, placed) and checks every free and
+/// holding motion against the objects where they stand then, the held one carried: what
+/// planning each motion among the objects of its state (a fluent stream) must give.
+fn motions_clear_of_the_objects(
+    scene: &orl_scenario::SceneInstance,
+    panda: &Panda,
+    plan: &orl_domain::plan::Plan,
+) {
+    use orl_motion::{CollisionOptions, CollisionShape, CollisionWorld, HeldObject};
+    let shape = |name: &str| {
+        CollisionShape::from_scene(&scene.object(name).unwrap().shape).unwrap()
+    };
+    let mut standing: std::collections::BTreeMap<String, nalgebra::Isometry3<f64>> = scene
+        .objects
+        .iter()
+        .map(|o| (o.name.clone(), o.pose))
+        .collect();
+    let mut held: Option<(String, orl_grasps::Grasp)> = None;
+    let mut moves = 0;
+    for step in &plan.steps {
+        let object = step.object.clone();
+        match step.action.as_str() {
+            "retrieve" => standing.retain(|o, _| o != "bar" && o != "cup"),
+            "observe" => {
+                standing.insert(object.unwrap(), step.object_isometry().unwrap());
+            }
+            "pick" => {
+                let o = object.unwrap();
+                standing.remove(&o);
+                held = Some((o, step.grasp.unwrap()));
+            }
+            "place" => {
+                standing.insert(object.unwrap(), step.object_isometry().unwrap());
+                held = None;
+            }
+            "move_free" | "move_holding" => {
+                let finger = match &held {
+                    Some((_, g)) => 0.5 * g.width,
+                    None => panda.limits().gripper.finger_max,
+                };
+                let options = CollisionOptions {
+                    margin: 0.0,
+                    finger: Some(finger),
+                    floor_z: None,
+                    excluded: Vec::new(),
+                };
+                let mut world = CollisionWorld::new(panda.clone(), scene.robot.base, &options).unwrap();
+                for (name, pose) in &standing {
+                    world.add_obstacle(name, shape(name), *pose).unwrap();
+                }
+                if let Some((name, grasp)) = &held {
+                    world
+                        .attach(HeldObject::new(name, shape(name), grasp.object_to_tcp.inverse()))
+                        .unwrap();
+                }
+                for path in step.motion.paths() {
+                    assert!(
+                        path.iter().all(|q| world.is_free(q))
+                            && path.windows(2).all(|w| world.segment_free(&w[0], &w[1], 0.01)),
+                        "{} meets an object standing at {:?} (held: {:?})",
+                        step.action,
+                        standing.keys().collect::<Vec<_>>(),
+                        held.as_ref().map(|h| &h.0)
+                    );
+                }
+                moves += 1;
+            }
+            _ => {}
+        }
+    }
+    assert!(moves >= 2, "{plan}");
 }
 
 #[test]

@@ -13,6 +13,11 @@ pub struct StreamSchema {
     pub domain: Vec<Atom>,
     pub outputs: Vec<String>,
     pub certified: Vec<Atom>,
+    /// Predicates of the state the stream reads (PDDLStream's `:fluents`): each call is
+    /// given the facts of these predicates that hold where the plan uses its result, and
+    /// its certified facts hold only there (a motion planned among the objects where they
+    /// stand then).
+    pub fluents: Vec<String>,
     pub line: usize,
 }
 
@@ -61,6 +66,20 @@ fn vars(e: &SExpr, file: &str) -> Result<Vec<String>, ParseError> {
     Ok(names)
 }
 
+fn predicates(e: &SExpr, file: &str) -> Result<Vec<String>, ParseError> {
+    let l = e
+        .list()
+        .ok_or_else(|| error(file, e, "expected (Predicate ..)"))?;
+    l.iter()
+        .map(|x| {
+            x.atom()
+                .filter(|n| !n.starts_with('?'))
+                .map(str::to_string)
+                .ok_or_else(|| error(file, x, "expected a predicate name"))
+        })
+        .collect()
+}
+
 fn stream(items: &[SExpr], whole: &SExpr, file: &str) -> Result<StreamSchema, ParseError> {
     let name = items
         .get(1)
@@ -72,6 +91,7 @@ fn stream(items: &[SExpr], whole: &SExpr, file: &str) -> Result<StreamSchema, Pa
         domain: Vec::new(),
         outputs: Vec::new(),
         certified: Vec::new(),
+        fluents: Vec::new(),
         line: whole.line,
     };
     let mut i = 2;
@@ -87,7 +107,7 @@ fn stream(items: &[SExpr], whole: &SExpr, file: &str) -> Result<StreamSchema, Pa
             ":domain" => s.domain = conjunction(val, file)?,
             ":outputs" => s.outputs = vars(val, file)?,
             ":certified" => s.certified = conjunction(val, file)?,
-            ":fluents" => return Err(error(file, val, "fluent streams are not supported")),
+            ":fluents" => s.fluents = predicates(val, file)?,
             _ => return Err(error(file, &items[i], "unknown stream section")),
         }
         i += 2;
@@ -183,6 +203,7 @@ pub fn parse_stream_file(text: &str, file: &str) -> Result<StreamFile, ParseErro
                     domain,
                     outputs: Vec::new(),
                     certified: vec![head],
+                    fluents: Vec::new(),
                     line: s.line,
                 });
             }
@@ -221,6 +242,26 @@ mod tests {
         assert_eq!(f.streams[0].outputs, vec!["?p"]);
         assert_eq!(f.functions[0].name, "dist");
         assert_eq!(f.functions[0].domain.len(), 2);
+    }
+
+    #[test]
+    fn parses_fluents() {
+        let f = parse_stream_file(
+            "(define (stream s)
+               (:stream motion :inputs (?q1 ?q2) :domain (and (Conf ?q1) (Conf ?q2))
+                :fluents (AtPose AtGrasp) :outputs (?t) :certified (Motion ?q1 ?t ?q2)))",
+            "s.pddl",
+        )
+        .unwrap();
+        assert_eq!(f.streams[0].fluents, vec!["atpose", "atgrasp"]);
+        let e = parse_stream_file(
+            "(define (stream s)
+               (:stream motion :inputs (?q1) :domain (Conf ?q1)
+                :fluents (?x) :outputs (?t) :certified (Motion ?q1 ?t)))",
+            "s.pddl",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("predicate name"), "{e}");
     }
 }
 

@@ -2,7 +2,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::extraction::{CostSource, ExtractError, Skeleton, extract};
+use super::extraction::{CostSource, ExtractError, Skeleton, Step, extract};
 use super::optimistic::{bindings, index_of, instantiate};
 use super::skeleton::{Processed, SkeletonQueue};
 use super::solution::{BoundAction, PlanOutcome, PlanStatus, PlannerStats, Solution};
@@ -296,11 +296,29 @@ impl Context {
         if steps.iter().any(|s| s.2.is_none()) {
             return Ok(None);
         }
+        // What the skeleton's fluent results certify holds in the states it was planned
+        // for, which are this plan's: true for this replay, not among the real facts.
+        let mut in_state = Vec::new();
+        for step in &sk.steps {
+            if let Step::Stream {
+                stream,
+                inputs,
+                outputs,
+                ..
+            } = step
+                && self.store.streams[*stream].is_fluent()
+            {
+                let ins: Vec<u32> = inputs.iter().map(real).collect();
+                let outs: Vec<u32> = outputs.iter().map(real).collect();
+                in_state.extend(self.store.certified_by(*stream, &ins, &outs));
+            }
+        }
         self.check_real_plan(
             &steps
                 .iter()
                 .map(|(n, a, _)| (n.clone(), a.clone()))
                 .collect::<Vec<_>>(),
+            &in_state,
         )
     }
 
@@ -308,6 +326,7 @@ impl Context {
     fn check_real_plan(
         &self,
         steps: &[(String, Vec<u32>)],
+        in_state: &[Key],
     ) -> Result<Option<Solution>, SetupError> {
         let values: Vec<(Key, f64)> = self
             .store
@@ -325,7 +344,7 @@ impl Context {
                 })
             })
             .collect();
-        let (task, _) = self.search_free_task(values.iter().map(|(k, v)| (k, *v)))?;
+        let (task, _) = self.search_free_task(values.iter().map(|(k, v)| (k, *v)), in_state)?;
         let mut axioms = crate::ground::AxiomEvaluator::new(&task);
         let mut state = task.initial_state(&mut axioms);
         let mut cost = 0.0;
@@ -361,6 +380,7 @@ impl Context {
     fn search_free_task<'a>(
         &self,
         values: impl Iterator<Item = (&'a Key, f64)>,
+        extra: &[Key],
     ) -> Result<(GroundTask, ()), SetupError> {
         let objects: Vec<TypedName> = self
             .store
@@ -375,6 +395,7 @@ impl Context {
             .store
             .facts
             .keys()
+            .chain(extra)
             .map(|k| self.store.ground_atom(k, &[]))
             .collect();
         let fv = values
@@ -499,6 +520,13 @@ pub fn solve_incremental(
     opts: &IncrementalOptions,
 ) -> Result<PlanOutcome, SetupError> {
     let mut ctx = Context::new(problem, map, opts.seed, opts.max_time)?;
+    if let Some(s) = ctx.store.streams.iter().find(|s| s.is_fluent()) {
+        return Err(SetupError::Stream {
+            stream: s.name.clone(),
+            message: "it reads the state (:fluents), which only the adaptive algorithm gives it"
+                .into(),
+        });
+    }
     let mut complexity = opts.initial_complexity;
     loop {
         let mut pruned = false;
@@ -526,7 +554,7 @@ pub fn solve_incremental(
                             ObjRef::Opt(_) => unreachable!("only real facts here"),
                         })
                         .collect();
-                    let inst = ctx.store.instances.get(&(s, ids.clone()));
+                    let inst = ctx.store.instances.get(&(s, ids.clone(), 0));
                     if inst.is_some_and(|i| i.exhausted) {
                         continue;
                     }
@@ -541,7 +569,7 @@ pub fn solve_incremental(
                         pruned = true;
                         continue;
                     }
-                    ctx.store.call(map, s, &ids);
+                    ctx.store.call(map, s, &ids, 0);
                     called = true;
                 }
             }
@@ -588,7 +616,7 @@ pub fn solve_incremental(
                     .iter()
                     .map(|&a| (task.actions[a].name.clone(), task.actions[a].args.clone()))
                     .collect();
-                match ctx.check_real_plan(&steps)? {
+                match ctx.check_real_plan(&steps, &[])? {
                     Some(sol) => return Ok(ctx.finish(PlanStatus::Solved, Some(sol), complexity)),
                     // Cannot happen for a plan found on the real facts; keep going rather than panic.
                     None => {

@@ -7,7 +7,7 @@
 //! cheapest optimistic result certifying them, and that result's own domain facts are
 //! traced in turn.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeSet, HashMap, HashSet};
 use std::fmt::Write;
 
 use fixedbitset::FixedBitSet;
@@ -37,6 +37,10 @@ pub(crate) enum Step {
         stream: usize,
         inputs: Vec<ObjRef>,
         outputs: Vec<ObjRef>,
+        /// For a stream that reads the state, the facts of its fluent predicates in every
+        /// state where the plan relies on the result (a motion then avoids the objects
+        /// wherever they stand in any of them).
+        fluents: Vec<Key>,
     },
     Function {
         function: usize,
@@ -149,13 +153,15 @@ pub(crate) fn extract(
             f.args.iter().map(|a| name_to_ref[a.as_str()]).collect(),
         )
     };
-    // Facts the plan relies on.
-    let mut needed_ids = BTreeSet::new();
+    // Facts the plan relies on, and at which step (the goal last) in which state.
+    let mut needed_ids: BTreeSet<usize> = BTreeSet::new();
+    let mut needed_at: Vec<(BTreeSet<usize>, FixedBitSet)> = Vec::new();
     let mut state = task.init.clone();
     let mut actions = Vec::new();
     let mut opt_cost = 0.0;
     let mut needed_functions = Vec::new();
     for &a in plan {
+        let mut here = BTreeSet::new();
         let (full, support) = task.derive_with_support(&state);
         let act = &task.actions[a];
         // The action's conditions and those of its conditional effects that fire.
@@ -165,18 +171,18 @@ pub(crate) fn extract(
             conditions.push((&e.pre, &e.pre_neg, &e.static_pre));
         }
         for (pre, pre_neg, static_pre) in conditions {
-            needed_ids.extend(static_pre.iter().copied());
-            needed_ids.extend(pre.iter().copied());
+            here.extend(static_pre.iter().copied());
+            here.extend(pre.iter().copied());
             let mut seen = BTreeSet::new();
             for &p in pre {
                 if task.derived.contains(p) {
-                    trace_fact(task, &full, &support, p, &mut needed_ids, &mut seen);
+                    trace_fact(task, &full, &support, p, &mut here, &mut seen);
                 }
             }
             let mut seen = BTreeSet::new();
             for &n in pre_neg {
                 if task.derived.contains(n) {
-                    keep_false(task, &full, &support, n, &mut needed_ids, &mut seen);
+                    keep_false(task, &full, &support, n, &mut here, &mut seen);
                 }
             }
         }
@@ -204,18 +210,16 @@ pub(crate) fn extract(
             args,
             cost,
         });
+        needed_ids.extend(&here);
+        needed_at.push((here, state.clone()));
         state = task.successor_basic(a, &full);
     }
     let (full, support) = task.derive_with_support(&state);
     if let Some(g) = task.goal {
-        trace_fact(
-            task,
-            &full,
-            &support,
-            g,
-            &mut needed_ids,
-            &mut BTreeSet::new(),
-        );
+        let mut here = BTreeSet::new();
+        trace_fact(task, &full, &support, g, &mut here, &mut BTreeSet::new());
+        needed_ids.extend(&here);
+        needed_at.push((here, state));
     }
     // Trace optimistic facts back to results.
     let mut chosen: Vec<usize> = Vec::new();
@@ -277,7 +281,40 @@ pub(crate) fn extract(
             return Err(ExtractError::Unproduced);
         }
     }
-    // Order: a result after the producers of its inputs; tests and cheap streams first.
+    // A result of a stream that reads the state is given the fluent facts of every state
+    // in which the plan relies on a fact it certifies.
+    let mut fluents_of: HashMap<usize, Vec<Key>> = HashMap::new();
+    for &r in &chosen {
+        let res = &world.results[r];
+        let stream = &store.streams[res.stream];
+        if !stream.is_fluent() {
+            continue;
+        }
+        let mut full = res.inputs.clone();
+        full.extend(res.outputs.iter().copied());
+        let certified: HashSet<Key> = stream
+            .certified
+            .iter()
+            .map(|c| c.instantiate(&full))
+            .collect();
+        let mut facts = BTreeSet::new();
+        for (needed, state) in &needed_at {
+            if needed
+                .iter()
+                .any(|&f| certified.contains(&to_key(&task.facts[f])))
+            {
+                facts.extend(
+                    state
+                        .ones()
+                        .map(|f| to_key(&task.facts[f]))
+                        .filter(|k| stream.fluents.contains(&k.0)),
+                );
+            }
+        }
+        fluents_of.insert(r, facts.into_iter().collect());
+    }
+    // Order: a result after the producers of its inputs (and of the objects in its fluent
+    // facts); tests and cheap streams first.
     let mut steps = Vec::new();
     let mut step_effort = Vec::new();
     let mut placed: BTreeSet<usize> = BTreeSet::new();
@@ -285,10 +322,15 @@ pub(crate) fn extract(
     remaining.sort_unstable();
     while !remaining.is_empty() {
         let ready = |r: usize| {
-            world.results[r].inputs.iter().all(|o| match o {
-                ObjRef::Opt(_) => producer_of.get(o).is_some_and(|p| placed.contains(p)),
-                ObjRef::Real(_) => true,
-            })
+            let fluent_objects = fluents_of.get(&r).into_iter().flatten().flat_map(|k| &k.1);
+            world.results[r]
+                .inputs
+                .iter()
+                .chain(fluent_objects)
+                .all(|o| match o {
+                    ObjRef::Opt(_) => producer_of.get(o).is_some_and(|p| placed.contains(p)),
+                    ObjRef::Real(_) => true,
+                })
         };
         let pick = remaining
             .iter()
@@ -315,6 +357,7 @@ pub(crate) fn extract(
             stream: res.stream,
             inputs: res.inputs.clone(),
             outputs: res.outputs.clone(),
+            fluents: fluents_of.remove(&pick).unwrap_or_default(),
         });
     }
     for k in &needed_functions {
@@ -355,10 +398,18 @@ pub(crate) fn extract(
                 stream,
                 inputs,
                 outputs,
+                fluents,
             } => {
                 let _ = write!(sig, "[s{stream}");
                 for o in inputs.iter().chain(outputs) {
                     let _ = write!(sig, " {}", name(o, &mut canon));
+                }
+                for (p, args) in fluents {
+                    let _ = write!(sig, " ({p}");
+                    for o in args {
+                        let _ = write!(sig, " {}", name(o, &mut canon));
+                    }
+                    sig.push(')');
                 }
             }
             Step::Function { function, inputs } => {

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::Value;
+use super::{Fact, Value};
 
 /// What one call of a stream returned.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -57,6 +57,17 @@ impl StreamResult {
 pub trait StreamFn: Send {
     fn call(&mut self, inputs: &[Value]) -> StreamResult;
 
+    /// A call of a stream that reads the state (declared with `:fluents`): `fluents` are the
+    /// facts of those predicates where the plan uses the result.
+    fn call_in_state(&mut self, inputs: &[Value], _fluents: &[Fact]) -> StreamResult {
+        self.call(inputs)
+    }
+
+    /// Whether [`Self::call_in_state`] reads its fluents; checked against the stream file.
+    fn reads_fluents(&self) -> bool {
+        false
+    }
+
     /// Called once before planning with a seed derived from the planner's seed and the
     /// stream's name; samplers should restart their random source from it.
     fn reseed(&mut self, _seed: u64) {}
@@ -89,6 +100,21 @@ impl<F: FnMut(&mut ChaCha8Rng, &[Value]) -> StreamResult + Send> StreamFn for Sa
     }
     fn reseed(&mut self, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+}
+
+/// A stream that reads the state: `f(inputs, fluents)` (see [`StreamFn::call_in_state`]).
+pub struct FluentStream<F>(pub F);
+
+impl<F: FnMut(&[Value], &[Fact]) -> StreamResult + Send> StreamFn for FluentStream<F> {
+    fn call(&mut self, inputs: &[Value]) -> StreamResult {
+        (self.0)(inputs, &[])
+    }
+    fn call_in_state(&mut self, inputs: &[Value], fluents: &[Fact]) -> StreamResult {
+        (self.0)(inputs, fluents)
+    }
+    fn reads_fluents(&self) -> bool {
+        true
     }
 }
 

@@ -22,6 +22,14 @@
 //! The problem is reported infeasible only when no instance was held back by the limit, no
 //! skeleton remains to bind and nothing is disabled; otherwise the search ends at `max_time`.
 //!
+//! **Fluent streams** (`:fluents (P ..)`, implemented as a [`FluentStream`]) read the state:
+//! each call is given the facts of those predicates in every state where the plan relies on
+//! the result (a motion planned among the objects where they stand then), so the domain needs
+//! no collision test between each optimistic motion and each pose. Their certified facts hold
+//! only for that plan and are not added to the real facts; their outputs may not feed other
+//! streams. As in PDDLStream, one that comes back empty is withheld by its inputs until the
+//! complexity limit rises, since the optimistic problem has no notion of the state.
+//!
 //! **Incremental** has no optimism: it calls every stream instance within the complexity
 //! limit, level by level, searches the real facts, and raises the limit on failure.
 //!
@@ -63,7 +71,9 @@ mod value;
 use std::time::Duration;
 
 pub use algorithm::{solve_adaptive, solve_incremental};
-pub use interface::{FunctionFn, Sampler, StreamFn, StreamInfo, StreamMap, StreamResult};
+pub use interface::{
+    FluentStream, FunctionFn, Sampler, StreamFn, StreamInfo, StreamMap, StreamResult,
+};
 pub use solution::{BoundAction, PlanOutcome, PlanStatus, PlanSummary, PlannerStats, Solution};
 pub use store::StreamStats;
 pub use value::{CustomValue, Fact, Value};

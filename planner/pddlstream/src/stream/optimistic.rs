@@ -172,7 +172,18 @@ pub(crate) fn instantiate(
                     .collect();
                 let dom_c = domain.iter().map(|k| w.facts[k]).max().unwrap_or(0);
                 let complexity = match real_ids(&inputs) {
-                    Some(ids) => match store.instances.get(&(s, ids)) {
+                    // A fluent stream may succeed in another state whatever it did in
+                    // earlier ones: its calls raise the complexity, and a failure withholds
+                    // it until the limit rises.
+                    Some(ids) if stream.is_fluent() => {
+                        let key = (s, ids);
+                        if store.fluent_disabled.contains(&key) {
+                            w.pruned = true;
+                            continue;
+                        }
+                        dom_c + store.fluent_calls.get(&key).copied().unwrap_or(0)
+                    }
+                    Some(ids) => match store.instances.get(&(s, ids, 0)) {
                         Some(inst) if inst.exhausted => {
                             done.insert((s, inputs));
                             continue;

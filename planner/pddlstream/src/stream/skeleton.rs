@@ -120,10 +120,13 @@ impl SkeletonQueue {
             return Some(vec![i]);
         }
         let (stream, inputs, position) = sk.steps.iter().find_map(|s| match s {
+            // A fluent stream's values depend on the state as well: never final.
+            Step::Stream { fluents, .. } if !fluents.is_empty() => None,
             Step::Stream {
                 stream,
                 inputs,
                 outputs,
+                ..
             } => outputs
                 .iter()
                 .position(|x| *x == o)
@@ -132,7 +135,7 @@ impl SkeletonQueue {
         })?;
         let mut values = Vec::new();
         for ids in Self::tuples(sk, inputs, store)? {
-            let inst = store.instances.get(&(stream, ids))?;
+            let inst = store.instances.get(&(stream, ids, 0))?;
             if !inst.exhausted {
                 return None;
             }
@@ -171,14 +174,23 @@ impl SkeletonQueue {
     /// inverse kinematics has no solution) could only waste the sampling budget and fill the
     /// next search with useless objects.
     fn doomed(sk: &Skeleton, j: usize, store: &Store) -> bool {
-        let Step::Stream { stream, inputs, .. } = &sk.steps[j] else {
+        let Step::Stream {
+            stream,
+            inputs,
+            fluents,
+            ..
+        } = &sk.steps[j]
+        else {
             return false;
         };
+        if !fluents.is_empty() {
+            return false;
+        }
         Self::tuples(sk, inputs, store).is_some_and(|tuples| {
             tuples.iter().all(|ids| {
                 store
                     .instances
-                    .get(&(*stream, ids.clone()))
+                    .get(&(*stream, ids.clone(), 0))
                     .is_some_and(|inst| inst.exhausted && inst.outputs.is_empty())
             })
         })
@@ -215,6 +227,7 @@ impl SkeletonQueue {
                 stream,
                 inputs,
                 outputs,
+                fluents,
             } => {
                 let Some(ids) = inputs
                     .iter()
@@ -223,10 +236,28 @@ impl SkeletonQueue {
                 else {
                     return Processed::Progress;
                 };
-                let key = (stream, ids.clone());
+                let Some(facts) = fluents
+                    .iter()
+                    .map(|(p, args)| {
+                        let args = args
+                            .iter()
+                            .map(|&o| Self::real(&b, o))
+                            .collect::<Option<Vec<_>>>()?;
+                        Some((p.clone(), args))
+                    })
+                    .collect::<Option<Vec<_>>>()
+                else {
+                    return Processed::Progress;
+                };
+                let state = if facts.is_empty() {
+                    0
+                } else {
+                    store.state_id(facts)
+                };
+                let key = (stream, ids.clone(), state);
                 let have = store.instances.get(&key).map_or(0, |i| i.outputs.len());
                 if b.cursor >= have {
-                    let new = store.call(map, stream, &ids);
+                    let new = store.call(map, stream, &ids, state);
                     if new.is_empty() {
                         let inst = store.instances.get_mut(&key).expect("called");
                         if !inst.exhausted {

@@ -57,8 +57,23 @@ pub(crate) struct CompiledStream {
     pub num_outputs: usize,
     pub domain: Vec<SAtom>,
     pub certified: Vec<SAtom>,
+    /// Predicates of the state a fluent stream reads; empty for the others.
+    pub fluents: Vec<String>,
     pub info: StreamInfo,
 }
+
+impl CompiledStream {
+    pub fn is_fluent(&self) -> bool {
+        !self.fluents.is_empty()
+    }
+}
+
+/// A fact over real objects.
+pub(crate) type RealFact = (String, Vec<u32>);
+
+/// A stream applied to real inputs, in a state: the index of the fluent facts it was given
+/// in [`Store::states`] (0, no facts, for a stream that reads none).
+pub(crate) type InstanceKey = (usize, Vec<u32>, u32);
 
 /// Call history of one real stream instance (a stream applied to real inputs).
 #[derive(Clone, Debug, Default)]
@@ -95,7 +110,16 @@ pub(crate) struct Store {
     pub facts: IndexMap<Key, u32>,
     pub streams: Vec<CompiledStream>,
     pub functions: Vec<CompiledStream>,
-    pub instances: IndexMap<(usize, Vec<u32>), Instance>,
+    pub instances: IndexMap<InstanceKey, Instance>,
+    /// The fluent facts fluent-stream instances were given, each set sorted; 0 is empty.
+    pub states: indexmap::IndexSet<Vec<RealFact>>,
+    /// Calls of each fluent stream on each input tuple, whatever the state: what raises the
+    /// complexity of its next optimistic result.
+    pub fluent_calls: HashMap<(usize, Vec<u32>), u32>,
+    /// Fluent streams' input tuples that came back empty in some state: offered no
+    /// optimistic result until the next complexity increase (PDDLStream blocks a fluent
+    /// instance by its inputs the same way, since the optimistic problem has no states).
+    pub fluent_disabled: std::collections::HashSet<(usize, Vec<u32>)>,
     pub function_cache: IndexMap<(usize, Vec<u32>), Option<f64>>,
     pub stats: BTreeMap<String, StreamStats>,
     pub calls_made: u64,
@@ -145,6 +169,9 @@ impl Store {
             streams: Vec::new(),
             functions: Vec::new(),
             instances: IndexMap::new(),
+            states: std::iter::once(Vec::new()).collect(),
+            fluent_calls: HashMap::new(),
+            fluent_disabled: Default::default(),
             function_cache: IndexMap::new(),
             stats: BTreeMap::new(),
             calls_made: 0,
@@ -189,6 +216,26 @@ impl Store {
                     });
                 }
             }
+            for f in &s.fluents {
+                if arity(f).is_none() {
+                    return Err(SetupError::Stream {
+                        stream: s.name.clone(),
+                        message: format!("fluent {f} is not a predicate of the domain"),
+                    });
+                }
+            }
+            let reads = map.streams[&s.name].reads_fluents();
+            let declared = !s.fluents.is_empty();
+            if reads != declared {
+                return Err(SetupError::Stream {
+                    stream: s.name.clone(),
+                    message: if reads {
+                        "its implementation reads the state, but the stream file declares no :fluents".into()
+                    } else {
+                        "the stream file declares :fluents, but its implementation does not read them (register it as a FluentStream)".into()
+                    },
+                });
+            }
             store.streams.push(CompiledStream {
                 name: s.name.clone(),
                 num_inputs: s.inputs.len(),
@@ -203,9 +250,35 @@ impl Store {
                     .iter()
                     .map(|a| compile_atom(a, &vars, &constants, &s.name))
                     .collect::<Result<_, _>>()?,
+                fluents: s.fluents.clone(),
                 info: map.info_of(&s.name),
             });
             store.stats.insert(s.name.clone(), StreamStats::default());
+        }
+        // A fluent stream's outputs hold only in the state it was given, so no other stream
+        // may take them as inputs: nothing would tell it in which state they hold.
+        for fs in store.streams.iter().filter(|s| s.is_fluent()) {
+            let first_output = fs.num_inputs;
+            for c in &fs.certified {
+                let mentions_output = c
+                    .args
+                    .iter()
+                    .any(|t| matches!(t, STerm::Var(v) if *v >= first_output));
+                let used = store
+                    .streams
+                    .iter()
+                    .flat_map(|s| &s.domain)
+                    .any(|a| a.predicate == c.predicate);
+                if mentions_output && used {
+                    return Err(SetupError::Stream {
+                        stream: fs.name.clone(),
+                        message: format!(
+                            "it reads the state, so its output in ({} ..) cannot be the input of another stream",
+                            c.predicate
+                        ),
+                    });
+                }
+            }
         }
         for f in &sf.functions {
             if !map.functions.contains_key(&f.name) {
@@ -232,6 +305,7 @@ impl Store {
                     .map(|a| compile_atom(a, &f.params, &constants, &f.name))
                     .collect::<Result<_, _>>()?,
                 certified: Vec::new(),
+                fluents: Vec::new(),
                 info: map.info_of(&f.name),
             });
             store.stats.insert(f.name.clone(), StreamStats::default());
@@ -298,14 +372,18 @@ impl Store {
         *e = (*e).min(complexity);
     }
 
-    /// Calls a real instance once. Returns the indices (into its outputs) of new tuples.
+    /// Calls a real instance once, in state `state` (an index into [`Self::states`]; 0 for
+    /// a stream that reads none). Returns the indices (into its outputs) of new tuples.
+    /// The facts a fluent stream certifies hold only in its state: they are not added to
+    /// the real facts (see [`Self::certified_by`]).
     pub fn call(
         &mut self,
         map: &mut StreamMap,
         stream: usize,
         inputs: &[u32],
+        state: u32,
     ) -> std::ops::Range<usize> {
-        let key = (stream, inputs.to_vec());
+        let key = (stream, inputs.to_vec(), state);
         let inst = self.instances.entry(key.clone()).or_default();
         let before = inst.outputs.len();
         if inst.exhausted {
@@ -316,9 +394,21 @@ impl Store {
             .iter()
             .map(|&i| self.values[i as usize].clone())
             .collect();
+        let fluent = s.is_fluent();
+        let fluents: Vec<Fact> = self.states[state as usize]
+            .iter()
+            .map(|(p, args)| Fact {
+                predicate: p.clone(),
+                args: args.iter().map(|&i| self.values[i as usize].clone()).collect(),
+            })
+            .collect();
         let imp = map.streams.get_mut(&s.name).expect("checked at setup");
         let t0 = Instant::now();
-        let result = imp.call(&values);
+        let result = if fluent {
+            imp.call_in_state(&values, &fluents)
+        } else {
+            imp.call(&values)
+        };
         let dt = t0.elapsed().as_secs_f64();
         self.calls_made += 1;
         let binding_in: Vec<ObjRef> = inputs.iter().map(|&i| ObjRef::Real(i)).collect();
@@ -343,12 +433,19 @@ impl Store {
             }
             fresh.push(ids);
         }
-        for ids in &fresh {
-            let mut b = binding_in.clone();
-            b.extend(ids.iter().map(|&i| ObjRef::Real(i)));
-            for c in &certified {
-                let k = c.instantiate(&b);
-                self.add_fact(k, complexity);
+        if fluent {
+            *self.fluent_calls.entry((stream, inputs.to_vec())).or_default() += 1;
+            if fresh.is_empty() {
+                self.fluent_disabled.insert((stream, inputs.to_vec()));
+            }
+        } else {
+            for ids in &fresh {
+                let mut b = binding_in.clone();
+                b.extend(ids.iter().map(|&i| ObjRef::Real(i)));
+                for c in &certified {
+                    let k = c.instantiate(&b);
+                    self.add_fact(k, complexity);
+                }
             }
         }
         let inst = self.instances.get_mut(&key).expect("inserted");
@@ -361,8 +458,29 @@ impl Store {
         st.successes += u64::from(n_new > 0);
         st.outputs += n_new as u64;
         st.seconds += dt;
-        tracing::debug!(stream = %name, ?inputs, new = n_new, "stream call");
+        tracing::debug!(stream = %name, ?inputs, state, new = n_new, "stream call");
         before..before + n_new
+    }
+
+    /// The facts stream `stream` certifies for real `inputs` and `outputs`.
+    pub fn certified_by(&self, stream: usize, inputs: &[u32], outputs: &[u32]) -> Vec<Key> {
+        let b: Vec<ObjRef> = inputs
+            .iter()
+            .chain(outputs)
+            .map(|&i| ObjRef::Real(i))
+            .collect();
+        self.streams[stream]
+            .certified
+            .iter()
+            .map(|c| c.instantiate(&b))
+            .collect()
+    }
+
+    /// The index of a set of fluent facts in [`Self::states`], added if new.
+    pub fn state_id(&mut self, mut facts: Vec<RealFact>) -> u32 {
+        facts.sort();
+        facts.dedup();
+        self.states.insert_full(facts).0 as u32
     }
 
     /// Value of a function on real inputs, evaluated once and cached.
@@ -410,9 +528,11 @@ impl Store {
         for inst in self.instances.values_mut() {
             inst.disabled = false;
         }
+        self.fluent_disabled.clear();
     }
 
     pub fn any_disabled(&self) -> bool {
-        self.instances.values().any(|i| i.disabled && !i.exhausted)
+        !self.fluent_disabled.is_empty()
+            || self.instances.values().any(|i| i.disabled && !i.exhausted)
     }
 }
