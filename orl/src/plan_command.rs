@@ -30,8 +30,9 @@ pub struct PlanArgs {
     /// Write the plan as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
-    /// Skill bundle folders whose actions join the domain (repeat for several).
-    #[arg(long = "skill", default_value = "models/retrieve")]
+    /// Skill bundle folders whose actions join the domain (repeat for several; default the
+    /// committed Retrieve and EdgePush).
+    #[arg(long = "skill", default_values = ["models/retrieve", "models/edge-push"])]
     skills: Vec<PathBuf>,
     /// Plan without any skill.
     #[arg(long, conflicts_with = "skills")]

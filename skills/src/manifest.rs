@@ -79,6 +79,27 @@ pub struct PlanningSpec {
     /// Whether π is conditioned on the sub-goal x_g (Retrieve's is, EdgePush's is not); a
     /// policy that is not is judged by its neighbourhood's share of useful outcomes.
     pub steered: bool,
+    /// For a Θ that reads the policy's observation, the view the planner renders from the
+    /// scene it estimates to ask it.
+    pub observation: Option<ObservationKind>,
+}
+
+/// An observation the planner can render from the poses it believes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObservationKind {
+    /// EdgePush's view: the table seen straight down from above the target object, labelled
+    /// per pixel beyond the edge (0), table (1) or object (2), 48 rows of 64.
+    TopDownDepth,
+}
+
+impl ObservationKind {
+    /// Number of observation elements.
+    pub const fn elements(self) -> usize {
+        match self {
+            Self::TopDownDepth => 48 * 64,
+        }
+    }
 }
 
 /// The features of one object's pose in a skill's state vector.
@@ -215,6 +236,8 @@ struct RawPlanning {
     target: Spanned<String>,
     object_state: Spanned<ObjectState>,
     steered: bool,
+    #[serde(default)]
+    observation: Option<Spanned<ObservationKind>>,
 }
 
 #[derive(Deserialize)]
@@ -591,7 +614,14 @@ impl SkillManifest {
 
         let dataset = at.existing(&dir, &raw.dataset.dir, "dataset.dir", true)?;
         let planning = match &raw.planning {
-            Some(p) => Some(planning_spec(&at, p, &operator, &arguments, &spaces)?),
+            Some(p) => Some(planning_spec(
+                &at,
+                p,
+                &operator,
+                &arguments,
+                &spaces,
+                discriminator.input_space,
+            )?),
             None => None,
         };
 
@@ -624,6 +654,7 @@ fn planning_spec(
     operator: &str,
     arguments: &[String],
     spaces: &Spaces,
+    theta_reads: DiscriminatorInput,
 ) -> Result<PlanningSpec, SkillError> {
     let atoms = operator_atoms(operator);
     let arity = |name: &str| {
@@ -719,6 +750,37 @@ fn planning_spec(
             ),
         ));
     };
+    let observation = raw.observation.as_ref().map(|o| (*o.get_ref(), o.span()));
+    match (theta_reads, observation.clone()) {
+        (DiscriminatorInput::Observation, None) => {
+            return Err(at.error(
+                raw.state.span(),
+                "planning.observation",
+                "discriminator.input_space is \"observation\": say which view the planner renders for Θ (\"top_down_depth\")",
+            ));
+        }
+        (DiscriminatorInput::Observation, Some((kind, span)))
+            if kind.elements() != spaces.observation.len() =>
+        {
+            return Err(at.error(
+                span,
+                "planning.observation",
+                format!(
+                    "{kind:?} has {} elements, spaces.observation {}",
+                    kind.elements(),
+                    spaces.observation.len()
+                ),
+            ));
+        }
+        (DiscriminatorInput::State, Some((_, span))) => {
+            return Err(at.error(
+                span,
+                "planning.observation",
+                "Θ reads the state (discriminator.input_space), so the planner renders nothing",
+            ));
+        }
+        _ => {}
+    }
     Ok(PlanningSpec {
         state: names[0].clone(),
         objects,
@@ -728,6 +790,7 @@ fn planning_spec(
         target_index,
         object_state,
         steered: raw.steered,
+        observation: observation.map(|o| o.0),
     })
 }
 

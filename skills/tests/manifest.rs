@@ -3,7 +3,7 @@
 mod common;
 
 use common::*;
-use orl_skills::{ActionScaling, DiscriminatorInput, SkillError, SkillManifest};
+use orl_skills::{ActionScaling, DiscriminatorInput, ObservationKind, SkillError, SkillManifest};
 
 fn load(test: &str, text: &str) -> Result<SkillManifest, SkillError> {
     let dir = scratch(test);
@@ -176,7 +176,12 @@ fn bad_values_name_line_and_field() {
 
 /// A copy of the committed Retrieve bundle with its manifest passed through `edit`.
 fn retrieve_copy(test: &str, edit: impl Fn(&str) -> String) -> std::path::PathBuf {
-    let from = orl_test_support::workspace_root().join("models/retrieve");
+    bundle_copy("retrieve", test, edit)
+}
+
+/// A copy of the committed bundle `models/NAME` with its manifest passed through `edit`.
+fn bundle_copy(name: &str, test: &str, edit: impl Fn(&str) -> String) -> std::path::PathBuf {
+    let from = orl_test_support::workspace_root().join("models").join(name);
     let dir = scratch(test);
     for file in ["policy.onnx", "discriminator.onnx"] {
         std::fs::copy(from.join(file), dir.join(file)).unwrap();
@@ -235,4 +240,37 @@ fn the_planning_table_is_checked_against_the_operator_and_the_state_space() {
     );
     assert_eq!(field, "planning.object_state");
     assert!(message.contains("spaces.state has 6"), "{message}");
+}
+
+#[test]
+fn a_theta_that_reads_images_names_the_view_the_planner_renders_for_it() {
+    let m =
+        SkillManifest::load(&bundle_copy("edge-push", "observation-ok", str::to_string)).unwrap();
+    assert_eq!(
+        m.planning.expect("the committed bundle plans").observation,
+        Some(ObservationKind::TopDownDepth)
+    );
+    let refused = |name: &str, test: &str, from: &str, to: &str| -> (String, String) {
+        let dir = bundle_copy(name, test, |t| t.replace(from, to));
+        match SkillManifest::load(&dir) {
+            Err(SkillError::Manifest { field, message, .. }) => (field, message),
+            other => panic!("{test}: expected a refusal, got {other:?}"),
+        }
+    };
+    let (field, message) = refused(
+        "edge-push",
+        "observation-missing",
+        "observation = \"top_down_depth\"\n",
+        "",
+    );
+    assert_eq!(field, "planning.observation");
+    assert!(message.contains("top_down_depth"), "{message}");
+    let (field, message) = refused(
+        "retrieve",
+        "observation-on-states",
+        "steered = true",
+        "steered = true\nobservation = \"top_down_depth\"",
+    );
+    assert_eq!(field, "planning.observation");
+    assert!(message.contains("reads the state"), "{message}");
 }

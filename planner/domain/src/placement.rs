@@ -1,5 +1,7 @@
 //! Stable placements: an object standing upright on a table's top or in a region of it,
-//! wholly inside the surface, at a uniformly drawn position and yaw.
+//! wholly inside the surface, at a uniformly drawn position and yaw; or, for an object the
+//! hand can hold only by its rim (the plate), overhanging a table's side so that the lower
+//! finger passes under it.
 
 use std::f64::consts::PI;
 
@@ -14,6 +16,8 @@ pub struct Surface {
     /// Centre of the rectangle on the top; its x and y axes span the rectangle.
     pub frame: Isometry3<f64>,
     pub half_size: [f64; 2],
+    /// A table's whole top (its sides are edges something can overhang), not a region of it.
+    pub is_table: bool,
 }
 
 impl Surface {
@@ -26,11 +30,13 @@ impl Surface {
                 t.pose.rotation,
             ),
             half_size: [t.half_extents.x, t.half_extents.y],
+            is_table: true,
         });
         let regions = scene.regions.iter().map(|r| Surface {
             name: r.name.clone(),
             frame: Isometry3::translation(r.center.x, r.center.y, r.center.z),
             half_size: [r.half_size.x, r.half_size.y],
+            is_table: false,
         });
         tables.chain(regions).collect()
     }
@@ -68,6 +74,52 @@ impl Surface {
             0.0
         };
         let centre = self.frame * Point3::new(x, y, shape.half_height());
+        let rotation = self.frame.rotation * UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+        Some(Isometry3::from_parts(
+            Translation3::from(centre.coords),
+            rotation,
+        ))
+    }
+}
+
+impl Surface {
+    /// A placement whose footprint overhangs one side of a table's top by a distance drawn
+    /// from `overhang` (m), its centre still over the top: side, yaw and position along the
+    /// side drawn uniformly. `None` on a region (its sides are no edge) or where the drawn
+    /// yaw leaves no room.
+    pub fn sample_at_edge(
+        &self,
+        shape: &Shape,
+        overhang: [f64; 2],
+        rng: &mut impl Rng,
+    ) -> Option<Isometry3<f64>> {
+        if !self.is_table || overhang[0] > overhang[1] {
+            return None;
+        }
+        let yaw = rng.random_range(-PI..PI);
+        let side = rng.random_range(0..4usize);
+        let by = rng.random_range(overhang[0]..=overhang[1]);
+        let [ex, ey] = footprint_half_extents(shape, yaw);
+        // Across the side: the axis normal to it; along: the other one.
+        let (across, along) = if side < 2 { (0, 1) } else { (1, 0) };
+        let (e_across, e_along) = if side < 2 { (ex, ey) } else { (ey, ex) };
+        let centre_across = self.half_size[across] + by - e_across;
+        let room_along = self.half_size[along] - e_along;
+        if by >= e_across || centre_across < 0.0 || room_along < 0.0 {
+            return None;
+        }
+        let mut xy = [0.0; 2];
+        xy[across] = if side % 2 == 0 {
+            centre_across
+        } else {
+            -centre_across
+        };
+        xy[along] = if room_along > 0.0 {
+            rng.random_range(-room_along..=room_along)
+        } else {
+            0.0
+        };
+        let centre = self.frame * Point3::new(xy[0], xy[1], shape.half_height());
         let rotation = self.frame.rotation * UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
         Some(Isometry3::from_parts(
             Translation3::from(centre.coords),
@@ -135,6 +187,7 @@ mod tests {
             name: "tiny".into(),
             frame: Isometry3::identity(),
             half_size: [0.01, 0.01],
+            is_table: true,
         };
         let plate = Shape::Cylinder {
             radius: 0.08,
@@ -142,6 +195,42 @@ mod tests {
         };
         assert!(
             s.sample(&plate, &mut ChaCha8Rng::seed_from_u64(0))
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn a_plate_held_by_its_rim_is_placed_overhanging_a_side_of_the_high_table() {
+        let scene = serving();
+        let surfaces = Surface::all(&scene);
+        let high = surfaces.iter().find(|s| s.name == "high_table").unwrap();
+        let plate = scene.object("plate").unwrap().shape;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let table = scene.table("high_table").unwrap();
+        let mut drawn = 0;
+        for _ in 0..200 {
+            let Some(p) = high.sample_at_edge(&plate, [0.045, 0.06], &mut rng) else {
+                continue;
+            };
+            drawn += 1;
+            let local = table.pose.inverse() * p;
+            let (x, y) = (local.translation.x.abs(), local.translation.y.abs());
+            let (hx, hy) = (table.half_extents.x, table.half_extents.y);
+            // The centre is over the top and the rim reaches 4.5 to 6 cm past one side.
+            assert!(x <= hx && y <= hy, "{p}");
+            let past = (x + 0.08 - hx).max(y + 0.08 - hy);
+            assert!((0.045 - 1e-9..=0.06 + 1e-9).contains(&past), "{past}");
+            assert!((p.translation.z - (table.top_z() + 0.015)).abs() < 1e-9);
+        }
+        assert_eq!(drawn, 200, "a plate fits along every side at every yaw");
+        // A region's sides are no edge.
+        let region = Surface {
+            is_table: false,
+            ..high.clone()
+        };
+        assert!(
+            region
+                .sample_at_edge(&plate, [0.045, 0.06], &mut rng)
                 .is_none()
         );
     }

@@ -15,6 +15,12 @@
 //! into `AtPose`. One stream rather than three (state, Θ, σ) because each stream level costs
 //! the adaptive algorithm a complexity step, and every step multiplies the optimistic
 //! motions and collision axioms the search grounds.
+//!
+//! A Θ that reads the policy's observation (EdgePush's CNN on the labelled top-down depth
+//! view) is asked with that view rendered from the poses the planner believes: the skill's
+//! objects where the state puts them, the others where the scene estimate has them, through
+//! the same camera model, labelling and seeded noise the skill was trained on
+//! (`orl-depth-camera`).
 
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -23,11 +29,14 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use orl_depth_camera::scene_shapes;
+use orl_depth_camera::top_down::TopDownDepth;
 use orl_pddlstream::pddl::{Formula, PredicateDecl, TypedName, parse_domain, parse_stream_file};
 use orl_pddlstream::stream::{StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
+use orl_scenario::SceneInstance;
 use orl_skills::{
-    Discriminator, DiscriminatorInput, ObjectState, PlanningSpec, SkillBundle, SkillError,
-    SkillManifest, SubGoalGenerator,
+    Discriminator, DiscriminatorInput, ObjectState, ObservationKind, PlanningSpec, SkillBundle,
+    SkillError, SkillManifest, SubGoalGenerator,
 };
 
 use crate::streams::SceneGeometry;
@@ -39,7 +48,13 @@ pub struct PlanningSkill {
     pub spec: PlanningSpec,
     discriminator: Mutex<Discriminator>,
     sub_goals: SubGoalGenerator,
+    /// The view Θ reads, for a Θ on observations.
+    view: Option<TopDownDepth>,
 }
+
+/// Seed of the camera noise of a rendered view: fixed, so that a state is judged the same
+/// whenever the planner asks.
+const VIEW_SEED: u64 = 0;
 
 impl fmt::Debug for PlanningSkill {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -80,18 +95,29 @@ impl PlanningSkill {
                 "no [planning] table: the planner cannot tell which predicates Θ and σ decide",
             ));
         };
-        if manifest.discriminator.input_space == DiscriminatorInput::Observation {
-            return Err(SkillLoadError::unusable(
-                &manifest,
-                "discriminator.input_space is \"observation\": Θ reads the policy's observation \
-                 (an image), which the planner does not render from a scene estimate yet",
-            ));
-        }
+        // The manifest checked that a Θ on observations names a view of the right size.
+        let view = match spec.observation {
+            Some(ObservationKind::TopDownDepth) => {
+                if spec.objects != 1 {
+                    return Err(SkillLoadError::unusable(
+                        &manifest,
+                        "planning.observation \"top_down_depth\" looks down on one object; the state has more",
+                    ));
+                }
+                Some(TopDownDepth::released())
+            }
+            None => None,
+        };
+        debug_assert_eq!(
+            view.is_some(),
+            manifest.discriminator.input_space == DiscriminatorInput::Observation
+        );
         Ok(Self {
             manifest,
             spec,
             discriminator: Mutex::new(bundle.discriminator),
             sub_goals: bundle.sub_goals,
+            view,
         })
     }
 
@@ -132,6 +158,44 @@ impl PlanningSkill {
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
             .accepts(&input)
+    }
+
+    /// Θ of the skill's objects at `poses` in `scene` (the other objects where the scene
+    /// has them): on the state x_0, or on the view rendered there for a Θ on observations.
+    /// False outside the skill's state space.
+    pub fn accepts_in(
+        &self,
+        scene: &SceneInstance,
+        objects: &[String],
+        poses: &[Isometry3<f64>],
+    ) -> Result<bool, SkillError> {
+        let state = self.state_of(poses);
+        let Some(view) = &self.view else {
+            return self.accepts(&state);
+        };
+        let space = &self.manifest.spaces.state;
+        let inside = state
+            .iter()
+            .zip(space.low().iter().zip(space.high()))
+            .all(|(x, (lo, hi))| (lo - 1e-9..=hi + 1e-9).contains(x));
+        let Some(table_top) = scene
+            .object(&objects[0])
+            .and_then(|o| scene.table(&o.support))
+            .map(|t| t.top_z())
+        else {
+            return Ok(false);
+        };
+        if !inside {
+            return Ok(false);
+        }
+        let shapes = scene_shapes(scene, |name| {
+            objects.iter().position(|o| o == name).map(|i| poses[i])
+        });
+        let observation = view.observe(&shapes, &poses[0], table_top, VIEW_SEED);
+        self.discriminator
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .accepts(&observation)
     }
 
     /// σ(x) ranked by η under `predicate`: candidates with η >= `min_optimism`, best first,
@@ -534,7 +598,12 @@ pub fn skill_streams(
                     vector,
                 };
                 // Θ verifies the precondition; only then does σ look for sub-goals.
-                let accepted = s.accepts(&state.vector).unwrap_or(false);
+                let accepted = s
+                    .accepts_in(&g.scene, &state.objects, &state.poses)
+                    .unwrap_or_else(|e| {
+                        tracing::warn!(skill = s.name(), error = %e, "Θ could not be asked; the state is refused");
+                        false
+                    });
                 let ranked = if accepted {
                     s.rank_sub_goals(
                         &state.vector,

@@ -21,7 +21,7 @@ use orl_scenario::SceneInstance;
 
 use crate::placement::Surface;
 use crate::values::{Carrying, Configuration, Grasp, ObjectPose, Trajectory};
-use orl_grasps::{HandGeometry, grasps};
+use orl_grasps::{GraspKind, HandGeometry, grasps};
 
 /// Settings of the geometric streams.
 #[derive(Debug, Clone)]
@@ -31,8 +31,10 @@ pub struct StreamSettings {
     pub margin: f64,
     pub rrt: RrtOptions,
     pub cartesian: CartesianOptions,
-    /// Joint resolution at which trajectories are checked against movable objects, rad.
-    pub check_resolution: f64,
+    /// Clearance motions keep from the movable objects beyond `margin`, m: their poses are
+    /// estimates, and the sphere model's fingertips stop up to 6 mm short of the pads'
+    /// corners (a path planned around an object grazes it at the margin).
+    pub object_clearance: f64,
     /// Distinct IK solutions tried per grasp.
     pub ik_solutions: usize,
 }
@@ -48,11 +50,17 @@ impl Default for StreamSettings {
                 ..RrtOptions::default()
             },
             cartesian: CartesianOptions::default(),
-            check_resolution: 0.02,
+            object_clearance: 0.005,
             ik_solutions: 2,
         }
     }
 }
+
+/// Beyond the edge grasp's depth, how far a rim must overhang for the lower finger to pass
+/// under it clear of the table, m.
+const RIM_FINGER_ROOM: f64 = 0.02;
+/// How far inside the table's side the centre of an overhanging object stays, m.
+const CENTRE_ON_TABLE: f64 = 0.02;
 
 /// What every stream of one scene shares.
 pub struct SceneGeometry {
@@ -141,9 +149,31 @@ impl SceneGeometry {
             None => self.fixed.clone(),
         };
         for (name, pose) in others {
-            world.add_obstacle(name, self.shape(name), *pose).ok()?;
+            world
+                .add_obstacle(name, self.obstacle_shape(name), *pose)
+                .ok()?;
         }
         Some(world)
+    }
+
+    /// `object`'s shape grown by [`StreamSettings::object_clearance`] on every side: what a
+    /// motion must keep clear of.
+    fn obstacle_shape(&self, object: &str) -> CollisionShape {
+        let grow = self.settings.object_clearance;
+        match self.shape(object) {
+            CollisionShape::Cuboid { half_extents } => CollisionShape::Cuboid {
+                half_extents: half_extents.add_scalar(grow),
+            },
+            CollisionShape::Cylinder {
+                radius,
+                half_height,
+            } => CollisionShape::Cylinder {
+                radius: radius + grow,
+                half_height: half_height + grow,
+            },
+            // Scene objects are boxes and cylinders (`CollisionShape::from_scene`).
+            hull @ CollisionShape::ConvexHull(_) => hull,
+        }
     }
 
     pub(crate) fn inverse_kinematics(
@@ -275,9 +305,27 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                 else {
                     return StreamResult::exhausted();
                 };
+                // An object the hand holds only by its rim is put down overhanging a side,
+                // or the lower finger would meet the table.
+                let hand = &g1.settings.hand;
+                let by_rim = grasps(&object.shape, hand)
+                    .iter()
+                    .all(|g| g.kind == GraspKind::Edge);
+                if by_rim && !surface.is_table {
+                    return StreamResult::exhausted();
+                }
+                let overhang = [
+                    hand.edge_grasp_depth + RIM_FINGER_ROOM,
+                    object.shape.footprint_radius() - CENTRE_ON_TABLE,
+                ];
                 // A few draws: a long object fits a small region only at some yaws.
                 for _ in 0..20 {
-                    if let Some(p) = surface.sample(&object.shape, rng) {
+                    let drawn = if by_rim {
+                        surface.sample_at_edge(&object.shape, overhang, rng)
+                    } else {
+                        surface.sample(&object.shape, rng)
+                    };
+                    if let Some(p) = drawn {
                         return StreamResult::some(vec![vec![Value::custom(ObjectPose(p))]]);
                     }
                 }

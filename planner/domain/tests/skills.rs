@@ -141,14 +141,39 @@ fn malformed_bundles_are_refused_naming_the_file_and_the_reason() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("discriminator.onnx"), "{err}");
-    // EdgePush's Θ reads an image the planner does not render yet: refused, not guessed.
-    let err = PlanningSkill::open(&bundle_dir("edge-push"))
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("edge-push") && err.contains("observation"),
-        "{err}"
+}
+
+#[test]
+fn edge_push_theta_reads_the_view_rendered_where_the_planner_believes_the_plate_is() {
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    let skill = PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        skill.spec.observation,
+        Some(orl_skills::ObservationKind::TopDownDepth)
     );
+    let scenario = Scenario::load(orl_test_support::scenario("edge-push")).unwrap();
+    let objects = ["plate".to_string()];
+    let mut accepted = 0;
+    for seed in 1..=10 {
+        let scene = scenario.instantiate(seed).unwrap();
+        let plate = scene.object("plate").unwrap().pose;
+        accepted += usize::from(skill.accepts_in(&scene, &objects, &[plate]).unwrap());
+        // The same state asked again gives the same answer (the view's noise is seeded).
+        assert_eq!(
+            skill.accepts_in(&scene, &objects, &[plate]).unwrap(),
+            skill.accepts_in(&scene, &objects, &[plate]).unwrap()
+        );
+        // Outside the state space Θ was trained on, the state is refused without asking.
+        let far = nalgebra::Translation3::new(1.3, 0.0, 0.0) * plate;
+        assert!(!skill.accepts_in(&scene, &objects, &[far]).unwrap());
+    }
+    // EdgePush succeeds from nearly every start of its scenario (the bundle's report).
+    assert!(accepted >= 8, "Θ accepted {accepted} of 10 starts");
+    // A Θ on states is asked with the state, not a view: Retrieve's bundle has none.
+    let Some(retrieve) = retrieve() else { return };
+    assert_eq!(retrieve.spec.observation, None);
 }
 
 #[test]
@@ -316,9 +341,8 @@ fn motions_clear_of_the_objects(
     plan: &orl_domain::plan::Plan,
 ) {
     use orl_motion::{CollisionOptions, CollisionShape, CollisionWorld, HeldObject};
-    let shape = |name: &str| {
-        CollisionShape::from_scene(&scene.object(name).unwrap().shape).unwrap()
-    };
+    let shape =
+        |name: &str| CollisionShape::from_scene(&scene.object(name).unwrap().shape).unwrap();
     let mut standing: std::collections::BTreeMap<String, nalgebra::Isometry3<f64>> = scene
         .objects
         .iter()
@@ -353,19 +377,26 @@ fn motions_clear_of_the_objects(
                     floor_z: None,
                     excluded: Vec::new(),
                 };
-                let mut world = CollisionWorld::new(panda.clone(), scene.robot.base, &options).unwrap();
+                let mut world =
+                    CollisionWorld::new(panda.clone(), scene.robot.base, &options).unwrap();
                 for (name, pose) in &standing {
                     world.add_obstacle(name, shape(name), *pose).unwrap();
                 }
                 if let Some((name, grasp)) = &held {
                     world
-                        .attach(HeldObject::new(name, shape(name), grasp.object_to_tcp.inverse()))
+                        .attach(HeldObject::new(
+                            name,
+                            shape(name),
+                            grasp.object_to_tcp.inverse(),
+                        ))
                         .unwrap();
                 }
                 for path in step.motion.paths() {
                     assert!(
                         path.iter().all(|q| world.is_free(q))
-                            && path.windows(2).all(|w| world.segment_free(&w[0], &w[1], 0.01)),
+                            && path
+                                .windows(2)
+                                .all(|w| world.segment_free(&w[0], &w[1], 0.01)),
                         "{} meets an object standing at {:?} (held: {:?})",
                         step.action,
                         standing.keys().collect::<Vec<_>>(),

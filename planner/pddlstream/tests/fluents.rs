@@ -103,24 +103,29 @@ fn a_route_blocked_in_its_state_gives_way_to_another_plan() {
     assert!(!plan.iter().any(|a| a.starts_with("(lift")), "{plan:?}");
     let calls = calls.lock().unwrap();
     let block = vec!["(at b s2)".to_string()];
-    assert!(calls.contains(&("s0 s3".into(), block.clone())), "{calls:?}");
+    assert!(
+        calls.contains(&("s0 s3".into(), block.clone())),
+        "{calls:?}"
+    );
     assert!(calls.iter().all(|(_, f)| *f == block), "{calls:?}");
 }
 
 #[test]
 fn a_route_is_planned_in_the_state_after_the_actions_before_it() {
-    let domain = DOMAIN
-        .replace(
-            ":precondition (and (Route ?a ?r ?b) (Robot ?a))",
-            ":precondition (and (Route ?a ?r ?b) (Robot ?a) (Lifted))",
-        );
+    let domain = DOMAIN.replace(
+        ":precondition (and (Route ?a ?r ?b) (Robot ?a))",
+        ":precondition (and (Route ?a ?r ?b) (Robot ?a) (Lifted))",
+    );
     let calls = Calls::default();
     let (problem, mut map) = corridor(&domain, calls.clone());
     let plan = solve(&problem, &mut map);
     assert!(plan.contains(&"(lift b s2)".to_string()), "{plan:?}");
     // Every route was asked for where the block no longer stands.
     let calls = calls.lock().unwrap();
-    assert!(!calls.is_empty() && calls.iter().all(|(_, f)| f.is_empty()), "{calls:?}");
+    assert!(
+        !calls.is_empty() && calls.iter().all(|(_, f)| f.is_empty()),
+        "{calls:?}"
+    );
 }
 
 #[test]
@@ -145,7 +150,11 @@ fn fluent_declarations_and_implementations_must_agree() {
     let (_, map) = corridor(DOMAIN, Calls::default());
     let mut map = map.stream("check", |_: &[Value]| StreamResult::test(true));
     let e = solve_adaptive(&problem2, &mut map, &AdaptiveOptions::default()).unwrap_err();
-    assert!(e.to_string().contains("cannot be the input of another stream"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("cannot be the input of another stream"),
+        "{e}"
+    );
     // The incremental algorithm gives streams no state.
     let (problem, mut map) = corridor(DOMAIN, Calls::default());
     let e = solve_incremental(&problem, &mut map, &IncrementalOptions::default()).unwrap_err();

@@ -235,8 +235,24 @@ fn a_bundle_the_planner_cannot_use_stops_it_at_start_up_naming_the_file() {
     }
     let namespace = format!("orltest_planner_skill_{}", std::process::id());
     let scenario = orl_test_support::scenario("retrieve");
-    // EdgePush's Θ reads an image the planner does not render yet.
-    let bundle = orl_test_support::workspace_root().join("models/edge-push");
+    // EdgePush's bundle with its `[planning] observation` line taken out: its Θ reads an
+    // image and no longer says which view the planner should render for it.
+    let from = orl_test_support::workspace_root().join("models/edge-push");
+    let bundle = orl_test_support::scratch(
+        Path::new(env!("CARGO_TARGET_TMPDIR")),
+        "planner-unusable-bundle",
+    );
+    for file in ["policy.onnx", "discriminator.onnx"] {
+        std::fs::copy(from.join(file), bundle.join(file)).unwrap();
+    }
+    std::fs::create_dir_all(bundle.join("dataset")).unwrap();
+    for entry in std::fs::read_dir(from.join("dataset")).unwrap().flatten() {
+        std::fs::copy(entry.path(), bundle.join("dataset").join(entry.file_name())).unwrap();
+    }
+    let manifest = std::fs::read_to_string(from.join("skill.toml")).unwrap();
+    let broken = manifest.replace("observation = \"top_down_depth\"\n", "");
+    assert_ne!(broken, manifest, "the committed manifest names its view");
+    std::fs::write(bundle.join("skill.toml"), broken).unwrap();
     let program = Path::new(env!("CARGO_BIN_EXE_orl-planner"));
     let args = [
         "--scenario",
@@ -253,7 +269,8 @@ fn a_bundle_the_planner_cannot_use_stops_it_at_start_up_naming_the_file() {
     let log = planner.log();
     assert_eq!(status.code(), Some(2), "{log}");
     assert!(
-        log.contains("edge-push/skill.toml") && log.contains("observation"),
+        log.contains(&format!("{}", bundle.join("skill.toml").display()))
+            && log.contains("planning.observation"),
         "{log}"
     );
 }

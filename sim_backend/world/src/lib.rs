@@ -11,7 +11,6 @@
 
 mod arm;
 mod convert;
-pub mod depth_camera;
 mod error;
 mod gripper;
 mod ground_truth;
@@ -23,4 +22,6 @@ pub use error::{ArmFault, LimitKind, SimError};
 pub use gripper::{GraspOutcome, GripperCommand, STABLE_CONTACT_CYCLES};
 pub use ground_truth::{BodyTruth, ContactTruth, GroundTruth, RobotTruth};
 pub use joint_motion::MinimumJerkMotion;
+/// The simulated D435 (its own crate, which the planner and the training cells share).
+pub use orl_depth_camera as depth_camera;
 pub use world::{BodyKind, CONTROL_PERIOD, FLOOR, SimConfig, SimWorld};

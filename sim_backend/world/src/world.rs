@@ -94,19 +94,6 @@ pub struct SimWorld {
     pub(crate) step: u64,
 }
 
-fn shape_primitive(shape: &Shape) -> Primitive {
-    match *shape {
-        Shape::Cuboid { half_extents } => Primitive::Cuboid { half_extents },
-        Shape::Cylinder {
-            radius,
-            half_height,
-        } => Primitive::Cylinder {
-            radius,
-            half_height,
-        },
-    }
-}
-
 fn shape_collider(shape: &Shape) -> ColliderBuilder {
     match *shape {
         Shape::Cuboid { half_extents } => ColliderBuilder::cuboid(
@@ -245,7 +232,7 @@ impl SimWorld {
                     .mass(o.mass as f32)
                     .friction(o.friction as f32)
                     .solver_groups(world_groups),
-                vec![(Isometry3::identity(), shape_primitive(&o.shape))],
+                vec![(Isometry3::identity(), Primitive::from(&o.shape))],
             );
         }
 

@@ -32,13 +32,13 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::cell::{Cell, EffectorSpeed};
-use crate::depth_observation::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE, TopDownDepth};
 use crate::edge_grasp::{BoxObstacle, EdgeGraspCheck};
 use crate::edge_push_expert as expert;
 use crate::env::{EffectState, Env, EnvError, ExecutionMode, Step, StepInfo};
 use crate::space::BoxSpace;
 use crate::tabletop_cell::PUSHER_HALF_EXTENTS;
 use crate::vec_env::episode_seed;
+use orl_depth_camera::top_down::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE, TopDownDepth};
 
 /// Gap between the fingertips and the table top while pushing, m.
 const PUSH_GAP: f64 = 0.005;

@@ -29,7 +29,6 @@
 
 mod arm_cell;
 mod cell;
-pub mod depth_observation;
 pub mod edge_grasp;
 pub mod edge_push;
 mod edge_push_expert;
@@ -43,10 +42,10 @@ mod tabletop_cell;
 pub mod vec_env;
 
 pub use cell::EffectorSpeed;
-pub use depth_observation::TopDownDepth;
 pub use edge_grasp::{BoxObstacle, EdgeGraspCheck};
 pub use edge_push::{EdgePushConfig, EdgePushEnv, EdgePushGoal, LabelSource};
 pub use env::{EffectState, Env, EnvError, ExecutionMode, GoalLayout, Step, StepInfo};
+pub use orl_depth_camera::top_down::TopDownDepth;
 pub use retrieve::{PullFrame, RetrieveConfig, RetrieveEnv, TableTop};
 pub use space::BoxSpace;
 pub use tabletop_cell::PUSHER_HALF_EXTENTS;

@@ -71,19 +71,6 @@ pub(crate) struct TabletopCell {
     steps: u64,
 }
 
-fn primitive_of(shape: &Shape) -> Primitive {
-    match *shape {
-        Shape::Cuboid { half_extents } => Primitive::Cuboid { half_extents },
-        Shape::Cylinder {
-            radius,
-            half_height,
-        } => Primitive::Cylinder {
-            radius,
-            half_height,
-        },
-    }
-}
-
 fn collider_of(shape: &Shape) -> ColliderBuilder {
     match *shape {
         Shape::Cuboid { half_extents: h } => {
@@ -150,7 +137,7 @@ impl TabletopCell {
                 collider_of(&o.shape)
                     .mass(o.mass as f32)
                     .friction(o.friction as f32),
-                primitive_of(&o.shape),
+                Primitive::from(&o.shape),
                 Isometry3::identity(),
             );
         }

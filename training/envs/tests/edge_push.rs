@@ -4,7 +4,7 @@
 mod support;
 
 use nalgebra::{Isometry3, Point3};
-use orl_skill_envs::depth_observation::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE};
+use orl_depth_camera::top_down::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE};
 use orl_skill_envs::{
     BoxObstacle, EdgeGraspCheck, EdgePushConfig, EdgePushEnv, Env, EnvError, ExecutionMode,
     LabelSource, TopDownDepth,

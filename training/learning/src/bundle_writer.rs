@@ -52,7 +52,8 @@ from = \"CanEdgePushFrom\"
 to = \"CanEdgePushTo\"
 target = \"?o\"
 object_state = \"xy_yaw\"
-steered = false";
+steered = false
+observation = \"top_down_depth\"";
 
 /// What the manifest says about one skill.
 #[derive(Debug, Clone, PartialEq)]

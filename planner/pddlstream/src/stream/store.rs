@@ -399,7 +399,10 @@ impl Store {
             .iter()
             .map(|(p, args)| Fact {
                 predicate: p.clone(),
-                args: args.iter().map(|&i| self.values[i as usize].clone()).collect(),
+                args: args
+                    .iter()
+                    .map(|&i| self.values[i as usize].clone())
+                    .collect(),
             })
             .collect();
         let imp = map.streams.get_mut(&s.name).expect("checked at setup");
@@ -434,7 +437,10 @@ impl Store {
             fresh.push(ids);
         }
         if fluent {
-            *self.fluent_calls.entry((stream, inputs.to_vec())).or_default() += 1;
+            *self
+                .fluent_calls
+                .entry((stream, inputs.to_vec()))
+                .or_default() += 1;
             if fresh.is_empty() {
                 self.fluent_disabled.insert((stream, inputs.to_vec()));
             }

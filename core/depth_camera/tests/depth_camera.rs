@@ -4,7 +4,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use orl_sim_world::depth_camera::{
+use orl_depth_camera::{
     D435NoiseModel, DepthCamera, DepthCameraError, DepthImage, Intrinsics, Primitive, RenderShape,
 };
 use rand::{Rng, SeedableRng};

@@ -10,10 +10,8 @@
 //! world frame turned half a turn about x), so the image is a map of the table seen from
 //! above with +y up. Pixel `(u, v)` of the output is element `v * 64 + u`.
 
+use crate::{D435_DEPTH_UNIT, D435NoiseModel, DepthCamera, DepthImage, Intrinsics, RenderShape};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use orl_sim_world::depth_camera::{
-    D435_DEPTH_UNIT, D435NoiseModel, DepthCamera, DepthImage, Intrinsics, RenderShape,
-};
 
 /// Label of a pixel whose surface is below the table top (floor, or nothing).
 pub const LABEL_BEYOND_EDGE: u8 = 0;

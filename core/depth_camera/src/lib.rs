@@ -1,10 +1,12 @@
-//! Simulated Intel RealSense D435 depth stream.
+//! Simulated Intel RealSense D435 depth stream, and EdgePush's labelled top-down view.
 //!
 //! Renders Z16 depth frames of a scene of analytic primitives by casting one ray per pixel
 //! (never by rasterising meshes or calling parry, which is far slower per ray), then applies
 //! the D435's range limits and stereo noise. Frames are deterministic in `(scene, pose,
-//! seed)`, whatever the thread count. This module depends on geometry and randomness only:
-//! never on the physics world, so perception can be tested against it alone.
+//! seed)`, whatever the thread count. This crate depends on geometry and randomness only:
+//! never on the physics world, so perception can be tested against it alone, and the
+//! planner can render the view a skill's Θ reads from the scene it estimates
+//! ([`top_down`]) without linking the simulator.
 //!
 //! How a frame is made:
 //! - Pixel `(u, v)` casts the ray `((u - cx) / fx, (v - cy) / fy, 1)` from the optical
@@ -31,6 +33,7 @@ mod primitive;
 mod ray_intersection;
 mod render;
 mod screen_bounds;
+pub mod top_down;
 
 use nalgebra::Isometry3;
 
@@ -38,6 +41,7 @@ pub use error::DepthCameraError;
 pub use image::DepthImage;
 pub use intrinsics::Intrinsics;
 pub use noise::D435NoiseModel;
+pub use primitive::scene_shapes;
 pub use primitive::{Primitive, RenderShape};
 
 /// Librealsense's default depth unit: one count is one millimetre.

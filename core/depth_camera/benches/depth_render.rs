@@ -1,11 +1,11 @@
 //! Milliseconds per 848 x 480 D435 frame of a serving-table scene seen from the hand camera,
 //! with noise on and off, on the global rayon pool and on a one-thread pool.
 //!
-//! `cargo bench -p orl-sim-world --bench depth_render -- --warm-up-time 1 --measurement-time 3`
+//! `cargo bench -p orl-depth-camera --bench depth_render -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use orl_sim_world::depth_camera::{DepthCamera, DepthImage, Primitive, RenderShape};
+use orl_depth_camera::{DepthCamera, DepthImage, Primitive, RenderShape};
 
 fn cuboid(x: f64, y: f64, z: f64, half: [f64; 3], label: u16) -> RenderShape {
     RenderShape {

@@ -17,6 +17,21 @@ pub enum Primitive {
     Sphere { radius: f64 },
 }
 
+impl From<&orl_scenario::Shape> for Primitive {
+    fn from(shape: &orl_scenario::Shape) -> Self {
+        match *shape {
+            orl_scenario::Shape::Cuboid { half_extents } => Primitive::Cuboid { half_extents },
+            orl_scenario::Shape::Cylinder {
+                radius,
+                half_height,
+            } => Primitive::Cylinder {
+                radius,
+                half_height,
+            },
+        }
+    }
+}
+
 impl Primitive {
     /// Radius of the smallest origin-centred ball enclosing the shape.
     pub fn bounding_radius(&self) -> f64 {
@@ -122,4 +137,36 @@ impl RenderShape {
         }
         Ok(())
     }
+}
+
+/// A scene's tables and objects as the camera sees them, labelled 1.. in that order (tables,
+/// then objects); each object where `pose_of` puts it, or where the scene has it when
+/// `pose_of` gives nothing (the robot is not part of it).
+pub fn scene_shapes(
+    scene: &orl_scenario::SceneInstance,
+    pose_of: impl Fn(&str) -> Option<Isometry3<f64>>,
+) -> Vec<RenderShape> {
+    let tables = scene.tables.iter().map(|t| {
+        (
+            t.pose,
+            Primitive::Cuboid {
+                half_extents: t.half_extents,
+            },
+        )
+    });
+    let objects = scene.objects.iter().map(|o| {
+        (
+            pose_of(&o.name).unwrap_or(o.pose),
+            Primitive::from(&o.shape),
+        )
+    });
+    tables
+        .chain(objects)
+        .enumerate()
+        .map(|(i, (pose, primitive))| RenderShape {
+            pose,
+            primitive,
+            label: (i + 1) as u16,
+        })
+        .collect()
 }
