@@ -128,8 +128,8 @@ fn reported_plan_costs_are_the_replayed_costs() {
 
 /// The first problem of each ADL domain of the whole IPC selection (the workspace's
 /// `shared/ipc/`) solves within 60 s and validates. It is outside the repository, so
-/// ignored: `ORL_IPC_DIR=.../shared/ipc cargo test -p orl-pddlstream --test ipc --
-/// --ignored`.
+/// ignored: `ORL_IPC_DIR=.../shared/ipc cargo test -p orl-pddlstream --test integration --
+/// ipc:: --ignored`.
 #[test]
 #[ignore]
 fn adl_first_problems_of_the_ipc_selection_solve_within_a_minute() {

@@ -1,6 +1,6 @@
 //! Manifest validation: every bad value is refused with file:line:column and the field.
 
-mod common;
+use crate::common;
 
 use common::*;
 use orl_skills::{ActionScaling, DiscriminatorInput, ObservationKind, SkillError, SkillManifest};

@@ -2,7 +2,7 @@
 //! noisy centres, from the linear estimate or from a nominal X well off the truth, and sets
 //! that cannot determine them are refused.
 
-mod common;
+use crate::common;
 
 use common::*;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};

@@ -1,7 +1,7 @@
 //! EdgePush: the graspable criterion on constructed overhangs, pushes that reach it or
 //! drop the plate, and the labelled depth observation.
 
-mod support;
+use crate::support;
 
 use nalgebra::{Isometry3, Point3};
 use orl_depth_camera::top_down::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE};

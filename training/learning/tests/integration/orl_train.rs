@@ -3,7 +3,7 @@
 //! to a bundle that `orl_skills::SkillBundle::open` loads and that answers a policy step and
 //! a Θ query. A few hundred steps each: the pipeline, not the skill, is what is checked.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

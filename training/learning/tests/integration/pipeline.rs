@@ -3,7 +3,7 @@
 //! `orl_skills::SkillBundle::open` and holds what was written; the whole recipe runs end to end
 //! on a tiny budget (ignored: about a minute).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 
@@ -170,8 +170,8 @@ fn a_written_bundle_opens_and_holds_its_data() {
 }
 
 /// The whole recipe on a tiny budget; writes the bundle under cargo's test scratch folder
-/// and prints the report. `cargo test --profile test -p orl-training --test pipeline --
-/// --ignored`.
+/// and prints the report. `cargo test --profile test -p orl-training --test integration --
+/// pipeline:: --ignored`.
 #[test]
 #[ignore = "about a minute: SAC, evaluation in both modes, data, Θ, optimism"]
 fn tiny_recipe_end_to_end() {

@@ -1,6 +1,6 @@
 //! Retrieve: rewards and termination on constructed slides, spaces, and both modes.
 
-mod support;
+use crate::support;
 
 use std::f64::consts::{FRAC_PI_2, PI};
 

@@ -1,7 +1,7 @@
 //! A X = X B on synthetic runs: every method recovers a known mount, and sets that cannot
 //! determine it are refused with errors that name the samples.
 
-mod common;
+use crate::common;
 
 use common::*;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};

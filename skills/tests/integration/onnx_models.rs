@@ -1,6 +1,6 @@
 //! π and Θ through ONNX Runtime, compared with the fixture networks evaluated by hand.
 
-mod common;
+use crate::common;
 
 use common::*;
 use orl_skills::{

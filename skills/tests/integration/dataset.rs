@@ -1,6 +1,6 @@
 //! The sub-goal dataset: round trip, append, and corrupt or truncated columns.
 
-mod common;
+use crate::common;
 
 use common::scratch;
 use orl_skills::{DatasetShape, DatasetWriter, EpisodeOutcome, SkillError, SubGoalDataset};

@@ -3,7 +3,7 @@
 //! the same for any number of workers; a written bundle (Θ on observations) opens with
 //! `orl_skills::SkillBundle::open`; the whole recipe runs on a tiny budget (ignored).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

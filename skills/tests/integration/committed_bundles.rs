@@ -1,7 +1,7 @@
 //! The trained bundles committed under `models/` open and answer: the stack runs without
 //! training first.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

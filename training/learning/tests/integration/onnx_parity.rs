@@ -1,6 +1,6 @@
 //! The exported ONNX models, loaded through `skills` (ONNX Runtime), agree with burn.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -1,6 +1,6 @@
 //! PPO on the point mass: it improves well past random, and a resumed run continues exactly.
 
-mod common;
+use crate::common;
 
 use common::{point_masses, scratch, success_rate};
 use orl_training::{PpoConfig, RunDir, SacConfig, plot_runs, train_ppo, train_sac};

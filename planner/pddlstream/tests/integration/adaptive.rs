@@ -1,6 +1,6 @@
 //! PDDLStream on the one-dimensional continuous pick-and-place world.
 
-mod line_world;
+use crate::line_world;
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};

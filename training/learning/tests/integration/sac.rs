@@ -1,6 +1,6 @@
 //! SAC on the point mass: it learns, and a resumed run continues exactly.
 
-mod common;
+use crate::common;
 
 use common::{point_masses, scratch, success_rate};
 use orl_training::{RunDir, SacConfig, read_curve, train_sac};

@@ -1,0 +1,8 @@
+//! Every integration test of this crate in one binary: one link and one build of the
+//! shared support instead of one per file (most of the test build's time on 2 cores).
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod hand_eye;
+mod sphere;
