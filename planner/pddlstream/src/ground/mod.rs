@@ -12,7 +12,9 @@
 pub mod normalize;
 mod state;
 
+use std::cell::Cell;
 use std::collections::{BTreeMap, HashMap};
+use std::time::Instant;
 
 use fixedbitset::FixedBitSet;
 use rustc_hash::{FxHashMap, FxHashSet};
@@ -35,6 +37,9 @@ pub enum GroundError {
     DuplicateObject(String),
     #[error("init fact {0} names an undeclared object")]
     UnknownObjectInInit(String),
+    /// The caller's deadline passed while the task was being grounded.
+    #[error("grounding passed its deadline")]
+    Deadline,
 }
 
 /// A ground action. `args` are object indices for the action's declared parameters.
@@ -192,8 +197,51 @@ fn instantiate(a: &CAtom, binding: &[u32]) -> Option<Vec<u32>> {
         .collect()
 }
 
+/// The deadline of one grounding, looked at every few thousand join steps: a join over many
+/// certified facts can take minutes, and a planner must end within its time limit.
+struct Budget {
+    deadline: Option<Instant>,
+    steps: Cell<u32>,
+    spent: Cell<bool>,
+}
+
+impl Budget {
+    fn new(deadline: Option<Instant>) -> Self {
+        Self {
+            deadline,
+            steps: Cell::new(0),
+            spent: Cell::new(false),
+        }
+    }
+
+    /// True once the deadline has passed (then every join unwinds at once).
+    fn spent(&self) -> bool {
+        if self.spent.get() {
+            return true;
+        }
+        let Some(deadline) = self.deadline else {
+            return false;
+        };
+        let n = self.steps.get().wrapping_add(1);
+        self.steps.set(n);
+        if n.is_multiple_of(4096) && Instant::now() >= deadline {
+            self.spent.set(true);
+        }
+        self.spent.get()
+    }
+
+    fn check(&self) -> Result<(), GroundError> {
+        if self.spent.get() {
+            Err(GroundError::Deadline)
+        } else {
+            Ok(())
+        }
+    }
+}
+
 struct Joiner<'a> {
     rule: &'a CompiledRule,
+    budget: &'a Budget,
     store: &'a FactStore,
     init_static: &'a FxHashSet<(u32, Vec<u32>)>,
     num_objects: u32,
@@ -230,6 +278,9 @@ impl Joiner<'_> {
     }
 
     fn run(&self, i: usize, binding: &mut Vec<Option<u32>>, out: &mut dyn FnMut(&[u32])) {
+        if self.budget.spent() {
+            return;
+        }
         if i == self.rule.joins.len() {
             self.run_free(0, binding, out);
             return;
@@ -331,6 +382,8 @@ pub struct TaskInput<'a> {
     /// Predicates kept in ground conditions even though no action changes them (PDDLStream
     /// keeps certified facts, so that a plan can be traced back to them, negations included).
     pub keep: &'a [String],
+    /// Grounding gives up with [`GroundError::Deadline`] once this has passed.
+    pub deadline: Option<Instant>,
 }
 
 struct Interner {
@@ -385,6 +438,7 @@ fn stratify(domain: &NormalDomain) -> Result<BTreeMap<String, usize>, GroundErro
 /// Grounds `domain` for the given objects and init.
 pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, GroundError> {
     let layers = stratify(domain)?;
+    let budget = Budget::new(input.deadline);
     let mut objects: Vec<String> = Vec::new();
     let mut object_ids: FxHashMap<String, u32> = FxHashMap::default();
     let mut interner = Interner {
@@ -700,6 +754,7 @@ pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, Gr
             {
                 let j = Joiner {
                     rule,
+                    budget: &budget,
                     store: &store,
                     init_static: &init_static,
                     num_objects,
@@ -723,6 +778,7 @@ pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, Gr
         }
         old_end = delta_end;
         first = false;
+        budget.check()?;
     }
     let total = store.facts.len();
     let lookup = |a: &CAtom, b: &[u32]| instantiate(a, b).and_then(|args| store.get(a.pred, &args));
@@ -731,6 +787,7 @@ pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, Gr
     for ((na, rule), erules) in domain.actions.iter().zip(&action_rules).zip(&effect_rules) {
         let j = Joiner {
             rule,
+            budget: &budget,
             store: &store,
             init_static: &init_static,
             num_objects,
@@ -780,6 +837,7 @@ pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, Gr
             for er in erules {
                 let j = Joiner {
                     rule: er,
+                    budget: &budget,
                     store: &store,
                     init_static: &init_static,
                     num_objects,
@@ -827,12 +885,14 @@ pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, Gr
             action.set_effects(effects);
             actions.push(action);
         });
+        budget.check()?;
     }
     let mut axioms = Vec::new();
     for (nx, rule) in domain.axioms.iter().zip(&axiom_rules) {
         let layer = layers[&nx.head.predicate];
         let j = Joiner {
             rule,
+            budget: &budget,
             store: &store,
             init_static: &init_static,
             num_objects,
@@ -861,6 +921,7 @@ pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, Gr
                     .collect(),
             });
         });
+        budget.check()?;
     }
     let n = store.facts.len();
     let mut derived = FixedBitSet::with_capacity(n);
@@ -984,6 +1045,7 @@ impl GroundTask {
                 init: &problem.init,
                 function_values: &values,
                 keep: &[],
+                deadline: None,
             },
         )
     }
@@ -1004,6 +1066,7 @@ impl GroundTask {
                 init,
                 function_values,
                 keep: &[],
+                deadline: None,
             },
         )
     }

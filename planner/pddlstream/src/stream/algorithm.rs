@@ -11,7 +11,7 @@ use super::{
     AdaptiveOptions, IncrementalOptions, OptimisticObjects, SetupError, StreamMap, StreamProblem,
     TimeAccounting,
 };
-use crate::ground::{GroundTask, NormalDomain, TaskInput, ground, normalize};
+use crate::ground::{GroundError, GroundTask, NormalDomain, TaskInput, ground, normalize};
 use crate::pddl::{Atom, Formula, GroundAtom, Term, TypedName};
 use crate::search::{SearchConfig, SearchStatus, search};
 
@@ -136,6 +136,11 @@ impl Context {
         self.max_time.saturating_sub(self.start.elapsed())
     }
 
+    /// When the time limit runs out.
+    fn deadline(&self) -> Instant {
+        self.start + self.max_time
+    }
+
     /// Grounds and searches a task whose facts are `facts` (real and optimistic).
     fn search<'a>(
         &mut self,
@@ -167,6 +172,7 @@ impl Context {
                 init: &init,
                 function_values: &values,
                 keep: &self.certified,
+                deadline: Some(self.deadline()),
             },
         )?;
         let mut cfg = config.clone();
@@ -409,6 +415,7 @@ impl Context {
                     init: &init,
                     function_values: &fv,
                     keep: &self.certified,
+                    deadline: Some(self.deadline()),
                 },
             )?,
             (),
@@ -437,6 +444,14 @@ impl Context {
     }
 }
 
+/// A grounding that ran past the time limit ends the solve as a timeout, not as an error.
+fn within_time<T>(r: Result<T, SetupError>) -> Result<Option<T>, SetupError> {
+    match r {
+        Err(SetupError::Ground(GroundError::Deadline)) => Ok(None),
+        r => r.map(Some),
+    }
+}
+
 /// Solves a stream problem with the adaptive algorithm.
 pub fn solve_adaptive(
     problem: &StreamProblem,
@@ -453,7 +468,9 @@ pub fn solve_adaptive(
         let searching = queue.skeletons.len() < opts.max_skeletons;
         if searching {
             let t0 = Instant::now();
-            let round = ctx.optimistic_round(map, complexity, opts)?;
+            let Some(round) = within_time(ctx.optimistic_round(map, complexity, opts))? else {
+                return Ok(ctx.finish(PlanStatus::Timeout, None, complexity));
+            };
             ctx.stats.search_seconds += t0.elapsed().as_secs_f64();
             match round {
                 Round::TimedOut => return Ok(ctx.finish(PlanStatus::Timeout, None, complexity)),
@@ -489,7 +506,10 @@ pub fn solve_adaptive(
             let processed = queue.process_one(&mut ctx.store, map);
             if let Processed::Complete(b) = &processed {
                 let sk = queue.skeletons[b.skeleton].clone();
-                if let Some(sol) = ctx.realize(map, &sk, &b.mapping)? {
+                let Some(realized) = within_time(ctx.realize(map, &sk, &b.mapping))? else {
+                    return Ok(ctx.finish(PlanStatus::Timeout, None, complexity));
+                };
+                if let Some(sol) = realized {
                     ctx.stats.sample_seconds += t0.elapsed().as_secs_f64();
                     return Ok(ctx.finish(PlanStatus::Solved, Some(sol), complexity));
                 }
@@ -601,12 +621,15 @@ pub fn solve_incremental(
         }
         let t0 = Instant::now();
         let facts: Vec<Key> = ctx.store.facts.keys().cloned().collect();
-        let (task, out) = ctx.search(
+        let Some((task, out)) = within_time(ctx.search(
             facts.iter(),
             values.iter().map(|(k, v)| (k, *v)),
             &[],
             &opts.search,
-        )?;
+        ))?
+        else {
+            return Ok(ctx.finish(PlanStatus::Timeout, None, complexity));
+        };
         ctx.stats.search_seconds += t0.elapsed().as_secs_f64();
         ctx.stats.searches += 1;
         match out.plan {
@@ -616,7 +639,10 @@ pub fn solve_incremental(
                     .iter()
                     .map(|&a| (task.actions[a].name.clone(), task.actions[a].args.clone()))
                     .collect();
-                match ctx.check_real_plan(&steps, &[])? {
+                let Some(checked) = within_time(ctx.check_real_plan(&steps, &[]))? else {
+                    return Ok(ctx.finish(PlanStatus::Timeout, None, complexity));
+                };
+                match checked {
                     Some(sol) => return Ok(ctx.finish(PlanStatus::Solved, Some(sol), complexity)),
                     // Cannot happen for a plan found on the real facts; keep going rather than panic.
                     None => {

@@ -158,3 +158,32 @@ fn relaxed_heuristics_count_each_action_once_and_see_universal_conditions() {
     assert_eq!(h(HeuristicKind::Add).h, 3.0 * 3.0);
     assert_eq!(h(HeuristicKind::Max).h, 2.0);
 }
+
+/// A grounding given a deadline that has passed gives up with `Deadline` instead of running
+/// on (the planner's time limit reaches into grounding); without one it completes.
+#[test]
+fn grounding_stops_at_its_deadline() {
+    use orl_pddlstream::ground::{FunctionValues, GroundError, TaskInput, ground, normalize};
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/domains/ipc/caldera-sat18-adl");
+    let (d, p, _) = task(
+        &std::fs::read_to_string(format!("{dir}/domain.pddl")).unwrap(),
+        &std::fs::read_to_string(format!("{dir}/p01.pddl")).unwrap(),
+    );
+    let normal = normalize(&d, &p.goal);
+    let mut objects = d.constants.clone();
+    objects.extend(p.objects.iter().cloned());
+    let values: FunctionValues = p.function_values.iter().cloned().collect();
+    let input = |deadline| TaskInput {
+        objects: &objects,
+        init: &p.init,
+        function_values: &values,
+        keep: &[],
+        deadline,
+    };
+    let passed = std::time::Instant::now();
+    assert!(matches!(
+        ground(&normal, &input(Some(passed))),
+        Err(GroundError::Deadline)
+    ));
+    assert!(ground(&normal, &input(None)).is_ok());
+}
