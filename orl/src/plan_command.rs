@@ -145,21 +145,22 @@ fn tally(
         }
     }
     times.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        if times.is_empty() {
-            f64::NAN
-        } else {
-            times[((q * (times.len() - 1) as f64).round()) as usize] * 1e3
-        }
+    let at = |q: f64| times[((q * (times.len() - 1) as f64).round()) as usize] * 1e3;
+    let timing = if times.is_empty() {
+        "no time to report".to_string()
+    } else {
+        format!(
+            "time median {:.1} ms, p95 {:.1} ms, max {:.1} ms",
+            at(0.5),
+            at(0.95),
+            at(1.0)
+        )
     };
     println!(
-        "{}: planned {} of {count} (seeds {first}..{}); time median {:.1} ms, p95 {:.1} ms, max {:.1} ms; {skill_steps} skill actions; failed seeds {failures:?}",
+        "{}: planned {} of {count} (seeds {first}..{}); {timing}; {skill_steps} skill actions; failed seeds {failures:?}",
         args.scenario.display(),
         times.len(),
         first + count - 1,
-        at(0.5),
-        at(0.95),
-        at(1.0),
     );
     Ok(())
 }
