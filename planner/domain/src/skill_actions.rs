@@ -142,15 +142,19 @@ impl PlanningSkill {
             .collect()
     }
 
+    /// True when `state` lies in the bundle's state space, where Θ was trained.
+    fn in_state_space(&self, state: &[f64]) -> bool {
+        let space = &self.manifest.spaces.state;
+        state
+            .iter()
+            .zip(space.low().iter().zip(space.high()))
+            .all(|(x, (lo, hi))| (lo - 1e-9..=hi + 1e-9).contains(x))
+    }
+
     /// Θ(x_0) >= threshold; false for a state outside the skill's state space (Θ was never
     /// trained there).
     pub fn accepts(&self, state: &[f64]) -> Result<bool, SkillError> {
-        let space = &self.manifest.spaces.state;
-        let inside = state
-            .iter()
-            .zip(space.low().iter().zip(space.high()))
-            .all(|(x, (lo, hi))| (lo - 1e-9..=hi + 1e-9).contains(x));
-        if !inside {
+        if !self.in_state_space(state) {
             return Ok(false);
         }
         let input: Vec<f32> = state.iter().map(|&x| x as f32).collect();
@@ -173,11 +177,9 @@ impl PlanningSkill {
         let Some(view) = &self.view else {
             return self.accepts(&state);
         };
-        let space = &self.manifest.spaces.state;
-        let inside = state
-            .iter()
-            .zip(space.low().iter().zip(space.high()))
-            .all(|(x, (lo, hi))| (lo - 1e-9..=hi + 1e-9).contains(x));
+        if !self.in_state_space(&state) {
+            return Ok(false);
+        }
         let Some(table_top) = scene
             .object(&objects[0])
             .and_then(|o| scene.table(&o.support))
@@ -185,9 +187,6 @@ impl PlanningSkill {
         else {
             return Ok(false);
         };
-        if !inside {
-            return Ok(false);
-        }
         let shapes = scene_shapes(scene, |name| {
             objects.iter().position(|o| o == name).map(|i| poses[i])
         });
