@@ -37,8 +37,9 @@ pub struct PlanArgs {
     /// Plan without any skill.
     #[arg(long, conflicts_with = "skills")]
     no_skills: bool,
-    /// Smallest optimism η a skill's sub-goal is grounded with.
-    #[arg(long, default_value_t = 0.5)]
+    /// Smallest optimism η a skill's sub-goal is grounded with (0: the paper's rule, the
+    /// most optimistic one whatever its η).
+    #[arg(long, default_value_t = 0.0)]
     min_optimism: f64,
     /// Plan this many seeds from --seed (default 1) and print the tally instead of a plan.
     #[arg(long)]

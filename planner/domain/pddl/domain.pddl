@@ -6,9 +6,9 @@
   (:requirements :strips :derived-predicates :negative-preconditions :equality :action-costs)
   (:predicates
     ; scene facts
-    (Graspable ?o) (Surface ?s) (Stackable ?o ?s) (Tool ?o)
+    (Graspable ?o) (Surface ?s) (Stackable ?o ?s) (EdgeStackable ?o ?s) (Tool ?o)
     ; stream certificates
-    (Pose ?o ?p) (Grasp ?o ?g) (Conf ?q) (Traj ?t)
+    (Pose ?o ?p) (AnyGrasp ?o ?p) (Grasp ?o ?g) (Conf ?q) (Traj ?t)
     (Supported ?o ?p ?s)
     (Kin ?o ?p ?g ?q ?t) (GraspConf ?o ?g ?q)
     (FreeMotion ?q1 ?t ?q2)

@@ -2,14 +2,25 @@
 ; straight approach, RRT-Connect motions (free and holding) among the objects where they
 ; stand, and collision tests.
 (define (stream tamp)
+  ; (AnyGrasp ?o ?p): every grasp of ?o is tried at ?p (the scene's poses, the sampled ones and
+  ; a skill's effects); a pose made for one grasp has its configuration from its own stream.
   (:stream sample-pose
     :inputs (?o ?s) :domain (Stackable ?o ?s)
-    :outputs (?p) :certified (and (Pose ?o ?p) (Supported ?o ?p ?s)))
+    :outputs (?p) :certified (and (Pose ?o ?p) (AnyGrasp ?o ?p) (Supported ?o ?p ?s)))
+  ; An object the hand holds only by its rim (the plate) is put down with the rim it is held
+  ; by over a table's side, so the lower finger passes under it: the pose follows the grasp,
+  ; and the configuration that puts it there comes with it (trying every other grasp at a pose
+  ; made for one would multiply the configurations, and the motions between them, by 16).
+  (:stream sample-edge-pose
+    :inputs (?o ?g ?s) :domain (and (EdgeStackable ?o ?s) (Grasp ?o ?g))
+    :outputs (?p ?q ?t)
+    :certified (and (Pose ?o ?p) (Supported ?o ?p ?s) (Conf ?q) (Traj ?t) (Kin ?o ?p ?g ?q ?t)
+                    (GraspConf ?o ?g ?q)))
   (:stream sample-grasp
     :inputs (?o) :domain (Graspable ?o)
     :outputs (?g) :certified (Grasp ?o ?g))
   (:stream inverse-kinematics
-    :inputs (?o ?p ?g) :domain (and (Pose ?o ?p) (Grasp ?o ?g))
+    :inputs (?o ?p ?g) :domain (and (AnyGrasp ?o ?p) (Grasp ?o ?g))
     :outputs (?q ?t) :certified (and (Conf ?q) (Traj ?t) (Kin ?o ?p ?g ?q ?t) (GraspConf ?o ?g ?q)))
   ; Motions read the state (PDDLStream's fluent streams): each is planned among the objects
   ; where they stand when the plan makes it, so no collision test between a motion and a pose

@@ -3,9 +3,9 @@
 //! hand can hold only by its rim (the plate), overhanging a table's side so that the lower
 //! finger passes under it.
 
-use std::f64::consts::PI;
+use std::f64::consts::{FRAC_PI_2, PI};
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use orl_scenario::{SceneInstance, Shape};
 use rand::Rng;
 
@@ -45,7 +45,7 @@ impl Surface {
     /// whole footprint inside it.
     pub fn supports(&self, shape: &Shape, pose: &Isometry3<f64>) -> bool {
         let local = self.frame.inverse() * pose;
-        let up = local.rotation * nalgebra::Vector3::z();
+        let up = local.rotation * Vector3::z();
         let yaw = local.rotation.euler_angles().2;
         let [ex, ey] = footprint_half_extents(shape, yaw);
         up.z > 1.0 - 1e-9
@@ -84,20 +84,25 @@ impl Surface {
 
 impl Surface {
     /// A placement whose footprint overhangs one side of a table's top by a distance drawn
-    /// from `overhang` (m), its centre still over the top: side, yaw and position along the
-    /// side drawn uniformly. `None` on a region (its sides are no edge) or where the drawn
-    /// yaw leaves no room.
+    /// from `overhang` (m), its centre still over the top: side and position along the side
+    /// drawn uniformly. The object is turned so that `held`, a horizontal direction in its
+    /// frame (from its centre to where the hand holds the rim), points straight out across
+    /// the side: the fingers then close on the overhang and the lower one passes under it.
+    /// `None` on a region (its sides are no edge) or where that leaves no room.
     pub fn sample_at_edge(
         &self,
         shape: &Shape,
         overhang: [f64; 2],
+        held: Vector2<f64>,
         rng: &mut impl Rng,
     ) -> Option<Isometry3<f64>> {
-        if !self.is_table || overhang[0] > overhang[1] {
+        if !self.is_table || overhang[0] > overhang[1] || held.norm() < 1e-9 {
             return None;
         }
-        let yaw = rng.random_range(-PI..PI);
         let side = rng.random_range(0..4usize);
+        // Sides 0 and 1 face +x and -x of the surface's frame, 2 and 3 face +y and -y.
+        let outward = [0.0, PI, FRAC_PI_2, -FRAC_PI_2][side];
+        let yaw = outward - held.y.atan2(held.x);
         let by = rng.random_range(overhang[0]..=overhang[1]);
         let [ex, ey] = footprint_half_extents(shape, yaw);
         // Across the side: the axis normal to it; along: the other one.
@@ -200,29 +205,43 @@ mod tests {
     }
 
     #[test]
-    fn a_plate_held_by_its_rim_is_placed_overhanging_a_side_of_the_high_table() {
+    fn a_plate_held_by_its_rim_is_placed_with_the_held_rim_over_a_side_of_the_high_table() {
         let scene = serving();
         let surfaces = Surface::all(&scene);
         let high = surfaces.iter().find(|s| s.name == "high_table").unwrap();
         let plate = scene.object("plate").unwrap().shape;
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let table = scene.table("high_table").unwrap();
-        let mut drawn = 0;
-        for _ in 0..200 {
-            let Some(p) = high.sample_at_edge(&plate, [0.045, 0.06], &mut rng) else {
-                continue;
-            };
-            drawn += 1;
+        let (hx, hy) = (table.half_extents.x, table.half_extents.y);
+        let mut sides = [0usize; 4];
+        for k in 0..200 {
+            // Held at a different point of the rim each time.
+            let angle = k as f64 * 0.7;
+            let held = Vector2::new(angle.cos(), angle.sin());
+            let p = high
+                .sample_at_edge(&plate, [0.045, 0.06], held, &mut rng)
+                .expect("a plate fits along every side");
             let local = table.pose.inverse() * p;
-            let (x, y) = (local.translation.x.abs(), local.translation.y.abs());
-            let (hx, hy) = (table.half_extents.x, table.half_extents.y);
+            let (x, y) = (local.translation.x, local.translation.y);
             // The centre is over the top and the rim reaches 4.5 to 6 cm past one side.
-            assert!(x <= hx && y <= hy, "{p}");
-            let past = (x + 0.08 - hx).max(y + 0.08 - hy);
+            assert!(x.abs() <= hx && y.abs() <= hy, "{p}");
+            let past = (x.abs() + 0.08 - hx).max(y.abs() + 0.08 - hy);
             assert!((0.045 - 1e-9..=0.06 + 1e-9).contains(&past), "{past}");
             assert!((p.translation.z - (table.top_z() + 0.015)).abs() < 1e-9);
+            // The held point of the rim faces straight out across that side.
+            let out = local.rotation * Vector3::new(held.x, held.y, 0.0);
+            let (side, normal) = if x.abs() + 0.08 - hx > y.abs() + 0.08 - hy {
+                (usize::from(x < 0.0), Vector3::new(x.signum(), 0.0, 0.0))
+            } else {
+                (2 + usize::from(y < 0.0), Vector3::new(0.0, y.signum(), 0.0))
+            };
+            assert!(
+                (out - normal).norm() < 1e-9,
+                "held rim faces {out}, side {normal}"
+            );
+            sides[side] += 1;
         }
-        assert_eq!(drawn, 200, "a plate fits along every side at every yaw");
+        assert!(sides.iter().all(|&n| n > 20), "sides drawn {sides:?}");
         // A region's sides are no edge.
         let region = Surface {
             is_table: false,
@@ -230,7 +249,7 @@ mod tests {
         };
         assert!(
             region
-                .sample_at_edge(&plate, [0.045, 0.06], &mut rng)
+                .sample_at_edge(&plate, [0.045, 0.06], Vector2::x(), &mut rng)
                 .is_none()
         );
     }

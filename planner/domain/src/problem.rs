@@ -7,7 +7,7 @@ use orl_scenario::{ObjectRole, SceneInstance, Shape};
 
 use crate::placement::Surface;
 use crate::values::{Configuration, ObjectPose};
-use orl_grasps::{HandGeometry, grasps};
+use orl_grasps::{GraspKind, HandGeometry, grasps};
 
 /// The problem and the values it starts from, so the streams and the plan can refer to them.
 pub struct ManipulationProblem {
@@ -56,10 +56,22 @@ impl ManipulationProblem {
             }
             let p0 = Value::custom(ObjectPose(o.pose));
             init.push(Fact::new("Pose", [name.clone(), p0.clone()]));
+            init.push(Fact::new("AnyGrasp", [name.clone(), p0.clone()]));
             init.push(Fact::new("AtPose", [name.clone(), p0.clone()]));
             init.push(Fact::new("Resting", [name.clone(), p0.clone()]));
+            // An object held only by its rim stands with it over a table's side (the
+            // `sample-edge-pose` stream), so on tables only.
+            let all = grasps(&o.shape, hand);
+            let by_rim = !all.is_empty() && all.iter().all(|g| g.kind == GraspKind::Edge);
             for s in &surfaces {
-                init.push(Fact::new("Stackable", [name.clone(), Value::name(&s.name)]));
+                if !by_rim {
+                    init.push(Fact::new("Stackable", [name.clone(), Value::name(&s.name)]));
+                } else if s.is_table {
+                    init.push(Fact::new(
+                        "EdgeStackable",
+                        [name.clone(), Value::name(&s.name)],
+                    ));
+                }
                 if s.supports(&o.shape, &o.pose) {
                     init.push(Fact::new(
                         "Supported",
@@ -152,12 +164,17 @@ mod tests {
         );
         let scene = orl_scenario::Scenario::load(path).unwrap().nominal();
         let p = ManipulationProblem::from_scene(&scene, &HandGeometry::default()).unwrap();
+        let has = |pred: &str, args: &[&str]| {
+            p.problem.init.iter().any(|f| {
+                f.predicate.eq_ignore_ascii_case(pred)
+                    && f.args.len() >= args.len()
+                    && f.args.iter().zip(args).all(|(a, b)| a.as_name() == Some(b))
+            })
+        };
         // Edge grasps exist for it, so it is Graspable; where they work is the IK's business.
-        assert!(
-            p.problem
-                .init
-                .iter()
-                .any(|f| f.predicate.eq_ignore_ascii_case("Graspable"))
-        );
+        assert!(has("Graspable", &["plate"]));
+        // Held by its rim, it is put down with the rim over a table's side, so on tables only.
+        assert!(has("EdgeStackable", &["plate", "high_table"]));
+        assert!(!has("Stackable", &["plate"]));
     }
 }

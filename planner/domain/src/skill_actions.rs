@@ -307,7 +307,10 @@ pub struct SkillEffect {
 /// Settings of the skill streams.
 #[derive(Debug, Clone)]
 pub struct SkillSettings {
-    /// Smallest η a sub-goal is grounded with: below it the planner looks elsewhere.
+    /// Smallest η a sub-goal is grounded with: below it the planner looks elsewhere. The
+    /// default 0 is the paper's rule (the most optimistic sub-goal, whatever its η, so long as
+    /// some stored effect satisfies the next action's predicate); a lab that would rather
+    /// have no plan than a likely retry raises it.
     pub min_optimism: f64,
     /// Most substitutions one state yields (best first).
     pub max_sub_goals: usize,
@@ -316,7 +319,7 @@ pub struct SkillSettings {
 impl Default for SkillSettings {
     fn default() -> Self {
         Self {
-            min_optimism: 0.5,
+            min_optimism: 0.0,
             max_sub_goals: 3,
         }
     }
@@ -517,7 +520,12 @@ pub fn add_skills(
         let state = format!("({} {inputs} ?x)", spec.state);
         let effects: Vec<String> = (0..n).map(|i| format!("?e{i}")).collect();
         let certified: Vec<String> = (0..n)
-            .map(|i| format!("(Pose ?o{i} ?e{i}) (Resting ?o{i} ?e{i}) (Observes ?o{i} ?g ?e{i})"))
+            .map(|i| {
+                format!(
+                    "(Pose ?o{i} ?e{i}) (AnyGrasp ?o{i} ?e{i}) (Resting ?o{i} ?e{i}) \
+                     (Observes ?o{i} ?g ?e{i})"
+                )
+            })
             .collect();
         let name = m.name.to_lowercase();
         let text = format!(

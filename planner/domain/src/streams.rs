@@ -8,7 +8,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector2, Vector3};
 use orl_motion::{
     CartesianOptions, CollisionOptions, CollisionShape, CollisionWorld, HeldObject, LineFrame,
     RrtOptions, approach_line, joint_distance, rrt_connect,
@@ -21,7 +21,7 @@ use orl_scenario::SceneInstance;
 
 use crate::placement::Surface;
 use crate::values::{Carrying, Configuration, Grasp, ObjectPose, Trajectory};
-use orl_grasps::{GraspKind, HandGeometry, grasps};
+use orl_grasps::{HandGeometry, grasps};
 
 /// Settings of the geometric streams.
 #[derive(Debug, Clone)]
@@ -284,7 +284,8 @@ fn standing(fluents: &[Fact]) -> Vec<(String, Isometry3<f64>)> {
 /// The stream implementations of `pddl/stream.pddl` for one scene.
 pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
     let g = geometry;
-    let (g1, g2, g3, g4, g5, g6, g7) = (
+    let (g1, g2, g3, g4, g5, g6, g7, g8) = (
+        g.clone(),
         g.clone(),
         g.clone(),
         g.clone(),
@@ -305,28 +306,56 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                 else {
                     return StreamResult::exhausted();
                 };
-                // An object the hand holds only by its rim is put down overhanging a side,
-                // or the lower finger would meet the table.
-                let hand = &g1.settings.hand;
-                let by_rim = grasps(&object.shape, hand)
-                    .iter()
-                    .all(|g| g.kind == GraspKind::Edge);
-                if by_rim && !surface.is_table {
-                    return StreamResult::exhausted();
+                // A few draws: a long object fits a small region only at some yaws.
+                for _ in 0..20 {
+                    if let Some(p) = surface.sample(&object.shape, rng) {
+                        return StreamResult::some(vec![vec![Value::custom(ObjectPose(p))]]);
+                    }
                 }
+                StreamResult::none()
+            }),
+        )
+        .stream(
+            "sample-edge-pose",
+            Sampler::new(move |rng, inputs: &[Value]| {
+                let (o, grasp, s) = (
+                    name_of(&inputs[0]),
+                    custom::<Grasp>(&inputs[1]),
+                    name_of(&inputs[2]),
+                );
+                let (Some(object), Some(surface)) =
+                    (g8.scene.object(o), g8.surfaces.iter().find(|x| x.name == s))
+                else {
+                    return StreamResult::exhausted();
+                };
+                // The rim the grasp holds overhangs the side, so the lower finger passes
+                // under it clear of the table; where it holds: against its approach.
+                let approach = grasp.object_to_tcp.rotation * Vector3::z();
+                let held = -Vector2::new(approach.x, approach.y);
+                let hand = &g8.settings.hand;
                 let overhang = [
                     hand.edge_grasp_depth + RIM_FINGER_ROOM,
                     object.shape.footprint_radius() - CENTRE_ON_TABLE,
                 ];
-                // A few draws: a long object fits a small region only at some yaws.
+                // A few draws: an object may fit along some sides only, and the arm reach
+                // some of them only.
                 for _ in 0..20 {
-                    let drawn = if by_rim {
-                        surface.sample_at_edge(&object.shape, overhang, rng)
-                    } else {
-                        surface.sample(&object.shape, rng)
+                    let Some(p) = surface.sample_at_edge(&object.shape, overhang, held, rng) else {
+                        continue;
                     };
-                    if let Some(p) = drawn {
-                        return StreamResult::some(vec![vec![Value::custom(ObjectPose(p))]]);
+                    let out: Vec<Vec<Value>> = g8
+                        .inverse_kinematics(&p, grasp)
+                        .into_iter()
+                        .map(|(q, t)| {
+                            vec![
+                                Value::custom(ObjectPose(p)),
+                                Value::custom(Configuration(q)),
+                                Value::custom(t),
+                            ]
+                        })
+                        .collect();
+                    if !out.is_empty() {
+                        return StreamResult::some(out);
                     }
                 }
                 StreamResult::none()

@@ -332,6 +332,88 @@ fn the_retrieve_scenario_is_planned_through_the_skill_then_observed_then_picked(
     }
 }
 
+#[test]
+fn the_edge_push_scenario_is_planned_push_observe_pick_by_the_rim_and_place_it_over_a_side() {
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    let skill =
+        Arc::new(PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}")));
+    let scenario = Scenario::load(orl_test_support::scenario("edge-push")).unwrap();
+    let panda = Panda::new();
+    // Two seeds `orl plan --seeds 10` plans in well under a second on this machine.
+    for seed in [2, 6] {
+        let scene = scenario.instantiate(seed).unwrap();
+        let options = PlanningOptions {
+            seed,
+            skills: vec![skill.clone()],
+            ..PlanningOptions::default()
+        };
+        let plan =
+            plan_scene(&scene, &panda, &options).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
+        let at = actions
+            .iter()
+            .position(|a| *a == "edgepush")
+            .unwrap_or_else(|| panic!("seed {seed}: no edgepush in {actions:?}"));
+        let Motion::Skill(call) = &plan.steps[at].motion else {
+            panic!("seed {seed}: edgepush is a skill step")
+        };
+        assert_eq!(call.objects, ["plate"]);
+        assert!(call.optimism > 0.0, "seed {seed}: η {}", call.optimism);
+        assert!(
+            matches!(plan.steps[at + 1].motion, Motion::Observe),
+            "seed {seed}: {actions:?}"
+        );
+        let observed = plan.steps[at + 1].object_pose;
+        let pick = plan.steps[at + 2..]
+            .iter()
+            .find(|s| s.action == "pick")
+            .unwrap_or_else(|| panic!("seed {seed}: no pick after the observe: {actions:?}"));
+        assert_eq!(pick.object_pose, observed, "seed {seed}");
+        let grasp = pick.grasp.expect("a pick carries its grasp");
+        assert_eq!(grasp.kind, orl_grasps::GraspKind::Edge);
+        let place = plan.steps.last().unwrap();
+        assert_eq!(place.action, "place", "seed {seed}: {actions:?}");
+        assert_eq!(
+            place.grasp,
+            Some(grasp),
+            "seed {seed}: placed with the grasp it holds"
+        );
+        // On the high table, the held rim straight out across the side it overhangs.
+        let (t, q) = place.object_pose.unwrap();
+        let pose = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(t[0], t[1], t[2]),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                q[3], q[0], q[1], q[2],
+            )),
+        );
+        let table = scene.table("high_table").unwrap();
+        let local = table.pose.inverse() * pose;
+        let (x, y) = (local.translation.x, local.translation.y);
+        let (hx, hy) = (table.half_extents.x, table.half_extents.y);
+        assert!(
+            x.abs() <= hx && y.abs() <= hy,
+            "seed {seed}: centre off the top: {pose}"
+        );
+        assert!(
+            (t[2] - (table.top_z() + 0.015)).abs() < 1e-6,
+            "seed {seed}: {pose}"
+        );
+        let normal = if hx - x.abs() < hy - y.abs() {
+            nalgebra::Vector3::new(x.signum(), 0.0, 0.0)
+        } else {
+            nalgebra::Vector3::new(0.0, y.signum(), 0.0)
+        };
+        let approach = local.rotation * (grasp.object_to_tcp.rotation * nalgebra::Vector3::z());
+        assert!(
+            (approach + normal).norm() < 1e-6,
+            "seed {seed}: the hand approaches along {approach}, the side faces {normal}"
+        );
+        motions_clear_of_the_objects(&scene, &panda, &plan);
+    }
+}
+
 /// Replays `plan`'s object poses (initial, observed, placed) and checks every free and
 /// holding motion against the objects where they stand then, the held one carried: what
 /// planning each motion among the objects of its state (a fluent stream) must give.
