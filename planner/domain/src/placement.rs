@@ -82,9 +82,30 @@ impl Surface {
     }
 }
 
+/// How far an overhanging object reaches past a table's side, and how far its centre stays
+/// inside it, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Overhang {
+    /// The least reach past the side (what the fingers need under the rim).
+    pub min: f64,
+    /// How far inside the side the centre stays at the most reach (so the object does not tip).
+    pub centre_inside: f64,
+}
+
+impl Overhang {
+    /// The reach past the side that `shape` can be given when the hand holds it at `held` (a
+    /// horizontal direction in its frame, from its centre to the rim): `None` when even the
+    /// least reach would put the centre too near the side. It depends on the shape and the
+    /// grasp only, so a sampler can say once that no edge placement exists.
+    pub fn range(&self, shape: &Shape, held: Vector2<f64>) -> Option<[f64; 2]> {
+        let max = extent_along(shape, held)? - self.centre_inside;
+        (self.min <= max).then_some([self.min, max])
+    }
+}
+
 impl Surface {
-    /// A placement whose footprint overhangs one side of a table's top by a distance drawn
-    /// from `overhang` (m), its centre still over the top: side and position along the side
+    /// A placement whose footprint overhangs one side of a table's top by a reach drawn from
+    /// [`Overhang::range`], its centre still over the top: side and position along the side
     /// drawn uniformly. The object is turned so that `held`, a horizontal direction in its
     /// frame (from its centre to where the hand holds the rim), points straight out across
     /// the side: the fingers then close on the overhang and the lower one passes under it.
@@ -92,25 +113,27 @@ impl Surface {
     pub fn sample_at_edge(
         &self,
         shape: &Shape,
-        overhang: [f64; 2],
+        overhang: &Overhang,
         held: Vector2<f64>,
         rng: &mut impl Rng,
     ) -> Option<Isometry3<f64>> {
-        if !self.is_table || overhang[0] > overhang[1] || held.norm() < 1e-9 {
+        let range = overhang.range(shape, held)?;
+        if !self.is_table {
             return None;
         }
         let side = rng.random_range(0..4usize);
         // Sides 0 and 1 face +x and -x of the surface's frame, 2 and 3 face +y and -y.
         let outward = [0.0, PI, FRAC_PI_2, -FRAC_PI_2][side];
         let yaw = outward - held.y.atan2(held.x);
-        let by = rng.random_range(overhang[0]..=overhang[1]);
+        let by = rng.random_range(range[0]..=range[1]);
         let [ex, ey] = footprint_half_extents(shape, yaw);
-        // Across the side: the axis normal to it; along: the other one.
+        // Across the side: the axis normal to it; along: the other one. Held straight out,
+        // the footprint's extent across the side is its extent along `held`.
         let (across, along) = if side < 2 { (0, 1) } else { (1, 0) };
         let (e_across, e_along) = if side < 2 { (ex, ey) } else { (ey, ex) };
         let centre_across = self.half_size[across] + by - e_across;
         let room_along = self.half_size[along] - e_along;
-        if by >= e_across || centre_across < 0.0 || room_along < 0.0 {
+        if centre_across < 0.0 || room_along < 0.0 {
             return None;
         }
         let mut xy = [0.0; 2];
@@ -133,6 +156,16 @@ impl Surface {
     }
 }
 
+/// Half the extent of `shape`'s footprint along the horizontal direction `dir` of its frame
+/// (how far it reaches from its centre that way); `None` for a zero direction.
+fn extent_along(shape: &Shape, dir: Vector2<f64>) -> Option<f64> {
+    let d = dir.try_normalize(1e-12)?;
+    Some(match *shape {
+        Shape::Cuboid { half_extents: e } => d.x.abs() * e.x + d.y.abs() * e.y,
+        Shape::Cylinder { radius, .. } => radius,
+    })
+}
+
 /// Half extents, along the surface's axes, of the footprint of `shape` turned by `yaw`.
 fn footprint_half_extents(shape: &Shape, yaw: f64) -> [f64; 2] {
     match *shape {
@@ -149,6 +182,12 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    /// The fingers' room under a rim and the centre's margin of the planner's streams.
+    const OVERHANG: Overhang = Overhang {
+        min: 0.045,
+        centre_inside: 0.02,
+    };
 
     fn serving() -> SceneInstance {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/serving.toml");
@@ -219,7 +258,7 @@ mod tests {
             let angle = k as f64 * 0.7;
             let held = Vector2::new(angle.cos(), angle.sin());
             let p = high
-                .sample_at_edge(&plate, [0.045, 0.06], held, &mut rng)
+                .sample_at_edge(&plate, &OVERHANG, held, &mut rng)
                 .expect("a plate fits along every side");
             let local = table.pose.inverse() * p;
             let (x, y) = (local.translation.x, local.translation.y);
@@ -249,7 +288,38 @@ mod tests {
         };
         assert!(
             region
-                .sample_at_edge(&plate, [0.045, 0.06], Vector2::x(), &mut rng)
+                .sample_at_edge(&plate, &OVERHANG, Vector2::x(), &mut rng)
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn a_plate_too_small_to_overhang_that_far_with_its_centre_on_the_table_has_no_edge_placement() {
+        let small = Shape::Cylinder {
+            radius: 0.06,
+            half_height: 0.015,
+        };
+        // 4.5 cm past the side leaves the centre 1.5 cm inside it: less than the 2 cm asked.
+        assert_eq!(OVERHANG.range(&small, Vector2::x()), None);
+        let plate = Shape::Cylinder {
+            radius: 0.08,
+            half_height: 0.015,
+        };
+        let [lo, hi] = OVERHANG.range(&plate, Vector2::y()).unwrap();
+        assert!((lo - 0.045).abs() < 1e-12 && (hi - 0.06).abs() < 1e-12);
+        // A box held at a face reaches its half extent that way, at a corner its half diagonal
+        // projected on the direction held.
+        let tray = Shape::Cuboid {
+            half_extents: Vector3::new(0.1, 0.06, 0.015),
+        };
+        assert!((OVERHANG.range(&tray, Vector2::x()).unwrap()[1] - 0.08).abs() < 1e-12);
+        assert_eq!(OVERHANG.range(&tray, Vector2::y()), None);
+        assert_eq!(OVERHANG.range(&tray, Vector2::zeros()), None);
+        let surfaces = Surface::all(&serving());
+        let high = surfaces.iter().find(|s| s.name == "high_table").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        assert!(
+            high.sample_at_edge(&small, &OVERHANG, Vector2::x(), &mut rng)
                 .is_none()
         );
     }

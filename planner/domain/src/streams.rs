@@ -19,7 +19,7 @@ use orl_pddlstream::stream::{
 use orl_robot_model::{IkOptions, JointVector, LinkId, Panda};
 use orl_scenario::SceneInstance;
 
-use crate::placement::Surface;
+use crate::placement::{Overhang, Surface};
 use crate::values::{Carrying, Configuration, Grasp, ObjectPose, Trajectory};
 use orl_grasps::{HandGeometry, grasps};
 
@@ -59,8 +59,11 @@ impl Default for StreamSettings {
 /// Beyond the edge grasp's depth, how far a rim must overhang for the lower finger to pass
 /// under it clear of the table, m.
 const RIM_FINGER_ROOM: f64 = 0.02;
-/// How far inside the table's side the centre of an overhanging object stays, m.
-const CENTRE_ON_TABLE: f64 = 0.02;
+/// How far inside the table's side the centre of an overhanging object stays, m: its weight
+/// stays on the table with 20 times perception's p95 position error to spare (0.6 mm,
+/// docs/figures.md), and the smallest plate the edge-push scenario draws (6 cm half extent)
+/// can still overhang by the fingers' 4.5 cm.
+const CENTRE_ON_TABLE: f64 = 0.015;
 
 /// What every stream of one scene shares.
 pub struct SceneGeometry {
@@ -332,15 +335,20 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                 // under it clear of the table; where it holds: against its approach.
                 let approach = grasp.object_to_tcp.rotation * Vector3::z();
                 let held = -Vector2::new(approach.x, approach.y);
-                let hand = &g8.settings.hand;
-                let overhang = [
-                    hand.edge_grasp_depth + RIM_FINGER_ROOM,
-                    object.shape.footprint_radius() - CENTRE_ON_TABLE,
-                ];
+                let overhang = Overhang {
+                    min: g8.settings.hand.edge_grasp_depth + RIM_FINGER_ROOM,
+                    centre_inside: CENTRE_ON_TABLE,
+                };
+                // Too small to reach that far past a side with its centre on the table, it
+                // has no such placement at all.
+                if overhang.range(&object.shape, held).is_none() || !surface.is_table {
+                    return StreamResult::exhausted();
+                }
                 // A few draws: an object may fit along some sides only, and the arm reach
                 // some of them only.
                 for _ in 0..20 {
-                    let Some(p) = surface.sample_at_edge(&object.shape, overhang, held, rng) else {
+                    let Some(p) = surface.sample_at_edge(&object.shape, &overhang, held, rng)
+                    else {
                         continue;
                     };
                     let out: Vec<Vec<Value>> = g8
@@ -427,7 +435,10 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                             grasp: *grasp,
                         },
                     })]]),
-                    Err(_) => StreamResult::none(),
+                    Err(e) => {
+                        tracing::debug!(object = o, error = %e, "no holding motion");
+                        StreamResult::none()
+                    }
                 }
             }),
         )

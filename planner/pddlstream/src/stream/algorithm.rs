@@ -475,12 +475,21 @@ pub fn solve_adaptive(
             match round {
                 Round::TimedOut => return Ok(ctx.finish(PlanStatus::Timeout, None, complexity)),
                 Round::Skeleton(sk) if !queue.contains(&sk.signature) => {
-                    tracing::debug!(
-                        complexity,
-                        steps = sk.steps.len(),
-                        actions = sk.actions.len(),
-                        "new skeleton"
-                    );
+                    if tracing::enabled!(tracing::Level::DEBUG) {
+                        let streams: Vec<&str> = sk
+                            .steps
+                            .iter()
+                            .filter_map(|s| match s {
+                                Step::Stream { stream, .. } => {
+                                    Some(ctx.store.streams[*stream].name.as_str())
+                                }
+                                Step::Function { .. } => None,
+                            })
+                            .collect();
+                        let actions: Vec<&str> =
+                            sk.actions.iter().map(|a| a.name.as_str()).collect();
+                        tracing::debug!(complexity, ?actions, ?streams, "new skeleton");
+                    }
                     queue.add(sk);
                     ctx.stats.skeletons += 1;
                 }

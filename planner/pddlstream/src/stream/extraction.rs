@@ -12,7 +12,7 @@ use std::fmt::Write;
 
 use fixedbitset::FixedBitSet;
 
-use super::optimistic::OptimisticWorld;
+use super::optimistic::{OptResult, OptimisticWorld};
 use super::store::{Key, ObjRef, Store};
 use crate::ground::GroundTask;
 
@@ -314,7 +314,61 @@ pub(crate) fn extract(
         fluents_of.insert(r, facts.into_iter().collect());
     }
     // Order: a result after the producers of its inputs (and of the objects in its fluent
-    // facts); tests and cheap streams first.
+    // facts), and among those ready, the one likeliest to fail for its cost first (for
+    // independent checks of cost c and success p, ascending c / (1 - p) minimises the expected
+    // cost of finding the one that fails): a step that cannot succeed dooms the skeleton
+    // before samplers ahead of it have multiplied its bindings. A step is led to by the
+    // results that produce its inputs, so each result ranks by the best of itself and of
+    // what it leads to: the sampler a failing check waits for goes first.
+    let inputs_of: HashMap<usize, Vec<ObjRef>> = chosen
+        .iter()
+        .map(|&r| {
+            let fluent_objects = fluents_of.get(&r).into_iter().flatten().flat_map(|k| &k.1);
+            let ins = world.results[r]
+                .inputs
+                .iter()
+                .chain(fluent_objects)
+                .copied()
+                .collect();
+            (r, ins)
+        })
+        .collect();
+    let fail_first: HashMap<usize, f64> = chosen
+        .iter()
+        .map(|&r| (r, fail_first_key(store, &world.results[r], unit_efforts)))
+        .collect();
+    let mut consumers: HashMap<usize, Vec<usize>> = HashMap::new();
+    for &r in &chosen {
+        for o in &inputs_of[&r] {
+            if let Some(&p) = producer_of.get(o)
+                && p != r
+            {
+                consumers.entry(p).or_default().push(r);
+            }
+        }
+    }
+    let mut lead: HashMap<usize, f64> = HashMap::new();
+    fn best_led(
+        r: usize,
+        own: &HashMap<usize, f64>,
+        consumers: &HashMap<usize, Vec<usize>>,
+        memo: &mut HashMap<usize, f64>,
+    ) -> f64 {
+        if let Some(&v) = memo.get(&r) {
+            return v;
+        }
+        // Placeholder against cycles (there are none among producers; this is defensive).
+        memo.insert(r, own[&r]);
+        let mut v = own[&r];
+        for &c in consumers.get(&r).into_iter().flatten() {
+            v = v.min(best_led(c, own, consumers, memo));
+        }
+        memo.insert(r, v);
+        v
+    }
+    for &r in &chosen {
+        best_led(r, &fail_first, &consumers, &mut lead);
+    }
     let mut steps = Vec::new();
     let mut step_effort = Vec::new();
     let mut placed: BTreeSet<usize> = BTreeSet::new();
@@ -322,30 +376,19 @@ pub(crate) fn extract(
     remaining.sort_unstable();
     while !remaining.is_empty() {
         let ready = |r: usize| {
-            let fluent_objects = fluents_of.get(&r).into_iter().flatten().flat_map(|k| &k.1);
-            world.results[r]
-                .inputs
-                .iter()
-                .chain(fluent_objects)
-                .all(|o| match o {
-                    ObjRef::Opt(_) => producer_of.get(o).is_some_and(|p| placed.contains(p)),
-                    ObjRef::Real(_) => true,
-                })
+            inputs_of[&r].iter().all(|o| match o {
+                ObjRef::Opt(_) => producer_of.get(o).is_some_and(|p| placed.contains(p)),
+                ObjRef::Real(_) => true,
+            })
         };
         let pick = remaining
             .iter()
             .copied()
             .filter(|&r| ready(r))
             .min_by(|&a, &b| {
-                let sa = &store.streams[world.results[a].stream];
-                let sb = &store.streams[world.results[b].stream];
-                (sa.num_outputs > 0)
-                    .cmp(&(sb.num_outputs > 0))
-                    .then(
-                        store
-                            .effort(sa, unit_efforts)
-                            .total_cmp(&store.effort(sb, unit_efforts)),
-                    )
+                lead[&a]
+                    .total_cmp(&lead[&b])
+                    .then(fail_first[&a].total_cmp(&fail_first[&b]))
                     .then(a.cmp(&b))
             })
             .ok_or(ExtractError::Unproduced)?;
@@ -428,4 +471,48 @@ pub(crate) fn extract(
         signature: sig,
         step_effort,
     })
+}
+
+/// A result's cost over its chance of failing, `cost / (1 - p)`: low for a step likely to
+/// fail cheaply. The cost is the stream's mean time per call so far (tests take microseconds,
+/// motions milliseconds), before any call its `overhead` read as milliseconds; 1 under unit
+/// efforts. `p` is what the store knows of the instance where its inputs are real (an
+/// instance exhausted without output fails for certain; one that gave outputs succeeds), else
+/// the stream's success rate so far, smoothed towards its prior.
+fn fail_first_key(store: &Store, res: &OptResult, unit: bool) -> f64 {
+    let stream = &store.streams[res.stream];
+    let stats = store.stats.get(&stream.name).filter(|s| s.calls > 0);
+    let cost = match stats {
+        _ if unit => 1.0,
+        Some(s) => s.seconds / s.calls as f64,
+        None => stream.info.overhead * 1e-3,
+    };
+    let known = (!stream.is_fluent())
+        .then(|| {
+            let ids: Option<Vec<u32>> = res
+                .inputs
+                .iter()
+                .map(|o| match o {
+                    ObjRef::Real(i) => Some(*i),
+                    ObjRef::Opt(_) => None,
+                })
+                .collect();
+            store.instances.get(&(res.stream, ids?, 0))
+        })
+        .flatten()
+        .and_then(|inst| {
+            if !inst.outputs.is_empty() {
+                Some(1.0)
+            } else if inst.exhausted {
+                Some(0.0)
+            } else {
+                None
+            }
+        });
+    let p = known.unwrap_or_else(|| {
+        stats.map_or(stream.info.p_success, |s| {
+            s.p_success(stream.info.p_success)
+        })
+    });
+    cost / (1.0 - p).max(1e-3)
 }
