@@ -26,7 +26,7 @@
     ; ?o lies somewhere near a skill's sub-goal ?x, its pose not yet seen
     (Around ?o ?x)
     ; derived
-    (On ?o ?s) (Holding ?o) (UnsafePose ?o ?p) (UnsafeApproach ?o ?p ?g)
+    (On ?o ?s) (Holding ?o) (UnsafePose ?o ?p) (UnsafeEffect ?o ?x ?p) (UnsafeApproach ?o ?p ?g)
     (Uncertain))
   (:functions (total-cost) (Distance ?q1 ?q2))
 
@@ -61,9 +61,11 @@
 
   ; Paper, Listing 2: the camera settles an uncertain effect. In planning ?p is sigma's
   ; optimistic effect pose; in execution, the pose perception reports replaces it.
+  ; An effect pose that overlaps another object where it stands cannot be what the camera
+  ; sees (the skill's data never had that object in its way): the plan must not assume it.
   (:action observe
     :parameters (?o ?x ?p)
-    :precondition (and (Around ?o ?x) (Observes ?o ?x ?p))
+    :precondition (and (Around ?o ?x) (Observes ?o ?x ?p) (not (UnsafeEffect ?o ?x ?p)))
     :effect (and (AtPose ?o ?p) (not (Around ?o ?x))))
 
   (:derived (On ?o ?s)
@@ -76,6 +78,10 @@
   (:derived (UnsafePose ?o ?p)
     (exists (?o2 ?p2) (and (Pose ?o ?p) (Pose ?o2 ?p2) (AtPose ?o2 ?p2) (not (= ?o ?o2))
                            (not (CFreePosePose ?o ?p ?o2 ?p2)))))
+  ; The objects of the same effect state stand as the skill left them (touching, often).
+  (:derived (UnsafeEffect ?o ?x ?p)
+    (exists (?o2 ?p2) (and (Observes ?o ?x ?p) (Pose ?o2 ?p2) (AtPose ?o2 ?p2) (not (= ?o ?o2))
+                           (not (Observes ?o2 ?x ?p2)) (not (CFreePosePose ?o ?p ?o2 ?p2)))))
   (:derived (UnsafeApproach ?o ?p ?g)
     (exists (?o2 ?p2) (and (Pose ?o ?p) (Grasp ?o ?g) (Pose ?o2 ?p2) (AtPose ?o2 ?p2)
                            (not (= ?o ?o2)) (not (CFreeApproachPose ?o ?p ?g ?o2 ?p2))))))

@@ -448,7 +448,9 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
             if o == o2 {
                 return StreamResult::test(true);
             }
-            let margin = g6.settings.margin;
+            // As far apart as motions keep the held object from the others: a pose closer
+            // than that is one the arm could put down but never carry away.
+            let margin = g6.settings.margin + g6.settings.object_clearance;
             StreamResult::test(!g6.shape(o).within(&p, &g6.shape(o2), &p2, margin))
         })
         .stream("test-cfree-approach-pose", move |inputs: &[Value]| {

@@ -314,7 +314,7 @@ pub(crate) fn extract(
         fluents_of.insert(r, facts.into_iter().collect());
     }
     // Order: a result after the producers of its inputs (and of the objects in its fluent
-    // facts), and among those ready, the one likeliest to fail for its cost first (for
+    // facts), and among those ready, tests first, then the one likeliest to fail for its cost (for
     // independent checks of cost c and success p, ascending c / (1 - p) minimises the expected
     // cost of finding the one that fails): a step that cannot succeed dooms the skeleton
     // before samplers ahead of it have multiplied its bindings. A step is led to by the
@@ -386,8 +386,13 @@ pub(crate) fn extract(
             .copied()
             .filter(|&r| ready(r))
             .min_by(|&a, &b| {
-                lead[&a]
-                    .total_cmp(&lead[&b])
+                let test = |r: usize| store.streams[world.results[r].stream].num_outputs == 0;
+                // Tests first: they are cheap, and a motion planned among objects a test
+                // would have found overlapping fails at once in every state it is asked in,
+                // which its statistics would otherwise read as a check worth running early.
+                test(b)
+                    .cmp(&test(a))
+                    .then(lead[&a].total_cmp(&lead[&b]))
                     .then(fail_first[&a].total_cmp(&fail_first[&b]))
                     .then(a.cmp(&b))
             })
