@@ -26,6 +26,10 @@ struct Cli {
     /// Oldest scene estimate planned from, s (--scene-source perception).
     #[arg(long, default_value_t = 1.0)]
     max_estimate_age: f64,
+    /// How long a request waits for an estimate that young before it is refused, s
+    /// (--scene-source perception).
+    #[arg(long, default_value_t = 5.0)]
+    estimate_wait: f64,
     /// Skill bundle folder whose action joins the domain (repeat for several); a bundle that
     /// cannot be planned with stops the process at start-up (exit 2), naming its file.
     #[arg(long = "skill")]
@@ -41,6 +45,7 @@ fn main() -> ExitCode {
             scene_source: cli.scene_source,
             time_limit_s: cli.time_limit,
             max_estimate_age_s: cli.max_estimate_age,
+            estimate_wait_s: cli.estimate_wait,
             skills: cli.skills,
         };
         let summary = Planner::new(config)

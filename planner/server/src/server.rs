@@ -43,12 +43,16 @@ pub struct PlannerConfig {
     pub time_limit_s: f64,
     /// Oldest scene estimate a `perception` request is planned from, s.
     pub max_estimate_age_s: f64,
+    /// How long a `perception` request waits for an estimate that young, s: a run's first
+    /// request comes as soon as the processes are up, before perception has seen a frame.
+    pub estimate_wait_s: f64,
     /// Skill bundle folders whose actions join the domain.
     pub skills: Vec<PathBuf>,
 }
 
 impl PlannerConfig {
-    /// Defaults: scene from the scenario, the paper's 150 s limit, estimates up to 1 s old.
+    /// Defaults: scene from the scenario, the paper's 150 s limit, estimates up to 1 s old,
+    /// waited for up to 5 s.
     pub fn new(scenario: impl Into<PathBuf>) -> Self {
         Self {
             scenario: scenario.into(),
@@ -56,6 +60,7 @@ impl PlannerConfig {
             scene_source: SceneSource::Scenario,
             time_limit_s: 150.0,
             max_estimate_age_s: 1.0,
+            estimate_wait_s: 5.0,
             skills: Vec::new(),
         }
     }
@@ -200,6 +205,7 @@ impl Planner {
         };
         positive("time-limit", config.time_limit_s)?;
         positive("max-estimate-age", config.max_estimate_age_s)?;
+        positive("estimate-wait", config.estimate_wait_s)?;
         let scenario =
             Scenario::load(&config.scenario).map_err(|source| PlannerError::Scenario {
                 path: config.scenario.clone(),
@@ -259,7 +265,23 @@ impl Planner {
             SceneSource::Perception => {
                 let estimate = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
                 check_estimate_age(estimate, job.received_ns, self.config.max_estimate_age_s)?;
-                scene_from_estimate(&self.scenario, estimate)?
+                let scene = scene_from_estimate(&self.scenario, estimate)?;
+                for o in &scene.objects {
+                    let t = o.pose.translation.vector;
+                    tracing::info!(
+                        "request {}: {} seen at ({:.4}, {:.4}, {:.4}), yaw {:.3} rad, {:?} \
+                         (estimate {})",
+                        request.sequence,
+                        o.name,
+                        t.x,
+                        t.y,
+                        t.z,
+                        o.pose.rotation.euler_angles().2,
+                        o.shape,
+                        estimate.sequence
+                    );
+                }
+                scene
             }
         };
         if !request.goals().is_empty() {
@@ -369,6 +391,9 @@ pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, Planne
     let mut summary = ServeSummary::default();
     let mut busy = false;
     let mut sequence = 0u64;
+    // A perception request waiting for an estimate young enough, and since when.
+    let mut waiting: Option<(PlanRequest, Instant)> = None;
+    let estimate_wait = Duration::from_secs_f64(config.estimate_wait_s);
     while !stop.load(Ordering::Relaxed) {
         if let Some(sample) = estimates.latest()? {
             let slot =
@@ -389,22 +414,43 @@ pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, Planne
             }
             continue;
         }
-        // Woken by the request's notification; a signal (SIGTERM) wakes the wait too, and
-        // the loop then sees the stop flag.
-        let Some(sample) = requests.wait_for_sample(POLL)? else {
-            continue;
+        let request = match waiting.take() {
+            Some((request, since)) => {
+                let now = orl_messages::clock::monotonic_ns();
+                let young = latest_estimate
+                    .as_deref()
+                    .is_some_and(|e| check_estimate_age(e, now, config.max_estimate_age_s).is_ok());
+                if !young && since.elapsed() < estimate_wait {
+                    waiting = Some((request, since));
+                    std::thread::sleep(Duration::from_millis(10));
+                    continue;
+                }
+                request
+            }
+            None => {
+                // Woken by the request's notification; a signal (SIGTERM) wakes the wait
+                // too, and the loop then sees the stop flag.
+                let Some(sample) = requests.wait_for_sample(POLL)? else {
+                    continue;
+                };
+                let request = sample.payload().clone();
+                drop(sample);
+                summary.requests += 1;
+                tracing::info!(
+                    "request {} for {:?}, seed {}, limit {:.1} s, {} goal facts",
+                    request.sequence,
+                    request.scenario.as_str(),
+                    request.seed,
+                    request.time_limit_s,
+                    request.goals().len()
+                );
+                if config.scene_source == SceneSource::Perception {
+                    waiting = Some((request, Instant::now()));
+                    continue;
+                }
+                request
+            }
         };
-        let request = sample.payload().clone();
-        drop(sample);
-        summary.requests += 1;
-        tracing::info!(
-            "request {} for {:?}, seed {}, limit {:.1} s, {} goal facts",
-            request.sequence,
-            request.scenario.as_str(),
-            request.seed,
-            request.time_limit_s,
-            request.goals().len()
-        );
         let estimate = match config.scene_source {
             SceneSource::Perception => latest_estimate.clone(),
             SceneSource::Scenario => None,

@@ -151,11 +151,18 @@ fn answer_to(
 }
 
 #[test]
-fn orl_planner_plans_from_a_fresh_scene_estimate_and_refuses_a_stale_one() {
+fn orl_planner_plans_from_a_fresh_scene_estimate_waits_for_one_and_refuses_a_stale_one() {
     let namespace = format!("orltest_planner_perception_{}", std::process::id());
     let mut planner = spawn_planner(
         &namespace,
-        &["--scene-source", "perception", "--max-estimate-age", "0.5"],
+        &[
+            "--scene-source",
+            "perception",
+            "--max-estimate-age",
+            "0.5",
+            "--estimate-wait",
+            "1.0",
+        ],
     );
     let ipc = Ipc::builder("orl-planner-test")
         .namespace(&namespace)
@@ -197,18 +204,35 @@ fn orl_planner_plans_from_a_fresh_scene_estimate_and_refuses_a_stale_one() {
         requests.send_copy(r).unwrap();
     };
 
+    // Only an estimate older than the limit, and none younger within the wait: refused.
     publish(1, 2_000_000_000);
     std::thread::sleep(Duration::from_millis(100));
+    let asked = Instant::now();
     send(1);
     let stale = answer_to(&plans, 1, &planner);
     assert_eq!(stale.payload().outcome, PlanOutcome::Infeasible);
     drop(stale);
     assert!(planner.log().contains("s old"), "{}", planner.log());
+    assert!(
+        asked.elapsed() >= Duration::from_millis(900),
+        "refused after {:?}, before the wait was over",
+        asked.elapsed()
+    );
 
-    publish(2, 0);
-    std::thread::sleep(Duration::from_millis(100));
+    // A request that comes before a young estimate waits for it (a run's first request
+    // comes as soon as the processes are up).
     send(2);
-    let sample = answer_to(&plans, 2, &planner);
+    std::thread::sleep(Duration::from_millis(300));
+    publish(2, 0);
+    let waited = answer_to(&plans, 2, &planner);
+    assert_eq!(waited.payload().outcome, PlanOutcome::Solved);
+    drop(waited);
+    std::thread::sleep(Duration::from_millis(600));
+
+    publish(3, 0);
+    std::thread::sleep(Duration::from_millis(100));
+    send(3);
+    let sample = answer_to(&plans, 3, &planner);
     let plan = sample.payload();
     assert_eq!(plan.outcome, PlanOutcome::Solved, "{plan:?}");
     // The pick goes to where the estimate put the cup.
