@@ -11,6 +11,8 @@ use orl_messages::{GripperAction, GripperCommand, JOINTS, PlanOutcome};
 
 /// Suffix of the action that follows an approach step back out.
 pub const RETREAT_SUFFIX: &str = "_retreat";
+/// Name of the action that only opens the hand, where a plan starts with an approach.
+pub const OPEN_ACTION: &str = "open_hand";
 
 /// Closing speed of a grasp, m/s: half the hand's 0.2 m/s, so contact is gentle.
 pub const GRASP_SPEED: f64 = 0.1;
@@ -132,8 +134,17 @@ pub fn write_plan(plan: &Plan, out: &mut orl_messages::Plan) -> Result<(), PlanM
             },
         });
     }
-    let result = plan.steps.iter().enumerate().try_for_each(|(i, step)| {
-        for (name, args, path, gripper) in step_actions(step) {
+    let mut actions: Vec<(usize, Action)> = plan
+        .steps
+        .iter()
+        .enumerate()
+        .flat_map(|(i, step)| step_actions(step).into_iter().map(move |a| (i, a)))
+        .collect();
+    open_before_grasps(&mut actions);
+    let result = actions
+        .into_iter()
+        .try_for_each(|(i, (name, args, path, gripper))| {
+            let step = &plan.steps[i];
             if let Some((w, q)) = path
                 .iter()
                 .enumerate()
@@ -148,14 +159,13 @@ pub fn write_plan(plan: &Plan, out: &mut orl_messages::Plan) -> Result<(), PlanM
             }
             let args: Vec<&str> = args.iter().map(String::as_str).collect();
             out.push_action(&name, &args, &path, gripper)
+                .map(|_| ())
                 .map_err(|source| PlanMessageError::Capacity {
                     step: i,
                     action: step.action.clone(),
                     source,
-                })?;
-        }
-        Ok(())
-    });
+                })
+        });
     match result {
         Ok(()) => {
             out.outcome = PlanOutcome::Solved;
@@ -165,6 +175,37 @@ pub fn write_plan(plan: &Plan, out: &mut orl_messages::Plan) -> Result<(), PlanM
             out.clear();
             Err(e)
         }
+    }
+}
+
+/// The hand's full opening, m: what the planner's collision model gives the fingers in every
+/// motion (`finger_max` a side), and what a release opens to.
+const HAND_OPEN: f64 = 0.08;
+
+/// Opens the hand fully at the end of the action before each grasp's approach (at its
+/// pre-grasp), so the fingers come down around the object as planned: a run starts with the
+/// fingers at the scenario's width (0.04 m, a cup's exact width), and nothing else opens them
+/// before the first pick. A plan that starts with an approach gets a one-waypoint action that
+/// opens the hand where the approach begins.
+fn open_before_grasps(actions: &mut Vec<(usize, Action)>) {
+    let open = gripper_command(&HandAction::Release { width: HAND_OPEN });
+    let mut i = 0;
+    while i < actions.len() {
+        if actions[i].1.3.action == GripperAction::Grasp {
+            match i.checked_sub(1) {
+                Some(before) if actions[before].1.3.action == GripperAction::Hold => {
+                    actions[before].1.3 = open;
+                }
+                Some(_) => {}
+                None => {
+                    let (step, (_, _, path, _)) = &actions[i];
+                    let at = path.first().copied().into_iter().collect();
+                    actions.insert(i, (*step, (OPEN_ACTION.to_string(), Vec::new(), at, open)));
+                    i += 1;
+                }
+            }
+        }
+        i += 1;
     }
 }
 
@@ -214,8 +255,14 @@ mod tests {
                 };
                 assert_eq!(action.name.as_str(), expected_name);
                 assert_eq!(msg.path(index), path.as_slice(), "action {index}");
+                // The action before a grasp's approach ends opening the hand fully.
+                let before_grasp = msg
+                    .actions()
+                    .get(index + 1)
+                    .is_some_and(|a| a.gripper.action == GripperAction::Grasp);
                 let expected_hand = match (&step.motion, k) {
                     (Motion::Approach { hand, .. }, 0) => gripper_command(hand),
+                    _ if before_grasp => gripper_command(&HandAction::Release { width: 0.08 }),
                     _ => GripperCommand::default(),
                 };
                 assert_eq!(action.gripper, expected_hand, "action {index}");
@@ -247,6 +294,24 @@ mod tests {
         assert_eq!(msg.actions()[1].args().next(), Some("cup"));
         assert_eq!(msg.actions()[2].args().collect::<Vec<_>>(), ["cup"]);
         assert!(msg.actions()[0].args().all(|a| a.len() <= Symbol::CAPACITY));
+    }
+
+    #[test]
+    fn the_hand_opens_fully_before_every_grasp_even_where_the_plan_starts_with_one() {
+        let mut plan = pick_place_plan();
+        let msg = plan_message(&plan).unwrap();
+        let open = gripper_command(&HandAction::Release { width: 0.08 });
+        assert_eq!(msg.actions()[0].name.as_str(), "move_free");
+        assert_eq!(msg.actions()[0].gripper, open);
+        // Without the motion to the pre-grasp, an action of one waypoint opens it there.
+        plan.steps.remove(0);
+        let msg = plan_message(&plan).unwrap();
+        let first = &msg.actions()[0];
+        assert_eq!(first.name.as_str(), OPEN_ACTION);
+        assert_eq!(first.gripper, open);
+        assert_eq!(msg.path(0).len(), 1);
+        assert_eq!(msg.path(0)[0], msg.path(1)[0]);
+        assert_eq!(msg.actions()[1].gripper.action, GripperAction::Grasp);
     }
 
     #[test]

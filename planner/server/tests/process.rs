@@ -84,7 +84,7 @@ fn orl_planner_answers_requests_and_stops_on_sigterm() {
         ["place_retreat", orl_domain::observe::OBSERVE_ACTION],
         "{names:?}"
     );
-    // The last hand command is the place's release; the pick's grasp comes before it.
+    // The hand opens fully at the pre-grasp, closes in the pick and opens again in the place.
     let hands: Vec<(&str, GripperAction)> = actions
         .iter()
         .filter(|a| a.gripper.action != GripperAction::Hold)
@@ -93,6 +93,7 @@ fn orl_planner_answers_requests_and_stops_on_sigterm() {
     assert_eq!(
         hands,
         [
+            ("move_free", GripperAction::Move),
             ("pick", GripperAction::Grasp),
             ("place", GripperAction::Move)
         ]

@@ -9,8 +9,7 @@ use std::time::{Duration, Instant};
 
 use support::{ArmMonitor, ArmRecord, OrlRun, clean_up, exclusive, namespace, wait_gone};
 
-/// Seed 2, as `orl_run_pick_place` (seed 1 fails its grasp from perception's estimate).
-const SCENARIO: [&str; 3] = ["scenarios/pick-place.toml", "--seed", "2"];
+const SCENARIO: [&str; 3] = ["scenarios/pick-place.toml", "--seed", "1"];
 /// Faster than this the arm is in a motion of the plan, rad/s.
 const MOVING: f64 = 0.05;
 

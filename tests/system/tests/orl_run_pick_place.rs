@@ -1,8 +1,7 @@
-//! Issue 5's acceptance: `orl run scenarios/pick-place.toml` on a bare machine (the sim graph
-//! starts orl-sim itself) plans from perception's estimate, executes and reaches the goal
-//! through every process, checked against perception's final estimate; the arm never leaves
-//! its limits. Seed 2: since the planner plans from perception, seed 1's first estimate gives
-//! a grasp that holds nothing (opening 0.0211 m), a failure of its own under issue 15.
+//! Issue 5's acceptance: `orl run scenarios/pick-place.toml --seed 1` on a bare machine (the
+//! sim graph starts orl-sim itself) plans from perception's estimate, executes and reaches the
+//! goal through every process, checked against perception's final estimate; the arm never
+//! leaves its limits.
 
 mod support;
 
@@ -16,13 +15,13 @@ fn orl_run_pick_place_reaches_the_goal_through_every_process() {
     let ns = namespace("run_pick_place");
     let monitor = ArmMonitor::start(&ns);
     let start = Instant::now();
-    let mut run = OrlRun::start(&ns, &["scenarios/pick-place.toml", "--seed", "2"]);
+    let mut run = OrlRun::start(&ns, &["scenarios/pick-place.toml", "--seed", "1"]);
     let status = run.wait(Duration::from_secs(300));
     let log = run.log();
     assert!(status.success(), "orl run failed ({status}):\n{log}");
     assert!(log.contains("goal (on cup high_table): reached"), "{log}");
     eprintln!(
-        "orl run pick-place seed 2: {:.1} s",
+        "orl run pick-place seed 1: {:.1} s",
         start.elapsed().as_secs_f64()
     );
     let arm = monitor.record();
