@@ -48,7 +48,8 @@ impl ManipulationProblem {
         let mut initial_poses = Vec::new();
         for o in &scene.objects {
             let name = Value::name(&o.name);
-            if !grasps(&o.shape, hand).is_empty() {
+            let all = grasps(&o.shape, hand);
+            if !all.is_empty() {
                 init.push(Fact::new("Graspable", [name.clone()]));
             }
             if o.role == ObjectRole::Tool {
@@ -61,7 +62,6 @@ impl ManipulationProblem {
             init.push(Fact::new("Resting", [name.clone(), p0.clone()]));
             // An object held only by its rim stands with it over a table's side (the
             // `sample-edge-pose` stream), so on tables only.
-            let all = grasps(&o.shape, hand);
             let by_rim = !all.is_empty() && all.iter().all(|g| g.kind == GraspKind::Edge);
             for s in &surfaces {
                 if !by_rim {
@@ -133,48 +133,42 @@ fn footprint(shape: &Shape) -> String {
 mod tests {
     use super::*;
 
-    #[test]
-    fn pick_place_problem_parses_and_holds_the_scene() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/pick-place.toml"
+    fn problem_of(scenario: &str) -> ManipulationProblem {
+        let path = format!(
+            "{}/../../scenarios/{scenario}.toml",
+            env!("CARGO_MANIFEST_DIR")
         );
         let scene = orl_scenario::Scenario::load(path).unwrap().nominal();
-        let p = ManipulationProblem::from_scene(&scene, &HandGeometry::default()).unwrap();
-        let has = |pred: &str, args: &[&str]| {
-            p.problem.init.iter().any(|f| {
-                f.predicate.eq_ignore_ascii_case(pred)
-                    && f.args.len() >= args.len()
-                    && f.args.iter().zip(args).all(|(a, b)| a.as_name() == Some(b))
-            })
-        };
-        assert!(has("Graspable", &["cup"]));
-        assert!(has("Stackable", &["cup", "high_table"]));
-        assert!(has("Supported", &["cup"]));
-        assert!(has("HandEmpty", &[]));
+        ManipulationProblem::from_scene(&scene, &HandGeometry::default()).unwrap()
+    }
+
+    /// Some initial fact of `p` is `pred` with `args` as its first arguments (names).
+    fn has(p: &ManipulationProblem, pred: &str, args: &[&str]) -> bool {
+        p.problem.init.iter().any(|f| {
+            f.predicate.eq_ignore_ascii_case(pred)
+                && f.args.len() >= args.len()
+                && f.args.iter().zip(args).all(|(a, b)| a.as_name() == Some(b))
+        })
+    }
+
+    #[test]
+    fn pick_place_problem_parses_and_holds_the_scene() {
+        let p = problem_of("pick-place");
+        assert!(has(&p, "Graspable", &["cup"]));
+        assert!(has(&p, "Stackable", &["cup", "high_table"]));
+        assert!(has(&p, "Supported", &["cup"]));
+        assert!(has(&p, "HandEmpty", &[]));
         assert_eq!(p.problem.goal_facts.len(), 1);
         assert!(p.problem.goal_facts[0].predicate.eq_ignore_ascii_case("On"));
     }
 
     #[test]
     fn the_plate_is_not_graspable_from_above_but_has_edge_grasps() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/edge-push.toml"
-        );
-        let scene = orl_scenario::Scenario::load(path).unwrap().nominal();
-        let p = ManipulationProblem::from_scene(&scene, &HandGeometry::default()).unwrap();
-        let has = |pred: &str, args: &[&str]| {
-            p.problem.init.iter().any(|f| {
-                f.predicate.eq_ignore_ascii_case(pred)
-                    && f.args.len() >= args.len()
-                    && f.args.iter().zip(args).all(|(a, b)| a.as_name() == Some(b))
-            })
-        };
+        let p = problem_of("edge-push");
         // Edge grasps exist for it, so it is Graspable; where they work is the IK's business.
-        assert!(has("Graspable", &["plate"]));
+        assert!(has(&p, "Graspable", &["plate"]));
         // Held by its rim, it is put down with the rim over a table's side, so on tables only.
-        assert!(has("EdgeStackable", &["plate", "high_table"]));
-        assert!(!has("Stackable", &["plate"]));
+        assert!(has(&p, "EdgeStackable", &["plate", "high_table"]));
+        assert!(!has(&p, "Stackable", &["plate"]));
     }
 }

@@ -277,22 +277,9 @@ fn the_retrieve_scenario_is_planned_through_the_skill_then_observed_then_picked(
     let scenario = Scenario::load(orl_test_support::scenario("retrieve")).unwrap();
     let panda = Panda::new();
     for seed in [1, 2, 3] {
-        let scene = scenario.instantiate(seed).unwrap();
-        let options = PlanningOptions {
-            seed,
-            skills: vec![skill.clone()],
-            ..PlanningOptions::default()
-        };
-        let plan =
-            plan_scene(&scene, &panda, &options).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let (scene, plan, at) = plan_through_skill(&scenario, &skill, &panda, seed, "retrieve");
         let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
-        let at = actions
-            .iter()
-            .position(|a| *a == "retrieve")
-            .unwrap_or_else(|| panic!("seed {seed}: no retrieve in {actions:?}"));
-        let Motion::Skill(call) = &plan.steps[at].motion else {
-            panic!("seed {seed}: retrieve is a skill step")
-        };
+        let call = skill_call(&plan, at);
         assert_eq!(call.objects, ["bar", "cup"]);
         assert!(call.optimism >= 0.5, "seed {seed}: η {}", call.optimism);
         // The cup starts out of reach and the sub-goal is within it.
@@ -343,22 +330,9 @@ fn the_edge_push_scenario_is_planned_push_observe_pick_by_the_rim_and_place_it_o
     let panda = Panda::new();
     // Two seeds `orl plan --seeds 10` plans in well under a second on this machine.
     for seed in [2, 6] {
-        let scene = scenario.instantiate(seed).unwrap();
-        let options = PlanningOptions {
-            seed,
-            skills: vec![skill.clone()],
-            ..PlanningOptions::default()
-        };
-        let plan =
-            plan_scene(&scene, &panda, &options).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let (scene, plan, at) = plan_through_skill(&scenario, &skill, &panda, seed, "edgepush");
         let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
-        let at = actions
-            .iter()
-            .position(|a| *a == "edgepush")
-            .unwrap_or_else(|| panic!("seed {seed}: no edgepush in {actions:?}"));
-        let Motion::Skill(call) = &plan.steps[at].motion else {
-            panic!("seed {seed}: edgepush is a skill step")
-        };
+        let call = skill_call(&plan, at);
         assert_eq!(call.objects, ["plate"]);
         assert!(call.optimism > 0.0, "seed {seed}: η {}", call.optimism);
         assert!(
@@ -381,13 +355,7 @@ fn the_edge_push_scenario_is_planned_push_observe_pick_by_the_rim_and_place_it_o
             "seed {seed}: placed with the grasp it holds"
         );
         // On the high table, the held rim straight out across the side it overhangs.
-        let (t, q) = place.object_pose.unwrap();
-        let pose = nalgebra::Isometry3::from_parts(
-            nalgebra::Translation3::new(t[0], t[1], t[2]),
-            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                q[3], q[0], q[1], q[2],
-            )),
-        );
+        let pose = place.object_isometry().unwrap();
         let table = scene.table("high_table").unwrap();
         let local = table.pose.inverse() * pose;
         let (x, y) = (local.translation.x, local.translation.y);
@@ -397,7 +365,7 @@ fn the_edge_push_scenario_is_planned_push_observe_pick_by_the_rim_and_place_it_o
             "seed {seed}: centre off the top: {pose}"
         );
         assert!(
-            (t[2] - (table.top_z() + 0.015)).abs() < 1e-6,
+            (pose.translation.z - (table.top_z() + 0.015)).abs() < 1e-6,
             "seed {seed}: {pose}"
         );
         let normal = if hx - x.abs() < hy - y.abs() {
@@ -412,6 +380,41 @@ fn the_edge_push_scenario_is_planned_push_observe_pick_by_the_rim_and_place_it_o
         );
         motions_clear_of_the_objects(&scene, &panda, &plan);
     }
+}
+
+/// `scenario` drawn with `seed` and planned with `skill` alone: the scene, the plan and the
+/// index of its `action` step, which must be there.
+fn plan_through_skill(
+    scenario: &Scenario,
+    skill: &Arc<PlanningSkill>,
+    panda: &Panda,
+    seed: u64,
+    action: &str,
+) -> (orl_scenario::SceneInstance, orl_domain::plan::Plan, usize) {
+    let scene = scenario.instantiate(seed).unwrap();
+    let options = PlanningOptions {
+        seed,
+        skills: vec![skill.clone()],
+        ..PlanningOptions::default()
+    };
+    let plan = plan_scene(&scene, panda, &options).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+    let at = plan
+        .steps
+        .iter()
+        .position(|s| s.action == action)
+        .unwrap_or_else(|| {
+            let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
+            panic!("seed {seed}: no {action} in {actions:?}")
+        });
+    (scene, plan, at)
+}
+
+/// The skill call of step `at`, which must be a skill step.
+fn skill_call(plan: &orl_domain::plan::Plan, at: usize) -> &orl_domain::plan::SkillCall {
+    let Motion::Skill(call) = &plan.steps[at].motion else {
+        panic!("{} is a skill step", plan.steps[at].action)
+    };
+    call
 }
 
 /// Replays `plan`'s object poses (initial, observed, placed) and checks every free and

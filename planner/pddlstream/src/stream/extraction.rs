@@ -514,10 +514,6 @@ fn fail_first_key(store: &Store, res: &OptResult, unit: bool) -> f64 {
                 None
             }
         });
-    let p = known.unwrap_or_else(|| {
-        stats.map_or(stream.info.p_success, |s| {
-            s.p_success(stream.info.p_success)
-        })
-    });
+    let p = known.unwrap_or_else(|| store.p_success(stream));
     cost / (1.0 - p).max(1e-3)
 }

@@ -521,13 +521,16 @@ impl Store {
         if unit {
             return 1.0;
         }
-        let p = self
-            .stats
+        stream.info.overhead / self.p_success(stream).max(1e-3)
+    }
+
+    /// A stream's success rate so far, smoothed towards its prior.
+    pub fn p_success(&self, stream: &CompiledStream) -> f64 {
+        self.stats
             .get(&stream.name)
             .map_or(stream.info.p_success, |s| {
                 s.p_success(stream.info.p_success)
-            });
-        stream.info.overhead / p.max(1e-3)
+            })
     }
 
     pub fn enable_all(&mut self) {
