@@ -16,8 +16,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use orl_launcher::{Graph, Supervisor, SupervisorEvent};
-use orl_messages::services::{EXEC_EVENT, LAUNCHER_HEARTBEAT, PLAN, PLAN_REQUEST, SCENE_ESTIMATE};
-use orl_messages::{ExecEventKind, Ipc, PlanOutcome, PlanRequest, SceneEstimate};
+use orl_messages::services::{
+    EXEC_EVENT, LAUNCHER_HEARTBEAT, PLAN, PLAN_REQUEST, ROBOT_STATE, SCENE_ESTIMATE,
+};
+use orl_messages::{
+    ExecEventKind, Ipc, PlanOutcome, PlanRequest, RequestKind, SceneEstimate, SkillCall,
+};
 use orl_scenario::{Scenario, SceneInstance};
 
 use goal_check::{GoalTolerance, check_goal};
@@ -71,6 +75,10 @@ pub struct RunArgs {
     /// this JSON file, whatever the outcome.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Skill bundle folder whose action joins the planner's domain (repeat for several), e.g.
+    /// models/edge-push; the stack executes its steps closed loop from perception.
+    #[arg(long = "skill")]
+    skills: Vec<PathBuf>,
 }
 
 /// Period of the heartbeat (20 Hz; the executive's deadline is 200 ms).
@@ -101,11 +109,21 @@ fn load_graph(args: &RunArgs) -> anyhow::Result<Graph> {
     )?)
 }
 
+/// What the run does once the executive has finished what it runs now.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)] // one on the stack, copied a few times a run
+enum Then {
+    /// Observe the scene and check the goal.
+    CheckGoal,
+    /// Ask the planner for this skill call's next step (closed loop, from what is seen).
+    SkillStep(SkillCall),
+}
+
 /// Where the run stands.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     StartingGraph,
-    /// The request is out; no plan yet.
+    /// A request is out (task, skill step or refinement); no answer yet.
     Planning,
     /// The plan is out; the executive has not started it yet.
     Planned,
@@ -172,6 +190,10 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
     ]
     .into_iter()
     .map(|(k, v)| (k.to_owned(), v))
+    .chain(std::iter::once((
+        "skills".to_owned(),
+        skill_list(&args.skills)?,
+    )))
     .collect();
 
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
@@ -183,6 +205,7 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
         request: ipc.publisher(&PLAN_REQUEST)?,
         events: ipc.subscriber(&EXEC_EVENT)?,
         plans: ipc.subscriber(&PLAN)?,
+        robot: ipc.subscriber(&ROBOT_STATE)?,
         estimates: ipc.subscriber(&SCENE_ESTIMATE)?,
         sim_status: match args.backend {
             Backend::Sim => Some(ipc.subscriber(&SIM_STATUS)?),
@@ -244,6 +267,8 @@ struct Ports {
     request: orl_messages::TopicPublisher<PlanRequest>,
     events: orl_messages::TopicSubscriber<orl_messages::ExecEvent>,
     plans: orl_messages::TopicSubscriber<orl_messages::Plan>,
+    /// The arm's measured state: where each plan after the first starts.
+    robot: orl_messages::TopicSubscriber<orl_messages::RobotState>,
     estimates: orl_messages::TopicSubscriber<SceneEstimate>,
     /// The simulation backend's status: ticks lost so far.
     sim_status: Option<orl_messages::TopicSubscriber<SimStatus>>,
@@ -266,6 +291,13 @@ fn supervise(
     let mut last_beat: Option<Instant> = None;
     let mut executive_failure: Option<(RunFailure, Instant)> = None;
     let mut latest: Option<Box<SceneEstimate>> = None;
+    // The request answered next, and how requests are numbered.
+    let mut current = request.clone();
+    let mut sequence = 0u64;
+    let mut after = Then::CheckGoal;
+    // CLOCK_MONOTONIC time the arm last came to rest (0: it has not moved yet).
+    let mut rest_ns = 0u64;
+    let mut measured: Option<[f64; orl_messages::JOINTS]> = None;
     let pid = std::process::id();
     // Transport errors of our own ports end the run as a process failure of orl-run.
     let ipc = |e: orl_messages::IpcError| {
@@ -338,9 +370,13 @@ fn supervise(
             report.take_sim_status(s.payload());
         }
 
+        if let Some(state) = ports.robot.latest().map_err(ipc)? {
+            measured = Some(state.payload().q);
+        }
         if phase == Phase::StartingGraph && supervisor.all_ready() {
             ports.request.update_connections().map_err(ipc)?;
-            ports.request.send_copy(request.clone()).map_err(ipc)?;
+            current = next_request(request, &mut sequence, RequestKind::Task, None, 0, measured);
+            ports.request.send_copy(current.clone()).map_err(ipc)?;
             tracing::info!(
                 "every process is ready after {:.1} s; asked for a plan of {} with goal {}",
                 start.elapsed().as_secs_f64(),
@@ -355,44 +391,103 @@ fn supervise(
             report.start_up_s = Some(start.elapsed().as_secs_f64());
             phase = Phase::Planning;
         }
+        // What to do now that the arm is at rest (since the time given), with nothing to run.
+        let mut act: Option<(Then, u64)> = None;
         while let Some(plan) = ports.plans.receive().map_err(ipc)? {
-            if plan.request_sequence != request.sequence {
+            if plan.request_sequence != current.sequence {
                 continue;
             }
-            report.planning_time_s = Some(plan.planning_time_s);
+            *report.planning_time_s.get_or_insert(0.0) += plan.planning_time_s;
+            let stepping = current.kind == RequestKind::SkillStep;
+            let what = if stepping {
+                format!(
+                    "step {} of the skill {}",
+                    current.skill.step + 1,
+                    current.skill.skill.as_str()
+                )
+            } else if current.kind == RequestKind::Refine {
+                "refinement".to_owned()
+            } else {
+                "plan".to_owned()
+            };
             match plan.outcome {
                 PlanOutcome::Solved => {
                     tracing::info!(
-                        "plan of {} actions found in {:.2} s: {}",
+                        "{what}: {} actions in {:.2} s: {}{}",
                         plan.actions().len(),
                         plan.planning_time_s,
                         plan.actions()
                             .iter()
                             .map(|a| a.name.as_str())
                             .collect::<Vec<_>>()
-                            .join(", ")
+                            .join(", "),
+                        if !stepping && plan.skill.is_some() {
+                            format!(", then the skill {}", plan.skill.skill.as_str())
+                        } else {
+                            String::new()
+                        }
                     );
-                    report.plan_actions = Some(plan.actions().len());
-                    if phase == Phase::Planning {
-                        phase = Phase::Planned;
+                    let then = if stepping {
+                        report.skill_steps += 1;
+                        let mut next = current.skill;
+                        next.step += 1;
+                        Then::SkillStep(next)
+                    } else if plan.skill.is_some() {
+                        Then::SkillStep(plan.skill)
+                    } else {
+                        Then::CheckGoal
+                    };
+                    *report.plan_actions.get_or_insert(0) += plan.actions().len();
+                    if plan.hands_over_at_once() {
+                        act = Some((then, rest_ns));
+                    } else {
+                        after = then;
+                        if phase == Phase::Planning {
+                            phase = Phase::Planned;
+                        }
                     }
                 }
-                PlanOutcome::Infeasible => {
-                    return Err(RunFailure::new(
-                        FailureCause::NoPlan,
-                        format!(
-                            "plan infeasible: the planner exhausted the search for {} (seed {}) \
-                             after {:.1} s",
-                            scene.scenario, args.seed, plan.planning_time_s
-                        ),
-                    ));
+                PlanOutcome::Done => {
+                    tracing::info!(
+                        "the skill {} reached its effect after {} step(s); refining what follows \
+                         from what is seen",
+                        current.skill.skill.as_str(),
+                        current.skill.step
+                    );
+                    report.refinements += 1;
+                    current = next_request(
+                        request,
+                        &mut sequence,
+                        RequestKind::Refine,
+                        None,
+                        rest_ns,
+                        measured,
+                    );
+                    ports.request.send_copy(current.clone()).map_err(ipc)?;
+                    phase = Phase::Planning;
                 }
-                PlanOutcome::TimedOut => {
+                PlanOutcome::Infeasible | PlanOutcome::TimedOut => {
+                    let reason = plan.reason.as_str();
+                    let why = if plan.outcome == PlanOutcome::TimedOut {
+                        format!("ran out of its {:.0} s budget", args.time_limit)
+                    } else {
+                        format!("found none after {:.1} s", plan.planning_time_s)
+                    };
                     return Err(RunFailure::new(
-                        FailureCause::NoPlan,
+                        if stepping {
+                            FailureCause::Skill
+                        } else {
+                            FailureCause::NoPlan
+                        },
                         format!(
-                            "no plan: the planner ran out of its {:.0} s budget for {} (seed {})",
-                            args.time_limit, scene.scenario, args.seed
+                            "no {what}: the planner {why} for {} (seed {}){}",
+                            scene.scenario,
+                            args.seed,
+                            if reason.is_empty() {
+                                String::new()
+                            } else {
+                                format!(": {reason}")
+                            }
                         ),
                     ));
                 }
@@ -409,16 +504,14 @@ fn supervise(
             match event.kind {
                 ExecEventKind::Finished => {
                     tracing::info!("executive: finished{action} {message}");
-                    if !matches!(phase, Phase::Observing { .. }) {
+                    if matches!(phase, Phase::Planned | Phase::Executing) {
                         report.execution_s = report.start_up_s.map(|s| {
                             start.elapsed().as_secs_f64()
                                 - s
                                 - report.planning_time_s.unwrap_or(0.0)
                         });
-                        phase = Phase::Observing {
-                            finished_ns: event.time_ns,
-                            since: Instant::now(),
-                        };
+                        rest_ns = event.time_ns;
+                        act = Some((after, event.time_ns));
                     }
                 }
                 // Before its plan starts the arm is at rest: the executive reports what it
@@ -460,6 +553,27 @@ fn supervise(
                 }
             }
         }
+        match act.take() {
+            Some((Then::CheckGoal, finished_ns)) => {
+                phase = Phase::Observing {
+                    finished_ns,
+                    since: Instant::now(),
+                };
+            }
+            Some((Then::SkillStep(call), rest)) => {
+                current = next_request(
+                    request,
+                    &mut sequence,
+                    RequestKind::SkillStep,
+                    Some(call),
+                    rest,
+                    measured,
+                );
+                ports.request.send_copy(current.clone()).map_err(ipc)?;
+                phase = Phase::Planning;
+            }
+            None => {}
+        }
         if let Some(estimate) = ports.estimates.latest().map_err(ipc)? {
             latest = Some(Box::new((*estimate).clone()));
         }
@@ -488,6 +602,48 @@ fn supervise(
             }
         }
     }
+}
+
+/// The run's next request: `base` (scenario, seed, limit, goal) as `kind`, numbered on, from
+/// the arm's measured configuration, planned from an estimate captured after `observed_after_ns`.
+fn next_request(
+    base: &PlanRequest,
+    sequence: &mut u64,
+    kind: RequestKind,
+    skill: Option<SkillCall>,
+    observed_after_ns: u64,
+    start: Option<[f64; orl_messages::JOINTS]>,
+) -> PlanRequest {
+    *sequence += 1;
+    let mut r = base.clone();
+    r.sequence = *sequence;
+    r.kind = kind;
+    r.skill = skill.unwrap_or_default();
+    r.observed_after_ns = observed_after_ns;
+    r.set_start(start);
+    r
+}
+
+/// The planner's `--skill` value: the bundle folders, absolute, comma-separated (empty for
+/// none). Each must be a folder with a `skill.toml`.
+fn skill_list(skills: &[PathBuf]) -> anyhow::Result<String> {
+    let mut out = Vec::new();
+    for dir in skills {
+        anyhow::ensure!(
+            dir.join("skill.toml").is_file(),
+            "--skill {}: no skill.toml in that folder",
+            dir.display()
+        );
+        let dir = std::fs::canonicalize(dir)
+            .with_context(|| format!("--skill {}: cannot resolve the path", dir.display()))?;
+        let text = dir.display().to_string();
+        anyhow::ensure!(
+            !text.contains(','),
+            "--skill {text}: a bundle path may not contain a comma"
+        );
+        out.push(text);
+    }
+    Ok(out.join(","))
 }
 
 fn describe(phase: Phase) -> &'static str {

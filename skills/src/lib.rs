@@ -34,8 +34,8 @@ pub use dataset::{DatasetShape, DatasetWriter, EpisodeOutcome, SubGoalDataset};
 pub use discriminator::Discriminator;
 pub use error::SkillError;
 pub use manifest::{
-    ActionScaling, DiscriminatorInput, DiscriminatorSpec, ObjectState, ObservationKind,
-    PlanningSpec, PolicySpec, ProbabilityKind, SkillManifest, Spaces, Versions,
+    ActionScaling, DiscriminatorInput, DiscriminatorSpec, EdgePushMotion, MotionSpec, ObjectState,
+    ObservationKind, PlanningSpec, PolicySpec, ProbabilityKind, SkillManifest, Spaces, Versions,
 };
 pub use policy::Policy;
 pub use runtime::{OnnxRuntime, locate_library};

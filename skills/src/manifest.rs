@@ -53,6 +53,87 @@ pub struct SkillManifest {
     /// How a task planner grounds the operator's skill predicates; `None` for a bundle that
     /// declares none (it can be run and evaluated, not planned with).
     pub planning: Option<PlanningSpec>,
+    /// What the policy's action means for the hand; `None` for a bundle that the stack cannot
+    /// carry out on the arm (it can still be planned with and evaluated).
+    pub motion: Option<MotionSpec>,
+}
+
+/// The `[motion]` table: how one action of the policy becomes a motion of the hand, so the
+/// stack executes exactly what the skill was trained on.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MotionSpec {
+    /// EdgePush: the closed fingers' box, `pusher_half_extents`, starts on a circle of
+    /// `push_radius` (or farther, to start clear of the object) about the object's centre at
+    /// the angle `2 pi a0`, heads back across the centre turned by `pi (a1 - 0.5)`, and
+    /// pushes `max_push * a2` in a straight line at `speed`, `push_gap` above the table.
+    EdgePush(EdgePushMotion),
+}
+
+/// [`MotionSpec::EdgePush`]'s parameters, m and m/s.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EdgePushMotion {
+    pub push_radius: f64,
+    pub max_push: f64,
+    /// Clearance of the pusher's box from the object at the start.
+    pub start_clearance: f64,
+    pub pusher_half_extents: [f64; 3],
+    /// Height of the pusher's bottom above the table.
+    pub push_gap: f64,
+    pub speed: f64,
+    /// Seconds of the speed ramp at either end of the push.
+    pub ramp: f64,
+    /// Most pushes of one call (the episode length it was trained with).
+    pub max_steps: u32,
+}
+
+impl EdgePushMotion {
+    /// Height above the push's start the closed fingers come straight down from, m.
+    pub const APPROACH: f64 = 0.1;
+    /// Straight lift of the hand after the push, m.
+    pub const RETREAT: f64 = 0.2;
+    /// The fingertips' distance below the TCP (the Franka Hand's finger pads: centre 0.028 m
+    /// and half length 0.025 m on fingers 0.0584 m down the hand; TCP at 0.1034 m), m.
+    pub const FINGERTIP_BELOW_TCP: f64 = 0.008;
+
+    /// Height of the TCP above the table top while pushing, m.
+    pub fn tcp_height(&self) -> f64 {
+        self.push_gap + Self::FINGERTIP_BELOW_TCP
+    }
+
+    /// Distance of the push start from the centre of an object of footprint radius
+    /// `footprint`: `push_radius`, or farther for the pusher to start clear of it.
+    pub fn start_radius(&self, footprint: f64) -> f64 {
+        let [hx, hy, _] = self.pusher_half_extents;
+        self.push_radius
+            .max(footprint + hx.hypot(hy) + self.start_clearance)
+    }
+
+    /// The push that `action` (in [0, 1]^3) asks for on an object centred at `centre` with
+    /// footprint radius `footprint`: start and end of the pusher box's centre in the table
+    /// plane.
+    pub fn push_line(
+        &self,
+        action: &[f32],
+        centre: [f64; 2],
+        footprint: f64,
+    ) -> ([f64; 2], [f64; 2]) {
+        use std::f64::consts::{PI, TAU};
+        let a = |i: usize| f64::from(action[i]);
+        let angle = TAU * a(0);
+        let radius = self.start_radius(footprint);
+        let start = [
+            centre[0] + radius * angle.cos(),
+            centre[1] + radius * angle.sin(),
+        ];
+        let heading = angle + PI + PI * (a(1) - 0.5);
+        let length = self.max_push * a(2);
+        let end = [
+            start[0] + length * heading.cos(),
+            start[1] + length * heading.sin(),
+        ];
+        (start, end)
+    }
 }
 
 /// The `[planning]` table: which predicates of the operator Θ and σ decide, and how the
@@ -225,6 +306,13 @@ struct RawManifest {
     discriminator: RawDiscriminator,
     dataset: RawDataset,
     planning: Option<RawPlanning>,
+    motion: Option<Spanned<RawMotion>>,
+}
+
+#[derive(Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+enum RawMotion {
+    EdgePush(EdgePushMotion),
 }
 
 #[derive(Deserialize)]
@@ -624,6 +712,10 @@ impl SkillManifest {
             )?),
             None => None,
         };
+        let motion = match &raw.motion {
+            Some(m) => Some(motion_spec(&at, m, &spaces)?),
+            None => None,
+        };
 
         Ok(Self {
             file: file.to_path_buf(),
@@ -643,8 +735,57 @@ impl SkillManifest {
             discriminator,
             dataset,
             planning,
+            motion,
         })
     }
+}
+
+/// Checks `[motion]`: lengths positive and finite, an action of three elements in [0, 1].
+fn motion_spec(
+    at: &Locator,
+    raw: &Spanned<RawMotion>,
+    spaces: &Spaces,
+) -> Result<MotionSpec, SkillError> {
+    let RawMotion::EdgePush(m) = raw.get_ref();
+    let lengths = [
+        ("motion.push_radius", m.push_radius),
+        ("motion.max_push", m.max_push),
+        ("motion.speed", m.speed),
+        ("motion.ramp", m.ramp),
+        ("motion.pusher_half_extents", m.pusher_half_extents[0]),
+        ("motion.pusher_half_extents", m.pusher_half_extents[1]),
+        ("motion.pusher_half_extents", m.pusher_half_extents[2]),
+    ];
+    for (field, v) in lengths {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(at.error(
+                raw.span(),
+                field,
+                format!("{v} must be positive and finite"),
+            ));
+        }
+    }
+    for (field, v) in [
+        ("motion.start_clearance", m.start_clearance),
+        ("motion.push_gap", m.push_gap),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(at.error(raw.span(), field, format!("{v} must be finite and >= 0")));
+        }
+    }
+    if m.max_steps == 0 {
+        return Err(at.error(raw.span(), "motion.max_steps", "must be at least 1"));
+    }
+    let action = &spaces.action;
+    let unit = action.low().iter().all(|&l| l == 0.0) && action.high().iter().all(|&h| h == 1.0);
+    if action.low().len() != 3 || !unit {
+        return Err(at.error(
+            raw.span(),
+            "motion.kind",
+            "edge_push reads an action of three elements in [0, 1] (spaces.action)",
+        ));
+    }
+    Ok(MotionSpec::EdgePush(*m))
 }
 
 /// Checks `[planning]` against the operator and the state space.

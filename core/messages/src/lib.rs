@@ -31,7 +31,7 @@ pub use fixed_string::{FixedString, FixedStringError};
 pub use heartbeat::Heartbeat;
 pub use ipc::{Ipc, IpcError, TopicPublisher, TopicSubscriber};
 pub use placement::boxed_default;
-pub use plan::{Plan, PlanOutcome, PlanRequest, PlannedAction};
+pub use plan::{Plan, PlanOutcome, PlanRequest, PlannedAction, RequestKind, SkillCall};
 pub use pose::Pose;
 pub use robot::{CommandMode, GripperAction, GripperCommand, JOINTS, JointCommand, RobotState};
 pub use scene::{ObjectEstimate, SceneEstimate, ShapeClass, TableEdge, TablePlane};

@@ -15,6 +15,10 @@ pub const PLAN_MAX_ACTIONS: usize = 64;
 pub const ACTION_MAX_ARGS: usize = 8;
 /// Size of the joint waypoint pool shared by all actions of a plan.
 pub const PLAN_MAX_WAYPOINTS: usize = 16384;
+/// Most objects a skill call names.
+pub const SKILL_MAX_OBJECTS: usize = 4;
+/// Longest sub-goal x_g of a skill call.
+pub const SKILL_MAX_GOAL: usize = 8;
 
 /// Scenario names, e.g. "serving".
 pub type ScenarioName = FixedString<64>;
@@ -22,6 +26,8 @@ pub type ScenarioName = FixedString<64>;
 pub type GoalFact = FixedString<128>;
 /// Action names and arguments, e.g. "pick", "cup1".
 pub type Symbol = FixedString<32>;
+/// Why a request got no plan, for people.
+pub type Reason = FixedString<256>;
 
 /// Why a payload could not be filled.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -33,6 +39,91 @@ pub enum PlanBuildError {
         field: &'static str,
         source: FixedStringError,
     },
+}
+
+/// What a request asks of the planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+pub enum RequestKind {
+    /// Plan the task from the scene perception sees.
+    #[default]
+    Task = 0,
+    /// The next step of the skill named in [`PlanRequest::skill`], closed loop: the policy's
+    /// action on what perception sees now, as joint paths; [`PlanOutcome::Done`] once the
+    /// skill's effect is reached.
+    SkillStep = 1,
+    /// After a skill: observe, and ground what the last task plan had after it again from
+    /// what is seen (paper, III-E); the task from the observed scene where that fails.
+    Refine = 2,
+}
+
+/// A learned skill's call: the bundle, its objects and the sub-goal x_g the policy pursues.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct SkillCall {
+    /// The bundle's name; empty for none.
+    pub skill: Symbol,
+    object_count: u32,
+    objects: [Symbol; SKILL_MAX_OBJECTS],
+    goal_len: u32,
+    goal: [f64; SKILL_MAX_GOAL],
+    /// Policy steps taken so far in this call (a request's count; the planner refuses more
+    /// than the skill allows).
+    pub step: u32,
+    /// η(x_g | x_0) the plan expected of it.
+    pub optimism: f64,
+}
+
+impl SkillCall {
+    /// A call of `skill` on `objects` towards `goal`.
+    pub fn new(skill: &str, objects: &[&str], goal: &[f64]) -> Result<Self, PlanBuildError> {
+        let text = |field, s: &str| {
+            Symbol::from_text(s).map_err(|source| PlanBuildError::Text { field, source })
+        };
+        let too_many = |list, capacity, requested| {
+            PlanBuildError::from(CapacityError {
+                list,
+                capacity,
+                requested,
+            })
+        };
+        if objects.len() > SKILL_MAX_OBJECTS {
+            return Err(too_many(
+                "SkillCall.objects",
+                SKILL_MAX_OBJECTS,
+                objects.len(),
+            ));
+        }
+        if goal.len() > SKILL_MAX_GOAL {
+            return Err(too_many("SkillCall.goal", SKILL_MAX_GOAL, goal.len()));
+        }
+        let mut call = Self {
+            skill: text("SkillCall.skill", skill)?,
+            object_count: objects.len() as u32,
+            goal_len: goal.len() as u32,
+            ..Self::default()
+        };
+        for (slot, o) in call.objects.iter_mut().zip(objects) {
+            *slot = text("SkillCall.objects", o)?;
+        }
+        call.goal[..goal.len()].copy_from_slice(goal);
+        Ok(call)
+    }
+
+    /// True when a skill is named.
+    pub fn is_some(&self) -> bool {
+        !self.skill.as_str().is_empty()
+    }
+
+    pub fn objects(&self) -> impl Iterator<Item = &str> {
+        self.objects[..clamp_count(self.object_count, SKILL_MAX_OBJECTS)]
+            .iter()
+            .map(FixedString::as_str)
+    }
+
+    pub fn goal(&self) -> &[f64] {
+        &self.goal[..clamp_count(self.goal_len, SKILL_MAX_GOAL)]
+    }
 }
 
 /// Ask the planner to solve one scenario.
@@ -47,6 +138,14 @@ pub struct PlanRequest {
     pub scenario: ScenarioName,
     goal_count: u32,
     goals: [GoalFact; REQUEST_MAX_GOALS],
+    pub kind: RequestKind,
+    /// The skill of a [`RequestKind::SkillStep`].
+    pub skill: SkillCall,
+    /// CLOCK_MONOTONIC time, ns, before which no scene estimate may be planned from: the
+    /// moment the arm came to rest after what was executed (0: any estimate young enough).
+    pub observed_after_ns: u64,
+    has_start: u32,
+    start: [f64; JOINTS],
 }
 
 impl PlanRequest {
@@ -62,7 +161,22 @@ impl PlanRequest {
             })?,
             goal_count: 0,
             goals: [GoalFact::new(); REQUEST_MAX_GOALS],
+            kind: RequestKind::Task,
+            skill: SkillCall::default(),
+            observed_after_ns: 0,
+            has_start: 0,
+            start: [0.0; JOINTS],
         })
+    }
+
+    /// The arm's measured configuration the plan starts from; `None`: the scenario's home.
+    pub fn start(&self) -> Option<[f64; JOINTS]> {
+        (self.has_start != 0).then_some(self.start)
+    }
+
+    pub fn set_start(&mut self, q: Option<[f64; JOINTS]>) {
+        self.has_start = u32::from(q.is_some());
+        self.start = q.unwrap_or([0.0; JOINTS]);
     }
 
     pub fn goals(&self) -> &[GoalFact] {
@@ -101,6 +215,8 @@ pub enum PlanOutcome {
     /// The search space was exhausted.
     Infeasible = 2,
     TimedOut = 3,
+    /// A skill step found the skill's effect reached: nothing to execute.
+    Done = 4,
 }
 
 /// One grounded action with its slice of the waypoint pool.
@@ -114,6 +230,9 @@ pub struct PlannedAction {
     args: [Symbol; ACTION_MAX_ARGS],
     /// Hand command issued once the joint path is done.
     pub gripper: GripperCommand,
+    /// Shortest duration of the motion, s (0: as fast as the executive's limits allow): a
+    /// skill's contact motion runs at the speed it was trained at.
+    pub min_duration_s: f64,
 }
 
 impl PlannedAction {
@@ -146,6 +265,11 @@ pub struct Plan {
     /// Solver time, s.
     pub planning_time_s: f64,
     pub outcome: PlanOutcome,
+    /// The skill the plan hands over to once its actions are done (none when empty): what
+    /// follows it is planned again from what is seen after it.
+    pub skill: SkillCall,
+    /// Why there is no plan (outcome `Infeasible` or `TimedOut`), as the planner says it.
+    pub reason: Reason,
     action_count: u32,
     waypoint_count: u32,
     actions: [PlannedAction; PLAN_MAX_ACTIONS],
@@ -174,11 +298,38 @@ impl Plan {
         }
     }
 
+    /// Sets the shortest duration of action `index`'s motion (ignored for an unknown index).
+    pub fn set_min_duration(&mut self, index: usize, seconds: f64) {
+        if index < self.actions().len() {
+            self.actions[index].min_duration_s = seconds;
+        }
+    }
+
     /// Drops all actions and waypoints.
     pub fn clear(&mut self) {
         self.action_count = 0;
         self.waypoint_count = 0;
         self.outcome = PlanOutcome::Empty;
+        self.skill = SkillCall::default();
+        self.reason = Reason::new();
+    }
+
+    /// Sets [`Self::reason`], cut at a character boundary to what it holds.
+    pub fn set_reason(&mut self, text: &str) {
+        let mut end = text.len().min(Reason::CAPACITY);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        let _ = self.reason.set(&text[..end]);
+    }
+
+    /// True when the executive has nothing to run: a skill step that found the effect
+    /// reached, or a solved plan whose first step is a skill.
+    pub fn hands_over_at_once(&self) -> bool {
+        self.outcome == PlanOutcome::Done
+            || (self.outcome == PlanOutcome::Solved
+                && self.actions().is_empty()
+                && self.skill.is_some())
     }
 
     /// Appends an action with its path; returns its index. Nothing changes on error.
@@ -225,6 +376,7 @@ impl Plan {
             waypoint_count: path.len() as u32,
             args: [Symbol::new(); ACTION_MAX_ARGS],
             gripper,
+            min_duration_s: 0.0,
         };
         for (slot, arg) in action.args.iter_mut().zip(args) {
             *slot = text("PlannedAction.args", arg)?;
@@ -244,13 +396,14 @@ impl core::fmt::Debug for Plan {
             .field("sequence", &self.sequence)
             .field("outcome", &self.outcome)
             .field("planning_time_s", &self.planning_time_s)
+            .field("skill", &self.skill)
             .field("actions", &self.actions())
             .field("waypoints", &self.waypoints().len())
             .finish()
     }
 }
 
-placement_from_default!(PlanOutcome, PlannedAction);
+placement_from_default!(PlanOutcome, PlannedAction, RequestKind, SkillCall);
 
 #[cfg(test)]
 mod tests {
@@ -319,5 +472,21 @@ mod tests {
         }
         assert!(req.push_goal("(one more)").is_err());
         assert!(PlanRequest::new(&"s".repeat(65), 0, 1.0).is_err());
+    }
+
+    #[test]
+    fn a_skill_call_keeps_its_objects_and_goal_within_bounds() {
+        let call = SkillCall::new("edgepush", &["plate"], &[0.5, 0.23]).unwrap();
+        assert!(call.is_some());
+        assert_eq!(call.objects().collect::<Vec<_>>(), ["plate"]);
+        assert_eq!(call.goal(), &[0.5, 0.23]);
+        assert!(!SkillCall::default().is_some());
+        let err = SkillCall::new("retrieve", &["a"; 5], &[]).unwrap_err();
+        assert!(err.to_string().contains("SkillCall.objects"), "{err}");
+        assert!(SkillCall::new("x", &[], &[0.0; 9]).is_err());
+        let mut req = PlanRequest::new("edge-push", 1, 10.0).unwrap();
+        assert_eq!(req.start(), None);
+        req.set_start(Some([0.1; JOINTS]));
+        assert_eq!(req.start(), Some([0.1; JOINTS]));
     }
 }

@@ -247,7 +247,16 @@ pub fn serve(
         }
         if let Some(sample) = plans.receive()? {
             let plan: &Plan = sample.payload();
-            if shared.busy.load(Ordering::Acquire)
+            if plan.hands_over_at_once() {
+                // A skill's turn (its steps come as plans of their own) or a skill found done:
+                // the arm has nothing to run and stays where it is.
+                tracing::info!(
+                    "plan {}: no motion before the skill `{}` ({:?})",
+                    plan.sequence,
+                    plan.skill.skill.as_str(),
+                    plan.outcome
+                );
+            } else if shared.busy.load(Ordering::Acquire)
                 || peer.plans.slots() < peer.plans.buffer().capacity()
             {
                 let message = format!("plan {} refused: another plan is executing", plan.sequence);

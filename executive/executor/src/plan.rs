@@ -229,6 +229,22 @@ pub fn prepare(
                     source,
                 }
             })?;
+        let trajectory = match action.min_duration_s {
+            d if d.is_finite() && d > trajectory.duration_s() => {
+                if d > config.trajectory.max_duration_s {
+                    return Err(PlanError::Path {
+                        action: index,
+                        name,
+                        source: TrajectoryError::TooLong {
+                            duration_s: d,
+                            limit_s: config.trajectory.max_duration_s,
+                        },
+                    });
+                }
+                trajectory.stretched(d)
+            }
+            _ => trajectory,
+        };
         start = trajectory.end();
         actions.push(PreparedAction {
             name,

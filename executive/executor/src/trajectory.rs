@@ -155,6 +155,40 @@ impl JointTrajectory {
         self.samples.len() as f64 * CYCLE_S
     }
 
+    /// The same motion slowed uniformly to last `duration_s` (unchanged when it already
+    /// lasts that long): the path is the same, and velocity, acceleration and jerk only
+    /// shrink, so the limits checked on the original hold. Samples between the original's
+    /// are interpolated linearly.
+    pub fn stretched(&self, duration_s: f64) -> Self {
+        let n = self.samples.len();
+        let cycles = (duration_s / CYCLE_S).ceil();
+        if n == 0 || !cycles.is_finite() || cycles as usize <= n {
+            return self.clone();
+        }
+        let cycles = cycles as usize;
+        let at = |i: usize| {
+            if i == 0 {
+                self.start
+            } else {
+                self.samples[i - 1]
+            }
+        };
+        let k = n as f64 / cycles as f64;
+        let samples = (1..=cycles)
+            .map(|c| {
+                let t = c as f64 * k;
+                let i = (t.floor() as usize).min(n);
+                let f = t - i as f64;
+                let (a, b) = (at(i), at((i + 1).min(n)));
+                core::array::from_fn(|j| a[j] + f * (b[j] - a[j]))
+            })
+            .collect();
+        Self {
+            samples,
+            ..self.clone()
+        }
+    }
+
     /// The position command of cycle `cycle` (1-based, as the commands are sent; 0 is the
     /// start), holding the end after the last.
     pub fn at_cycle(&self, cycle: usize) -> [f64; DOF] {

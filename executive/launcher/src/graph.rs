@@ -159,7 +159,8 @@ pub const DEFAULT_BACKOFF_S: f64 = 0.5;
 pub const DEFAULT_RESTART_WINDOW_S: f64 = 60.0;
 
 /// The placeholders every graph may use in its arguments.
-pub const PLACEHOLDERS: [&str; 4] = ["scenario", "seed", "namespace", "backend"];
+/// `skills` is the comma-separated list of skill bundle folders of the run (may be empty).
+pub const PLACEHOLDERS: [&str; 5] = ["scenario", "seed", "namespace", "backend", "skills"];
 
 /// Every topic name a graph may list: the stack's services and orl-sim's private wire.
 pub fn known_topics() -> Vec<&'static str> {

@@ -69,6 +69,17 @@ fn match_cost(shape: &Shape, class: ShapeClass, half_extents: [f64; 3]) -> f64 {
 }
 
 /// Checks every goal fact of `scene` against `estimate` (object poses in the robot base frame).
+/// Height of the estimate's table plane above the base at the base's xy, m: says which
+/// surface perception took for the table.
+fn plane_height(estimate: &SceneEstimate) -> f64 {
+    let p = &estimate.table;
+    if p.normal[2].abs() < 1e-9 {
+        return f64::NAN;
+    }
+    // normal . x = offset at x = (0, 0, z).
+    p.offset / p.normal[2]
+}
+
 pub fn check_goal(
     scene: &SceneInstance,
     estimate: &SceneEstimate,
@@ -122,8 +133,10 @@ pub fn check_goal(
                     false,
                     format!(
                         "`{object}` was not seen: perception reported {} object(s), none left \
-                         to match it",
-                        seen.len()
+                         to match it, above a table plane at z = {:.3} m (estimate {})",
+                        seen.len(),
+                        plane_height(estimate),
+                        estimate.sequence
                     ),
                 );
             };

@@ -15,6 +15,8 @@ pub enum FailureCause {
     ProcessDied,
     /// The planner found no plan (infeasible, or out of its time).
     NoPlan,
+    /// A learned skill found no step to take (out of its steps, or no motion for π's action).
+    Skill,
     /// The executive refused the plan before any motion.
     PlanRefused,
     /// SafeArm refused a command, the arm's driver failed (a reflex among them) or the arm
@@ -36,9 +38,10 @@ pub enum FailureCause {
 
 impl FailureCause {
     /// Every cause, in the order a tally lists them.
-    pub const ALL: [FailureCause; 10] = [
+    pub const ALL: [FailureCause; 11] = [
         FailureCause::ProcessDied,
         FailureCause::NoPlan,
+        FailureCause::Skill,
         FailureCause::PlanRefused,
         FailureCause::Arm,
         FailureCause::Grasp,
@@ -69,6 +72,7 @@ impl FailureCause {
         match self {
             FailureCause::ProcessDied => "process died",
             FailureCause::NoPlan => "no plan",
+            FailureCause::Skill => "skill step",
             FailureCause::PlanRefused => "plan refused",
             FailureCause::Arm => "arm (refusal, reflex, driver)",
             FailureCause::Grasp => "grasp",
@@ -158,6 +162,12 @@ pub struct RunReport {
     pub ticks_lost: Option<u64>,
     pub longest_period_us: Option<u64>,
     pub goal: Vec<GoalFact>,
+    /// Skill steps the arm carried out.
+    #[serde(default)]
+    pub skill_steps: u32,
+    /// Refinements after a skill (paper, III-E).
+    #[serde(default)]
+    pub refinements: u32,
 }
 
 impl RunReport {
@@ -175,6 +185,8 @@ impl RunReport {
             ticks_lost: None,
             longest_period_us: None,
             goal: Vec::new(),
+            skill_steps: 0,
+            refinements: 0,
         }
     }
 

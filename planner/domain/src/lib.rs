@@ -12,6 +12,7 @@ pub mod plan;
 pub mod problem;
 pub mod refine;
 pub mod skill_actions;
+pub mod skill_step;
 pub mod solve;
 pub mod streams;
 pub mod values;

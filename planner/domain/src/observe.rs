@@ -61,6 +61,40 @@ fn viewpoint(
     )
 }
 
+/// Farthest the line of sight aims from the object toward the middle of its table, m.
+pub const VIEW_TOWARD_TABLE: f64 = 0.12;
+
+/// Where the camera aims: at the object, moved toward the middle of the table it stands on
+/// by up to [`VIEW_TOWARD_TABLE`] (it stays well inside the D435's field of view). An object
+/// placed at a table's side (a plate held by its rim) would otherwise share the view with the
+/// surface below that side, and perception takes the largest plane in view for the table.
+fn view_target(scene: &SceneInstance, object: &str, position: Vector3<f64>) -> Vector3<f64> {
+    // The table under where the plan puts it (its support in the scene is where it started).
+    let Some(o) = scene.object(object) else {
+        return position;
+    };
+    let bottom = position.z - o.shape.half_height();
+    let Some(table) = scene
+        .tables
+        .iter()
+        .filter(|t| t.covers_xy(position.x, position.y, -o.shape.footprint_radius()))
+        .min_by(|a, b| {
+            (a.top_z() - bottom)
+                .abs()
+                .total_cmp(&(b.top_z() - bottom).abs())
+        })
+    else {
+        return position;
+    };
+    let mut toward = table.pose.translation.vector - position;
+    toward.z = 0.0;
+    let d = toward.norm();
+    if d < 1e-9 {
+        return position;
+    }
+    position + toward * (d.min(VIEW_TOWARD_TABLE) / d)
+}
+
 /// Name of the step in a plan.
 pub const OBSERVE_ACTION: &str = "observe";
 
@@ -101,9 +135,9 @@ pub fn observation_step(
     let placed = plan.steps.iter().rev().find(|s| s.action == "place")?;
     let object = placed.object.clone()?;
     let (position, _) = placed.object_pose?;
-    let target = Vector3::from(position);
     let start = last_configuration(plan)?;
     let after = final_scene(scene, plan);
+    let target = view_target(&after, &object, Vector3::from(position));
     let world = CollisionWorld::from_scene(
         &after,
         panda,
@@ -139,6 +173,15 @@ pub fn observation_step(
             }
             searches += 1;
             if let Ok(path) = rrt_connect(&world, &start, &goal, rrt) {
+                tracing::debug!(
+                    %object,
+                    target = ?target.as_slice(),
+                    camera = ?camera.translation.vector.as_slice(),
+                    distance,
+                    tilt,
+                    roll,
+                    "viewpoint after the plan"
+                );
                 return Some(PlanStep {
                     action: OBSERVE_ACTION.to_owned(),
                     args: vec![object.clone()],
@@ -195,7 +238,8 @@ mod tests {
                 panic!("an observation is a path")
             };
             assert_eq!(path.first(), last_configuration(&plan).as_ref());
-            // The camera ends looking at the cup where the plan put it, from above it.
+            // The camera ends looking at the cup where the plan put it (moved toward the
+            // middle of its table by at most VIEW_TOWARD_TABLE), from above it.
             let q = path.last().unwrap();
             let camera =
                 scene.robot.base * panda.link_poses(q).hand() * scene.camera.mount.isometry();
@@ -206,7 +250,9 @@ mod tests {
                 .find(|s| s.action == "place")
                 .unwrap();
             let cup = Vector3::from(placed.object_pose.unwrap().0);
-            let to_cup = cup - camera.translation.vector;
+            let aim = view_target(&final_scene(&scene, &plan), "cup", cup);
+            assert!((aim - cup).norm() <= VIEW_TOWARD_TABLE + 1e-9);
+            let to_cup = aim - camera.translation.vector;
             let forward = camera.rotation * Vector3::z();
             assert!(
                 forward.dot(&to_cup.normalize()) > 0.9999,

@@ -35,10 +35,11 @@ use orl_pddlstream::pddl::{Formula, PredicateDecl, TypedName, parse_domain, pars
 use orl_pddlstream::stream::{StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
 use orl_scenario::SceneInstance;
 use orl_skills::{
-    Discriminator, DiscriminatorInput, ObjectState, ObservationKind, PlanningSpec, SkillBundle,
-    SkillError, SkillManifest, SubGoalGenerator,
+    Discriminator, DiscriminatorInput, ObjectState, ObservationKind, PlanningSpec, Policy,
+    SkillBundle, SkillError, SkillManifest, SubGoalGenerator,
 };
 
+use crate::skill_step::SkillStepError;
 use crate::streams::SceneGeometry;
 use crate::values::ObjectPose;
 
@@ -47,6 +48,8 @@ pub struct PlanningSkill {
     pub manifest: SkillManifest,
     pub spec: PlanningSpec,
     discriminator: Mutex<Discriminator>,
+    /// π, for the skill's steps in execution.
+    policy: Mutex<Policy>,
     sub_goals: SubGoalGenerator,
     /// The view Θ reads, for a Θ on observations.
     view: Option<TopDownDepth>,
@@ -116,6 +119,7 @@ impl PlanningSkill {
             manifest,
             spec,
             discriminator: Mutex::new(bundle.discriminator),
+            policy: Mutex::new(bundle.policy),
             sub_goals: bundle.sub_goals,
             view,
         })
@@ -180,21 +184,70 @@ impl PlanningSkill {
         if !self.in_state_space(&state) {
             return Ok(false);
         }
-        let Some(table_top) = scene
-            .object(&objects[0])
-            .and_then(|o| scene.table(&o.support))
-            .map(|t| t.top_z())
-        else {
+        let Some(observation) = self.view_in(view, scene, objects, poses) else {
             return Ok(false);
         };
-        let shapes = scene_shapes(scene, |name| {
-            objects.iter().position(|o| o == name).map(|i| poses[i])
-        });
-        let observation = view.observe(&shapes, &poses[0], table_top, VIEW_SEED);
         self.discriminator
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
             .accepts(&observation)
+    }
+
+    /// The view rendered from `scene` with the skill's objects at `poses`, looking down on
+    /// the first; `None` when that object stands on no table.
+    fn view_in(
+        &self,
+        view: &TopDownDepth,
+        scene: &SceneInstance,
+        objects: &[String],
+        poses: &[Isometry3<f64>],
+    ) -> Option<Vec<f32>> {
+        let table_top = scene
+            .object(&objects[0])
+            .and_then(|o| scene.table(&o.support))
+            .map(|t| t.top_z())?;
+        let shapes = scene_shapes(scene, |name| {
+            objects.iter().position(|o| o == name).map(|i| poses[i])
+        });
+        Some(view.observe(&shapes, &poses[0], table_top, VIEW_SEED))
+    }
+
+    /// π's action for the skill's objects as `scene` has them, towards `goal` for a policy
+    /// steered by x_g. The observation is the view the planner renders from the scene it
+    /// believes (perception's estimate in execution), as Θ reads it.
+    pub fn act_in(
+        &self,
+        scene: &SceneInstance,
+        objects: &[String],
+        goal: &[f64],
+    ) -> Result<Vec<f32>, SkillStepError> {
+        let poses = objects
+            .iter()
+            .map(|n| {
+                scene
+                    .object(n)
+                    .map(|o| o.pose)
+                    .ok_or_else(|| SkillStepError::UnknownObject(n.clone()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let Some(view) = &self.view else {
+            return Err(SkillStepError::NoObservation(self.name().to_string()));
+        };
+        let observation = self
+            .view_in(view, scene, objects, &poses)
+            .ok_or_else(|| SkillStepError::NotOnATable(objects[0].clone()))?;
+        let goal: Vec<f32> = goal.iter().map(|&x| x as f32).collect();
+        let goal = self
+            .manifest
+            .policy
+            .goal_input
+            .as_ref()
+            .map(|_| goal.as_slice());
+        self.policy
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .act(&observation, goal)
+            .map_err(SkillStepError::Policy)
     }
 
     /// σ(x) ranked by η under `predicate`: candidates with η >= `min_optimism`, best first,

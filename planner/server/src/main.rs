@@ -30,9 +30,10 @@ struct Cli {
     /// (--scene-source perception).
     #[arg(long, default_value_t = 5.0)]
     estimate_wait: f64,
-    /// Skill bundle folder whose action joins the domain (repeat for several); a bundle that
-    /// cannot be planned with stops the process at start-up (exit 2), naming its file.
-    #[arg(long = "skill")]
+    /// Skill bundle folder whose action joins the domain (repeat, or comma-separate, for
+    /// several; an empty value names none); a bundle that cannot be planned with stops the
+    /// process at start-up (exit 2), naming its file.
+    #[arg(long = "skill", value_delimiter = ',')]
     skills: Vec<PathBuf>,
 }
 
@@ -46,7 +47,11 @@ fn main() -> ExitCode {
             time_limit_s: cli.time_limit,
             max_estimate_age_s: cli.max_estimate_age,
             estimate_wait_s: cli.estimate_wait,
-            skills: cli.skills,
+            skills: cli
+                .skills
+                .into_iter()
+                .filter(|p| !p.as_os_str().is_empty())
+                .collect(),
         };
         let summary = Planner::new(config)
             .and_then(|planner| serve(planner, stop))

@@ -6,7 +6,8 @@
 //! reversed, hand held). Every other step is one action whose hand command is `Hold`.
 
 use orl_domain::plan::{HandAction, Motion, Plan, PlanStep};
-use orl_messages::plan::{PlanBuildError, Symbol};
+use orl_domain::skill_step::SkillStep;
+use orl_messages::plan::{PlanBuildError, SkillCall, Symbol};
 use orl_messages::{GripperAction, GripperCommand, JOINTS, PlanOutcome};
 
 /// Suffix of the action that follows an approach step back out.
@@ -31,8 +32,8 @@ pub enum PlanMessageError {
         source: PlanBuildError,
     },
     #[error(
-        "plan step {step} ({action}): {what} steps are not carried by the Plan message yet: \
-         the executive does not run learned skills, so the plan is refused before any motion"
+        "plan step {step} ({action}): an {what} step before any skill: nothing made it \
+         uncertain, so the plan is refused before any motion"
     )]
     NotCarried {
         step: usize,
@@ -89,7 +90,7 @@ fn step_actions(step: &PlanStep) -> Vec<Action> {
     let hold = GripperCommand::default();
     match &step.motion {
         Motion::Path { path } => vec![(step.action.clone(), args, path.clone(), hold)],
-        // Refused by write_plan before it gets here.
+        // Cut off by write_plan before it gets here.
         Motion::Skill(_) | Motion::Observe => Vec::new(),
         Motion::Approach { path, hand } => {
             let back: Vec<[f64; JOINTS]> = path.iter().rev().copied().collect();
@@ -118,24 +119,38 @@ fn step_actions(step: &PlanStep) -> Vec<Action> {
 /// Sequences, times and the planning time are the caller's.
 pub fn write_plan(plan: &Plan, out: &mut orl_messages::Plan) -> Result<(), PlanMessageError> {
     out.clear();
-    if let Some((i, step)) = plan
+    // The executive runs the plan up to its first skill; the skill's steps come from their
+    // own requests, and what follows is grounded again from what is seen after it.
+    let skill = plan
         .steps
         .iter()
+        .position(|s| matches!(s.motion, Motion::Skill(_)));
+    let before = &plan.steps[..skill.unwrap_or(plan.steps.len())];
+    if let Some((i, step)) = before
+        .iter()
         .enumerate()
-        .find(|(_, s)| matches!(s.motion, Motion::Skill(_) | Motion::Observe))
+        .find(|(_, s)| matches!(s.motion, Motion::Observe))
     {
         return Err(PlanMessageError::NotCarried {
             step: i,
             action: step.action.clone(),
-            what: if matches!(step.motion, Motion::Skill(_)) {
-                "skill"
-            } else {
-                "observe"
-            },
+            what: "observe",
         });
     }
-    let mut actions: Vec<(usize, Action)> = plan
-        .steps
+    if let Some(i) = skill
+        && let Motion::Skill(call) = &plan.steps[i].motion
+    {
+        let objects: Vec<&str> = call.objects.iter().map(String::as_str).collect();
+        out.skill = SkillCall::new(&call.skill, &objects, &call.sub_goal).map_err(|source| {
+            PlanMessageError::Capacity {
+                step: i,
+                action: plan.steps[i].action.clone(),
+                source,
+            }
+        })?;
+        out.skill.optimism = call.optimism;
+    }
+    let mut actions: Vec<(usize, Action)> = before
         .iter()
         .enumerate()
         .flat_map(|(i, step)| step_actions(step).into_iter().map(move |a| (i, a)))
@@ -176,6 +191,63 @@ pub fn write_plan(plan: &Plan, out: &mut orl_messages::Plan) -> Result<(), PlanM
             Err(e)
         }
     }
+}
+
+/// Finger speed of a skill's hand motions, m/s: as the training environment's arm mode.
+pub const SKILL_FINGER_SPEED: f64 = 0.1;
+
+/// Writes one skill step into `out`: its motions (outcome `Solved`), or nothing to run
+/// (outcome `Done`) once the skill's effect is reached. `call` is the request's, echoed.
+pub fn write_step(
+    step: &SkillStep,
+    call: &SkillCall,
+    out: &mut orl_messages::Plan,
+) -> Result<(), PlanMessageError> {
+    out.clear();
+    let SkillStep::Motion { motions, .. } = step else {
+        out.outcome = PlanOutcome::Done;
+        out.skill = *call;
+        return Ok(());
+    };
+    let args: Vec<&str> = call.objects().collect();
+    for (i, m) in motions.iter().enumerate() {
+        if let Some((w, q)) = m
+            .path
+            .iter()
+            .enumerate()
+            .find(|(_, q)| q.iter().any(|v| !v.is_finite()))
+        {
+            out.clear();
+            return Err(PlanMessageError::NotFinite {
+                step: i,
+                action: m.name.to_string(),
+                waypoint: w,
+                q: *q,
+            });
+        }
+        let gripper = m
+            .fingers
+            .map_or_else(GripperCommand::default, |width| GripperCommand {
+                action: GripperAction::Move,
+                width,
+                speed: SKILL_FINGER_SPEED,
+                force: 0.0,
+            });
+        match out.push_action(m.name, &args, &m.path, gripper) {
+            Ok(index) => out.set_min_duration(index, m.min_duration_s),
+            Err(source) => {
+                out.clear();
+                return Err(PlanMessageError::Capacity {
+                    step: i,
+                    action: m.name.to_string(),
+                    source,
+                });
+            }
+        }
+    }
+    out.outcome = PlanOutcome::Solved;
+    out.skill = *call;
+    Ok(())
 }
 
 /// The hand's full opening, m: what the planner's collision model gives the fingers in every

@@ -8,6 +8,8 @@
 //! then set down upright on the table under it: the planner's support test wants objects
 //! resting exactly on a surface, and every object of a scenario rests on a table.
 
+use std::f64::consts::{FRAC_PI_2, PI};
+
 use nalgebra::{Isometry3, Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 use orl_messages::{ObjectEstimate, SceneEstimate, ShapeClass};
 use orl_scenario::{Scenario, SceneInstance, Shape, ShapeKind, ShapeSpec};
@@ -194,6 +196,96 @@ fn match_cost(file_pose: &Isometry3<f64>, file_shape: &Shape, estimate: &Upright
     dxy + a.iter().zip(&b).map(|(p, q)| (p - q).abs()).sum::<f64>()
 }
 
+/// Largest angle between a seen edge and the side of a table it is taken for, rad: above the
+/// ±5° a scenario may turn a table by.
+const EDGE_ANGLE: f64 = 0.17;
+/// Largest distance of a seen edge's midpoint from that side's line, m: what a 5° turn moves
+/// the end of a 1 m side, with room.
+const EDGE_OFFSET: f64 = 0.08;
+/// Edges at most this far from a table's top height belong to it, m.
+const EDGE_HEIGHT: f64 = 0.02;
+
+/// Moves each table of `scene` (the file's nominal pose) to where perception sees its
+/// edges: the file gives a table's size, the edges its yaw and where its sides are. Each seen
+/// edge is taken for the side it runs along (within [`EDGE_ANGLE`] and [`EDGE_OFFSET`]);
+/// the yaw is corrected by the length-weighted mean turn of the matched edges, then the
+/// centre by the least-squares shift that puts each matched side on its edge. A table with no
+/// matched edge keeps the file's pose; one seen along parallel sides only keeps its position
+/// along them. This matters most where a skill works at a table's edge (EdgePush).
+pub fn fit_tables(scene: &mut SceneInstance, edges: &[orl_messages::TableEdge]) {
+    let base = scene.robot.base;
+    for table in &mut scene.tables {
+        let top = table.top_z();
+        let yaw0 = table.pose.rotation.euler_angles().2;
+        let centre = table.pose.translation.vector.xy();
+        let (hx, hy) = (table.half_extents.x, table.half_extents.y);
+        // (side's outward normal angle, half extent along it), in the table's frame.
+        let sides = [(0.0, hx), (FRAC_PI_2, hy), (PI, hx), (-FRAC_PI_2, hy)];
+        let mut matched = Vec::new();
+        for e in edges {
+            let a = base * nalgebra::Point3::from(e.start);
+            let b = base * nalgebra::Point3::from(e.end);
+            if (0.5 * (a.z + b.z) - top).abs() > EDGE_HEIGHT {
+                continue;
+            }
+            let d = (b - a).xy();
+            let length = d.norm();
+            if length < 1e-3 {
+                continue;
+            }
+            let mid = (0.5 * (a.coords + b.coords)).xy();
+            for &(normal_angle, half) in &sides {
+                let n_angle = yaw0 + normal_angle;
+                let n = nalgebra::Vector2::new(n_angle.cos(), n_angle.sin());
+                // The side runs across its normal; the edge's turn from it, folded.
+                let turn = wrap_half_turn(d.y.atan2(d.x) - (n_angle + FRAC_PI_2));
+                let offset = (mid - centre).dot(&n) - half;
+                if turn.abs() <= EDGE_ANGLE && offset.abs() <= EDGE_OFFSET {
+                    matched.push((normal_angle, half, turn, mid, length));
+                }
+            }
+        }
+        if matched.is_empty() {
+            continue;
+        }
+        let weight: f64 = matched.iter().map(|m| m.4).sum();
+        let turn = matched.iter().map(|m| m.2 * m.4).sum::<f64>() / weight;
+        let yaw = yaw0 + turn;
+        // Least squares for the centre's shift c: n_i . (mid_i - centre - c) = half_i.
+        let mut ata = nalgebra::Matrix2::<f64>::zeros();
+        let mut atb = nalgebra::Vector2::<f64>::zeros();
+        for &(normal_angle, half, _, mid, length) in &matched {
+            let n_angle = yaw + normal_angle;
+            let n = nalgebra::Vector2::new(n_angle.cos(), n_angle.sin());
+            let r = (mid - centre).dot(&n) - half;
+            ata += length * n * n.transpose();
+            atb += length * r * n;
+        }
+        // Unseen directions stay where the file has them (a small ridge).
+        let shift = (ata + nalgebra::Matrix2::identity() * 1e-6 * weight)
+            .try_inverse()
+            .map_or(nalgebra::Vector2::zeros(), |inv| inv * atb);
+        tracing::debug!(
+            table = %table.name,
+            edges = matched.len(),
+            turn_rad = turn,
+            shift_x = shift.x,
+            shift_y = shift.y,
+            "table fitted to the seen edges"
+        );
+        let z = table.pose.translation.z;
+        table.pose = Isometry3::from_parts(
+            Translation3::new(centre.x + shift.x, centre.y + shift.y, z),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        );
+    }
+}
+
+/// `angle` in [-pi/2, pi/2): a line's direction has no sign.
+fn wrap_half_turn(angle: f64) -> f64 {
+    (angle + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
+}
+
 /// The scene of `scenario` with its objects where `estimate` saw them.
 ///
 /// Tables, regions, robot, camera, goal, roles, masses and frictions come from the file (its
@@ -205,6 +297,7 @@ pub fn scene_from_estimate(
     estimate: &SceneEstimate,
 ) -> Result<SceneInstance, SceneEstimateError> {
     let mut scene = scenario.nominal();
+    fit_tables(&mut scene, estimate.edges());
     let mut seen = Vec::new();
     for (i, o) in estimate.objects().iter().enumerate() {
         if let Some(u) = upright(i, o)? {
@@ -250,7 +343,8 @@ pub fn scene_from_estimate(
         let support = scene
             .tables
             .iter()
-            .filter(|t| t.covers_xy(e.position.x, e.position.y, 0.0))
+            // An object pushed over a side (EdgePush) may stand with its centre beyond it.
+            .filter(|t| t.covers_xy(e.position.x, e.position.y, -e.shape.footprint_radius()))
             .map(|t| (t, (bottom - t.top_z()).abs()))
             .filter(|(_, gap)| *gap <= SUPPORT_TOLERANCE)
             .min_by(|a, b| a.1.total_cmp(&b.1))

@@ -12,15 +12,18 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use orl_domain::observe::end_with_observation;
+use orl_domain::plan::{Motion, Plan};
+use orl_domain::refine::{Observation, Refinement, after_observes, refine};
 use orl_domain::skill_actions::{PlanningSkill, open_skills};
+use orl_domain::skill_step::{SkillStep, SkillStepError, plan_skill_step};
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
 use orl_messages::services::{PLAN, PLAN_REQUEST, SCENE_ESTIMATE};
-use orl_messages::{Ipc, PlanOutcome, PlanRequest, SceneEstimate};
+use orl_messages::{Ipc, PlanOutcome, PlanRequest, RequestKind, SceneEstimate};
 use orl_pddlstream::stream::PlanStatus;
 use orl_robot_model::Panda;
 use orl_scenario::{Fact, Scenario, ScenarioError, SceneInstance};
 
-use crate::plan_message::{PlanMessageError, write_plan};
+use crate::plan_message::{PlanMessageError, write_plan, write_step};
 use crate::scene_from_estimate::{SceneEstimateError, check_estimate_age, scene_from_estimate};
 
 /// Where the scene of a request comes from.
@@ -123,6 +126,12 @@ pub enum RequestError {
     Planning(#[from] PlanningError),
     #[error("plan does not fit the message: {0}")]
     Message(#[from] PlanMessageError),
+    #[error("skill step: {0}")]
+    SkillStep(#[from] SkillStepError),
+    #[error("no skill `{0}` is loaded (orl-planner --skill)")]
+    UnknownSkill(String),
+    #[error(transparent)]
+    Refine(#[from] orl_domain::refine::RefineError),
     #[error("the planner panicked: {0}")]
     Panicked(String),
 }
@@ -266,6 +275,18 @@ impl Planner {
                 let estimate = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
                 check_estimate_age(estimate, job.received_ns, self.config.max_estimate_age_s)?;
                 let scene = scene_from_estimate(&self.scenario, estimate)?;
+                for t in &scene.tables {
+                    let c = t.pose.translation.vector;
+                    tracing::info!(
+                        "request {}: {} at ({:.4}, {:.4}), yaw {:.4} rad from {} seen edge(s)",
+                        request.sequence,
+                        t.name,
+                        c.x,
+                        c.y,
+                        t.pose.rotation.euler_angles().2,
+                        estimate.edges().len()
+                    );
+                }
                 for o in &scene.objects {
                     let t = o.pose.translation.vector;
                     tracing::info!(
@@ -284,6 +305,9 @@ impl Planner {
                 scene
             }
         };
+        if let Some(q) = request.start() {
+            scene.robot.home = q;
+        }
         if !request.goals().is_empty() {
             scene.goal = request
                 .goals()
@@ -294,32 +318,176 @@ impl Planner {
         Ok(scene)
     }
 
-    /// Plans one request.
-    pub fn plan(&self, job: &Job) -> Result<orl_domain::plan::Plan, RequestError> {
-        let scene = self.scene(job)?;
-        let options = PlanningOptions {
-            seed: job.request.seed,
-            max_time: self.time_limit(&job.request),
+    fn options(&self, request: &PlanRequest) -> PlanningOptions {
+        PlanningOptions {
+            seed: request.seed,
+            max_time: self.time_limit(request),
             skills: self.skills.clone(),
             ..PlanningOptions::default()
-        };
+        }
+    }
+
+    /// Plans one task request.
+    pub fn plan(&self, job: &Job) -> Result<Plan, RequestError> {
+        let scene = self.scene(job)?;
+        let options = self.options(&job.request);
         let mut plan = plan_scene(&scene, &self.panda, &options)?;
-        // The scene is observed after the plan (the goal check): end it with the camera over
-        // what it placed, not a few centimetres from it.
-        if !end_with_observation(&scene, &self.panda, &mut plan, &options.streams) {
+        self.end_observed(&scene, &mut plan, &options);
+        Ok(plan)
+    }
+
+    /// The scene is observed after the plan (the goal check): end it with the camera over
+    /// what it placed, not a few centimetres from it.
+    fn end_observed(&self, scene: &SceneInstance, plan: &mut Plan, options: &PlanningOptions) {
+        if !end_with_observation(scene, &self.panda, plan, &options.streams) {
             tracing::warn!(
                 "no reachable viewpoint above what the plan places: the scene will be observed \
                  from where the plan ends"
             );
         }
+    }
+
+    /// Answers one request of any kind. `pending` holds the last task plan that handed over
+    /// to a skill: a refinement grounds what followed that skill again.
+    pub fn answer(&self, job: &Job, pending: &mut Option<Plan>) -> Result<Reply, RequestError> {
+        let request = &job.request;
+        match request.kind {
+            RequestKind::Task => {
+                let plan = self.plan(job)?;
+                *pending = hands_over(&plan).then(|| plan.clone());
+                Ok(Reply::Plan(plan))
+            }
+            RequestKind::Refine => {
+                let Some(previous) = pending.take() else {
+                    tracing::warn!(
+                        "request {}: no plan to refine (none handed over to a skill); the task is \
+                         planned from what is seen",
+                        request.sequence
+                    );
+                    let plan = self.plan(job)?;
+                    *pending = hands_over(&plan).then(|| plan.clone());
+                    return Ok(Reply::Plan(plan));
+                };
+                let plan = self.refined(job, &previous)?;
+                *pending = hands_over(&plan).then(|| plan.clone());
+                Ok(Reply::Plan(plan))
+            }
+            RequestKind::SkillStep => {
+                let call = &request.skill;
+                let name = call.skill.as_str();
+                let skill = self
+                    .skills
+                    .iter()
+                    .find(|s| s.name().eq_ignore_ascii_case(name))
+                    .ok_or_else(|| RequestError::UnknownSkill(name.to_owned()))?;
+                let scene = self.scene(job)?;
+                let objects: Vec<String> = call.objects().map(str::to_owned).collect();
+                let home = self.scenario.nominal().robot.home;
+                let step = plan_skill_step(
+                    &scene,
+                    &self.panda,
+                    skill,
+                    &objects,
+                    call.goal(),
+                    &scene.robot.home,
+                    &home,
+                    call.step,
+                    request.seed.wrapping_add(u64::from(call.step)),
+                )?;
+                match &step {
+                    SkillStep::Done => tracing::info!(
+                        "request {}: skill {name} on {objects:?}: effect reached after {} step(s)",
+                        request.sequence,
+                        call.step
+                    ),
+                    SkillStep::Motion { action, push, .. } => tracing::info!(
+                        "request {}: skill {name} step {}: action {action:?}, push ({:.3}, {:.3}) \
+                         -> ({:.3}, {:.3})",
+                        request.sequence,
+                        call.step + 1,
+                        push.0[0],
+                        push.0[1],
+                        push.1[0],
+                        push.1[1]
+                    ),
+                }
+                Ok(Reply::Step(step))
+            }
+        }
+    }
+
+    /// After the skill `previous` handed over to, and its observe: the steps that followed
+    /// it grounded again in the scene as seen now, from where the arm is (paper, III-E).
+    fn refined(&self, job: &Job, previous: &Plan) -> Result<Plan, RequestError> {
+        let scene = self.scene(job)?;
+        let options = self.options(&job.request);
+        let skill = previous
+            .steps
+            .iter()
+            .position(|s| matches!(s.motion, Motion::Skill(_)))
+            .unwrap_or(0);
+        let observe = previous.steps[skill..]
+            .iter()
+            .position(|s| matches!(s.motion, Motion::Observe))
+            .map_or(previous.steps.len(), |i| skill + i);
+        let following = after_observes(previous, observe);
+        let observation = Observation {
+            poses: scene
+                .objects
+                .iter()
+                .map(|o| (o.name.clone(), o.pose))
+                .collect(),
+            configuration: scene.robot.home,
+        };
+        let refined = refine(
+            &scene,
+            &self.panda,
+            following,
+            &observation,
+            &options,
+            MAX_TASK_TRIES,
+        )?;
+        for f in &refined.failures {
+            tracing::info!("request {}: refinement: {f}", job.request.sequence);
+        }
+        tracing::info!(
+            "request {}: refined by {:?}, {} steps",
+            job.request.sequence,
+            refined.how,
+            refined.steps.len()
+        );
+        let mut plan = Plan {
+            steps: refined.steps,
+            ..previous.clone()
+        };
+        if matches!(refined.how, Refinement::Task { .. }) {
+            self.end_observed(&scene, &mut plan, &options);
+        }
         Ok(plan)
     }
+}
+
+/// Task plans tried from the observed scene when the refined motions fail.
+const MAX_TASK_TRIES: usize = 2;
+
+/// True when `plan` hands over to a skill (the executive runs only what comes before it).
+fn hands_over(plan: &Plan) -> bool {
+    plan.steps
+        .iter()
+        .any(|s| matches!(s.motion, Motion::Skill(_)))
+}
+
+/// What a request is answered with.
+#[derive(Debug)]
+pub enum Reply {
+    Plan(Plan),
+    Step(SkillStep),
 }
 
 /// The answer to one job.
 struct Answer {
     request: PlanRequest,
-    result: Result<orl_domain::plan::Plan, RequestError>,
+    result: Result<Reply, RequestError>,
     seconds: f64,
 }
 
@@ -339,12 +507,14 @@ fn spawn_worker(
     std::thread::Builder::new()
         .name("planning".into())
         .spawn(move || {
+            let mut pending = None;
             for job in jobs {
                 let start = Instant::now();
                 // A bug in a sampler must cost one request, not the process.
-                let result =
-                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| planner.plan(&job)))
-                        .unwrap_or_else(|p| Err(RequestError::Panicked(panic_text(&*p))));
+                let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    planner.answer(&job, &mut pending)
+                }))
+                .unwrap_or_else(|p| Err(RequestError::Panicked(panic_text(&*p))));
                 let answer = Answer {
                     request: job.request,
                     result,
@@ -417,9 +587,10 @@ pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, Planne
         let request = match waiting.take() {
             Some((request, since)) => {
                 let now = orl_messages::clock::monotonic_ns();
-                let young = latest_estimate
-                    .as_deref()
-                    .is_some_and(|e| check_estimate_age(e, now, config.max_estimate_age_s).is_ok());
+                let young = latest_estimate.as_deref().is_some_and(|e| {
+                    check_estimate_age(e, now, config.max_estimate_age_s).is_ok()
+                        && e.capture_time_ns >= request.observed_after_ns
+                });
                 if !young && since.elapsed() < estimate_wait {
                     waiting = Some((request, since));
                     std::thread::sleep(Duration::from_millis(10));
@@ -479,26 +650,36 @@ fn publish(
 ) -> Result<PlanOutcome, PlannerError> {
     let mut sample = plans.loan()?;
     let msg = sample.payload_mut();
-    let written = answer.result.and_then(|plan| {
-        write_plan(&plan, msg)
-            .map(|()| plan)
-            .map_err(RequestError::from)
-    });
     let request = &answer.request;
+    let written = answer.result.and_then(|reply| match reply {
+        Reply::Plan(plan) => write_plan(&plan, msg)
+            .map(|()| plan.stats.total_seconds)
+            .map_err(RequestError::from),
+        Reply::Step(step) => write_step(&step, &request.skill, msg)
+            .map(|()| answer.seconds)
+            .map_err(RequestError::from),
+    });
     match &written {
-        Ok(plan) => {
-            msg.planning_time_s = plan.stats.total_seconds;
+        Ok(seconds) => {
+            msg.planning_time_s = *seconds;
             tracing::info!(
-                "request {}: solved, {} actions, {} waypoints, {:.2} s",
+                "request {}: {:?}, {} actions, {} waypoints{}, {:.2} s",
                 request.sequence,
+                msg.outcome,
                 msg.actions().len(),
                 msg.waypoints().len(),
+                if msg.skill.is_some() {
+                    format!(", then the skill {}", msg.skill.skill.as_str())
+                } else {
+                    String::new()
+                },
                 answer.seconds
             );
         }
         Err(e) => {
             msg.clear();
             msg.outcome = e.outcome();
+            msg.set_reason(&e.to_string());
             msg.planning_time_s = answer.seconds;
             tracing::warn!(
                 "request {}: answered {:?}: {e}",

@@ -86,5 +86,20 @@ fn serve(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
         summary.periods.max_ns() / 1000,
         summary.overruns,
     );
+    for t in &server.scene().tables {
+        let c = t.pose.translation.vector;
+        tracing::info!(
+            "ground truth: {} at ({:.4}, {:.4}), yaw {:.4} rad",
+            t.name,
+            c.x,
+            c.y,
+            t.pose.rotation.euler_angles().2
+        );
+    }
+    for (name, [x, y, z, yaw]) in server.object_poses() {
+        tracing::info!(
+            "ground truth at the end: {name} at ({x:.4}, {y:.4}, {z:.4}), yaw {yaw:.3} rad"
+        );
+    }
     Ok(())
 }

@@ -173,6 +173,26 @@ fn refusal(text: &str) -> FixedString<128> {
 }
 
 impl SimServer {
+    /// The scene as simulated (ground truth: for the run's log and reports).
+    pub fn scene(&self) -> &orl_scenario::SceneInstance {
+        self.world.scene()
+    }
+
+    /// Where each object of the scene is now, `[x, y, z, yaw]` (ground truth: for the run's
+    /// log and reports, never for the stack).
+    pub fn object_poses(&self) -> Vec<(String, [f64; 4])> {
+        self.world
+            .scene()
+            .objects
+            .iter()
+            .filter_map(|o| {
+                let p = self.world.body_pose(&o.name).ok()?;
+                let t = p.translation.vector;
+                Some((o.name.clone(), [t.x, t.y, t.z, p.rotation.euler_angles().2]))
+            })
+            .collect()
+    }
+
     /// Loads the scenario, builds the world and opens every port (and the render thread).
     pub fn new(config: ServerConfig) -> Result<Self, ServerError> {
         let rate = config.depth_rate_hz;

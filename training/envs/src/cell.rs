@@ -55,9 +55,8 @@ const SETTLE_QUIET_CYCLES: u32 = 20;
 /// Height of the bar above its resting place while the hand slides it ([`ExecutionMode::Arm`]):
 /// dragged along the table it would twist in the fingers.
 const SLIDE_LIFT: f64 = 0.003;
-/// The fingertips' distance below the TCP (finger pads of `sim_backend`: centre 0.028 m and
-/// half length 0.025 m on fingers 0.0584 m down the hand; TCP at 0.1034 m).
-const FINGERTIP_BELOW_TCP: f64 = 0.008;
+/// The fingertips' distance below the TCP.
+const FINGERTIP_BELOW_TCP: f64 = orl_skills::EdgePushMotion::FINGERTIP_BELOW_TCP;
 /// Straight lift after a slide or push, m: the joint-space transit home that follows dips
 /// below the straight line it replaces.
 const RETREAT: f64 = 0.2;
@@ -407,7 +406,7 @@ pub(crate) fn slide_grasp(
 }
 
 /// Height of the closed fingers' start above the push, m.
-const PUSH_APPROACH: f64 = 0.1;
+const PUSH_APPROACH: f64 = orl_skills::EdgePushMotion::APPROACH;
 
 /// The TCP's poses of a push of the closed fingers' box from `start` to `end`: above the
 /// start, at the start, at the end. The fingers are square (as the kinematic pusher): of the

@@ -22,7 +22,6 @@
 //!   cylinder or box, half extent, yaw, position, table-edge yaw), redrawn while the object
 //!   is already graspable.
 
-use std::f64::consts::{PI, TAU};
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
@@ -39,6 +38,7 @@ use crate::space::BoxSpace;
 use crate::tabletop_cell::PUSHER_HALF_EXTENTS;
 use crate::vec_env::episode_seed;
 use orl_depth_camera::top_down::{LABEL_BEYOND_EDGE, LABEL_OBJECT, LABEL_TABLE, TopDownDepth};
+use orl_skills::EdgePushMotion;
 
 /// Gap between the fingertips and the table top while pushing, m.
 const PUSH_GAP: f64 = 0.005;
@@ -410,31 +410,38 @@ impl EdgePushEnv {
         obs
     }
 
+    /// What an action means for the pusher, as the bundle's `[motion]` table writes it and
+    /// the stack carries it out.
+    pub fn motion(&self) -> EdgePushMotion {
+        EdgePushMotion {
+            push_radius: self.config.push_radius,
+            max_push: self.config.max_push,
+            start_clearance: START_CLEARANCE,
+            pusher_half_extents: PUSHER_HALF_EXTENTS,
+            push_gap: PUSH_GAP,
+            speed: self.config.speed.linear,
+            ramp: self.config.speed.ramp,
+            max_steps: self.config.max_steps,
+        }
+    }
+
     /// Distance of the push start from the centre of an object of footprint radius
-    /// `footprint`: `push_radius`, or farther for the fingers to start clear of it.
+    /// `footprint` ([`EdgePushMotion::start_radius`]).
     pub fn start_radius(&self, footprint: f64) -> f64 {
-        let half_diagonal = Vector2::new(PUSHER_HALF_EXTENTS[0], PUSHER_HALF_EXTENTS[1]).norm();
-        self.config
-            .push_radius
-            .max(footprint + half_diagonal + START_CLEARANCE)
+        self.motion().start_radius(footprint)
     }
 
     /// The push an action asks for on an object at `object` with footprint radius
-    /// `footprint`: start and end of the pusher box's centre in the table plane.
+    /// `footprint` ([`EdgePushMotion::push_line`]).
     pub fn push_line(
         &self,
         action: &[f32],
         object: &Isometry3<f64>,
         footprint: f64,
     ) -> (Vector2<f64>, Vector2<f64>) {
-        let a = |i: usize| f64::from(action[i]);
-        let angle = TAU * a(0);
-        let radius = self.start_radius(footprint);
-        let centre = object.translation.vector.xy();
-        let start = centre + radius * Vector2::new(angle.cos(), angle.sin());
-        let heading = angle + PI + PI * (a(1) - 0.5);
-        let end = start + self.config.max_push * a(2) * Vector2::new(heading.cos(), heading.sin());
-        (start, end)
+        let c = object.translation.vector;
+        let (start, end) = self.motion().push_line(action, [c.x, c.y], footprint);
+        (Vector2::from(start), Vector2::from(end))
     }
 }
 

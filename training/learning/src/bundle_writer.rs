@@ -82,6 +82,19 @@ pub struct BundleSpec {
     pub discriminator_input: orl_skills::DiscriminatorInput,
     /// The `[planning]` table's body, if the planner may use the skill.
     pub planning: Option<String>,
+    /// The `[motion]` table's body, if the stack can carry the skill out on the arm.
+    pub motion: Option<String>,
+}
+
+/// EdgePush's `[motion]` table for the pusher the environment trained with.
+pub fn edge_push_motion_table(m: &orl_skills::EdgePushMotion) -> String {
+    let [hx, hy, hz] = m.pusher_half_extents;
+    format!(
+        "kind = \"edge_push\"\npush_radius = {}\nmax_push = {}\nstart_clearance = {}\n\
+         pusher_half_extents = [{hx}, {hy}, {hz}]\npush_gap = {}\nspeed = {}\nramp = {}\n\
+         max_steps = {}",
+        m.push_radius, m.max_push, m.start_clearance, m.push_gap, m.speed, m.ramp, m.max_steps
+    )
 }
 
 /// The default-domain opset an .onnx file imports.
@@ -173,6 +186,9 @@ pub fn manifest_text(spec: &BundleSpec, opset: i64, ort: &str) -> String {
     let _ = writeln!(out, "dir = \"dataset\"");
     if let Some(planning) = &spec.planning {
         let _ = writeln!(out, "\n[planning]\n{planning}");
+    }
+    if let Some(motion) = &spec.motion {
+        let _ = writeln!(out, "\n[motion]\n{motion}");
     }
     out
 }

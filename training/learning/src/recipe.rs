@@ -528,6 +528,7 @@ pub fn run_retrieve(
         threshold: f64::from(recipe.discriminator.threshold),
         discriminator_input: orl_skills::DiscriminatorInput::State,
         planning: Some(RETRIEVE_PLANNING.into()),
+        motion: None,
     };
     let mut bundle = write_bundle(out, &spec)?;
     log(format!("bundle {} opens", out.display()));

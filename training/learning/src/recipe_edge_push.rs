@@ -288,6 +288,9 @@ pub fn run_edge_push(
         threshold: f64::from(recipe.discriminator.threshold),
         discriminator_input: orl_skills::DiscriminatorInput::Observation,
         planning: Some(EDGE_PUSH_PLANNING.into()),
+        motion: Some(crate::bundle_writer::edge_push_motion_table(
+            &probe.motion(),
+        )),
     };
     let bundle = write_bundle(out, &spec)?;
     log(format!("bundle {} opens", out.display()));

@@ -166,6 +166,7 @@ fn edge_push_data_is_the_same_for_one_and_two_workers_and_the_bundle_opens() {
         threshold: 0.5,
         discriminator_input: orl_skills::DiscriminatorInput::Observation,
         planning: Some(EDGE_PUSH_PLANNING.into()),
+        motion: None,
     };
     let mut bundle = write_bundle(&bundle_dir, &spec).unwrap();
     let reopened = SkillBundle::open(&bundle_dir).unwrap();

@@ -145,6 +145,7 @@ fn a_written_bundle_opens_and_holds_its_data() {
         threshold: 0.5,
         discriminator_input: orl_skills::DiscriminatorInput::State,
         planning: Some(RETRIEVE_PLANNING.into()),
+        motion: None,
     };
     write_bundle(&dir, &spec).unwrap_or_else(|e| panic!("{e}"));
     let mut bundle = SkillBundle::open(&dir).unwrap_or_else(|e| panic!("{e}"));

@@ -1,0 +1,327 @@
+//! One step of a learned skill in execution, closed loop (paper, III-A): π's action on the
+//! scene as perception sees it now, turned into the joint paths the executive runs. The
+//! caller asks again after each step, from a fresh estimate, until the step reports the
+//! skill's effect reached (the next action's predicate holds where the object is seen) or
+//! the skill's step budget is spent.
+//!
+//! EdgePush's step is the motion the training environment's arm mode makes (bundle's
+//! `[motion]`): fingers closed, a transit clear of the scene to above the push's start, a
+//! straight descent, the push at the trained speed, a straight lift, and a transit back to
+//! the home configuration, where the camera sees the table for the next estimate.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use orl_motion::{
+    CartesianOptions, CollisionOptions, CollisionWorld, LineFrame, RrtOptions, cartesian_line,
+    rrt_connect,
+};
+use orl_robot_model::{IkOptions, JointVector, Panda};
+use orl_scenario::SceneInstance;
+use orl_skills::{EdgePushMotion, MotionSpec, SkillError};
+
+use crate::skill_actions::PlanningSkill;
+use crate::streams::{SceneGeometry, StreamSettings};
+
+/// Why no step could be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SkillStepError {
+    #[error("skill `{0}`: its bundle has no [motion] table, so the arm cannot carry it out")]
+    NoMotion(String),
+    #[error(
+        "skill `{0}`: its policy reads an observation the planner does not build from the \
+         scene estimate (only the top-down view of planning.observation)"
+    )]
+    NoObservation(String),
+    #[error("no object `{0}` in the scene as perception sees it")]
+    UnknownObject(String),
+    #[error("`{0}` stands on no table")]
+    NotOnATable(String),
+    #[error(
+        "skill `{skill}`: {steps} steps taken, the most its bundle allows, and its effect is not reached"
+    )]
+    OutOfSteps { skill: String, steps: u32 },
+    #[error("skill `{skill}` expects {expected} object(s), the call names {given}")]
+    Arguments {
+        skill: String,
+        expected: usize,
+        given: usize,
+    },
+    #[error("the policy: {0}")]
+    Policy(#[source] SkillError),
+    #[error("push from ({:.3}, {:.3}) to ({:.3}, {:.3}): {reason}", start[0], start[1], end[0], end[1])]
+    Unreachable {
+        start: [f64; 2],
+        end: [f64; 2],
+        reason: String,
+    },
+    #[error("collision scene: {0}")]
+    World(#[from] orl_motion::WorldError),
+}
+
+/// One motion of a step, as the executive runs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepMotion {
+    pub name: &'static str,
+    pub path: Vec<JointVector>,
+    /// Moves the fingers to this opening (m, total) once the path is done.
+    pub fingers: Option<f64>,
+    /// Shortest duration, s (0: the executive's limits decide).
+    pub min_duration_s: f64,
+}
+
+/// What one step found.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SkillStep {
+    /// The next action can be taken: the skill's effect is reached.
+    Done,
+    /// The motions of π's next action.
+    Motion {
+        action: Vec<f32>,
+        /// The pusher's line in the table plane, world frame.
+        push: ([f64; 2], [f64; 2]),
+        motions: Vec<StepMotion>,
+    },
+}
+
+/// Extension rounds of a transit's RRT-Connect search.
+const TRANSIT_ITERATIONS: usize = 5_000;
+/// IK solutions above the push's start a step chooses from.
+const IK_SOLUTIONS: usize = 8;
+
+/// The next step of `skill` on `objects` (the call's order) towards `goal`, in `scene` (the
+/// believed one), with the arm at `start`; `home` is where the step ends. `step` counts the
+/// steps taken before in this call.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_skill_step(
+    scene: &SceneInstance,
+    panda: &Panda,
+    skill: &PlanningSkill,
+    objects: &[String],
+    goal: &[f64],
+    start: &JointVector,
+    home: &JointVector,
+    step: u32,
+    seed: u64,
+) -> Result<SkillStep, SkillStepError> {
+    let Some(MotionSpec::EdgePush(motion)) = &skill.manifest.motion else {
+        return Err(SkillStepError::NoMotion(skill.name().to_string()));
+    };
+    if objects.len() != skill.spec.objects {
+        return Err(SkillStepError::Arguments {
+            skill: skill.name().to_string(),
+            expected: skill.spec.objects,
+            given: objects.len(),
+        });
+    }
+    let target = &objects[skill.spec.target_index];
+    let object = scene
+        .object(target)
+        .ok_or_else(|| SkillStepError::UnknownObject(target.clone()))?;
+    let table = scene
+        .table(&object.support)
+        .ok_or_else(|| SkillStepError::NotOnATable(target.clone()))?;
+
+    // The effect: what η judged in planning, now on the object where it is seen, among
+    // every other object where it is seen.
+    let geometry = SceneGeometry::new(scene, panda.clone(), StreamSettings::default())?;
+    let others: Vec<(String, Isometry3<f64>)> = scene
+        .objects
+        .iter()
+        .filter(|o| &o.name != target)
+        .map(|o| (o.name.clone(), o.pose))
+        .collect();
+    if geometry.pick_possible(target, &object.pose, &others) {
+        return Ok(SkillStep::Done);
+    }
+    if step >= motion.max_steps {
+        return Err(SkillStepError::OutOfSteps {
+            skill: skill.name().to_string(),
+            steps: step,
+        });
+    }
+
+    let action = skill.act_in(scene, objects, goal)?;
+    let centre = object.pose.translation.vector;
+    let (from, to) = motion.push_line(
+        &action,
+        [centre.x, centre.y],
+        object.shape.footprint_radius(),
+    );
+    let unreachable = |reason: String| SkillStepError::Unreachable {
+        start: from,
+        end: to,
+        reason,
+    };
+    let z = table.top_z() + motion.tcp_height();
+    let home_yaw = yaw_of(&(scene.robot.base * panda.tcp_pose(home)));
+    let first = top_down(
+        Vector3::new(from[0], from[1], z),
+        hand_yaw((to[1] - from[1]).atan2(to[0] - from[0]), home_yaw),
+    );
+    let above = Translation3::new(0.0, 0.0, EdgePushMotion::APPROACH) * first;
+    let line = Vector3::new(to[0] - from[0], to[1] - from[1], 0.0);
+
+    // Transits keep clear of the tables and of every object where it is seen, fingers closed.
+    let world = CollisionWorld::from_scene(
+        scene,
+        panda,
+        &CollisionOptions {
+            finger: Some(0.0),
+            ..CollisionOptions::default()
+        },
+    )?;
+    // The contact motions are the skill's own: kinematics only, as the arm mode trains them.
+    let contact = CartesianOptions {
+        check_collisions: false,
+        ..CartesianOptions::default()
+    };
+    let base = scene.robot.base;
+    let solutions = panda
+        .inverse_kinematics(
+            &(base.inverse() * above),
+            &IkOptions::analytic_near(*start, IK_SOLUTIONS),
+        )
+        .map_err(|e| unreachable(format!("no IK above the push's start: {e}")))?;
+    let mut first_failure = None;
+    for q in solutions.iter().filter(|q| world.is_valid(q)) {
+        let lines = (|| {
+            let descent = cartesian_line(
+                &world,
+                q,
+                &Vector3::new(0.0, 0.0, -EdgePushMotion::APPROACH),
+                LineFrame::World,
+                &contact,
+            )?;
+            let at = *descent.end().unwrap_or(q);
+            let push = cartesian_line(&world, &at, &line, LineFrame::World, &contact)?;
+            let at = *push.end().unwrap_or(&at);
+            let lift = cartesian_line(
+                &world,
+                &at,
+                &Vector3::new(0.0, 0.0, EdgePushMotion::RETREAT),
+                LineFrame::World,
+                &contact,
+            )?;
+            Ok::<_, orl_motion::CartesianError>((descent, push, lift))
+        })();
+        let (descent, push, lift) = match lines {
+            Ok(l) => l,
+            Err(e) => {
+                first_failure.get_or_insert_with(|| format!("line: {e}"));
+                continue;
+            }
+        };
+        let options = RrtOptions {
+            seed,
+            max_iterations: TRANSIT_ITERATIONS,
+            ..RrtOptions::default()
+        };
+        let to_push = match rrt_connect(&world, start, q, &options) {
+            Ok(p) => p,
+            Err(e) => {
+                first_failure.get_or_insert_with(|| format!("transit to the push: {e}"));
+                continue;
+            }
+        };
+        // The object has moved: the way home leaves it out (the lift took the hand clear).
+        let mut after = world.clone();
+        after.remove_obstacle(target)?;
+        let lifted = *lift.end().unwrap_or(q);
+        let to_home = match rrt_connect(&after, &lifted, home, &options) {
+            Ok(p) => p,
+            Err(e) => {
+                first_failure.get_or_insert_with(|| format!("transit home: {e}"));
+                continue;
+            }
+        };
+        let timed = |length: f64| length / motion.speed + motion.ramp;
+        let motions = vec![
+            StepMotion {
+                name: "close_hand",
+                path: vec![*start],
+                fingers: Some(0.0),
+                min_duration_s: 0.0,
+            },
+            StepMotion {
+                name: "skill_transit",
+                path: to_push.waypoints,
+                fingers: None,
+                min_duration_s: 0.0,
+            },
+            StepMotion {
+                name: "skill_descent",
+                path: descent.waypoints,
+                fingers: None,
+                min_duration_s: timed(EdgePushMotion::APPROACH),
+            },
+            StepMotion {
+                name: "skill_push",
+                path: push.waypoints,
+                fingers: None,
+                min_duration_s: timed(line.norm()),
+            },
+            StepMotion {
+                name: "skill_lift",
+                path: lift.waypoints,
+                fingers: None,
+                min_duration_s: timed(EdgePushMotion::RETREAT),
+            },
+            StepMotion {
+                name: "skill_home",
+                path: to_home.waypoints,
+                fingers: None,
+                min_duration_s: 0.0,
+            },
+        ];
+        return Ok(SkillStep::Motion {
+            action,
+            push: (from, to),
+            motions,
+        });
+    }
+    Err(unreachable(first_failure.unwrap_or_else(|| {
+        format!(
+            "none of the {} IK solutions above its start is clear of the scene",
+            solutions.len()
+        )
+    })))
+}
+
+/// The TCP pointing straight down at `position`, its x axis at `yaw`.
+fn top_down(position: Vector3<f64>, yaw: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(position),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    )
+}
+
+/// Yaw of a pose's x axis in the table plane.
+fn yaw_of(pose: &Isometry3<f64>) -> f64 {
+    let x = pose.rotation * Vector3::x();
+    x.y.atan2(x.x)
+}
+
+/// The closed fingers are square: of the four yaws that present the same face to a push
+/// heading `yaw`, the one nearest the wrist's yaw at home (a small turn of the arm), as the
+/// training environment's arm mode turns the hand.
+fn hand_yaw(yaw: f64, home: f64) -> f64 {
+    home + ((yaw - home + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hand_turns_at_most_an_eighth_of_a_turn_from_home() {
+        for yaw in [-3.0, -1.0, 0.0, 0.7, 2.0, 3.1] {
+            let h = hand_yaw(yaw, 0.3);
+            assert!((h - 0.3).abs() <= FRAC_PI_4 + 1e-12, "{yaw}: {h}");
+            // The same face: a multiple of a quarter turn from the push's heading.
+            let k = (h - yaw) / FRAC_PI_2;
+            assert!((k - k.round()).abs() < 1e-9, "{yaw}: {h}");
+        }
+    }
+}
