@@ -47,6 +47,9 @@ pub struct BenchArgs {
     /// own (orl-run-<pid>).
     #[arg(long)]
     namespace: Option<String>,
+    /// Skill bundle folder passed to every `orl run` (repeat for several).
+    #[arg(long = "skill")]
+    skills: Vec<PathBuf>,
 }
 
 fn report_path(dir: &Path, seed: u64) -> PathBuf {
@@ -71,6 +74,9 @@ fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport
     command.arg("run").arg(&args.scenario);
     if let Some(prefix) = &args.namespace {
         command.args(["--namespace", &format!("{prefix}-seed{seed}")]);
+    }
+    for skill in &args.skills {
+        command.arg("--skill").arg(skill);
     }
     let status = command
         .args(["--seed", &seed.to_string()])

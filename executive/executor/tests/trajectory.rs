@@ -152,3 +152,30 @@ fn repeated_waypoints_and_a_path_at_the_start_need_no_motion() {
     assert!(t.samples.is_empty());
     assert_eq!(t.end(), HOME);
 }
+
+#[test]
+fn a_stretched_motion_keeps_its_path_and_ends_and_only_slows() {
+    // A skill's push runs at the speed it was trained at: the same line, three times longer.
+    let end = offset([0.2, -0.1, 0.0, 0.15, 0.0, -0.1, 0.3]);
+    let t = parameterise(&HOME, &[HOME, end], &TrajectoryConfig::default()).unwrap();
+    let slow = t.stretched(3.0 * t.duration_s());
+    assert!((slow.duration_s() - 3.0 * t.duration_s()).abs() < 2e-3);
+    assert_eq!(slow.start, t.start);
+    assert_eq!(slow.samples.last(), t.samples.last());
+    let fastest = |t: &orl_executive::trajectory::JointTrajectory| {
+        (0..t.samples.len())
+            .map(|c| speed(t, c))
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        fastest(&slow) <= fastest(&t) / 2.9,
+        "{} vs {}",
+        fastest(&slow),
+        fastest(&t)
+    );
+    // Still on the straight joint-space segment.
+    assert!(polyline_deviation(&slow.samples, &[HOME, end]) < 1e-9);
+    assert_eq!(first_break(&HOME, &slow.samples, 0.5), None);
+    // A duration it already reaches changes nothing.
+    assert_eq!(t.stretched(0.5 * t.duration_s()), t);
+}

@@ -133,9 +133,11 @@ pub fn check_goal(
                     false,
                     format!(
                         "`{object}` was not seen: perception reported {} object(s), none left \
-                         to match it, above a table plane at z = {:.3} m (estimate {})",
+                         to match it, above a table plane at z = {:.3} m, normal {:.3?} \
+                         (estimate {})",
                         seen.len(),
                         plane_height(estimate),
+                        estimate.table.normal,
                         estimate.sequence
                     ),
                 );

@@ -252,8 +252,13 @@ impl ClusterFitter<'_> {
                 return;
             }
         }
-        if let Ok(object) = fitted {
-            out.push(object);
+        match fitted {
+            Ok(object) => out.push(object),
+            Err(reason) => tracing::debug!(
+                points = cluster.len(),
+                ?reason,
+                "a cluster above the table is not reported as an object"
+            ),
         }
     }
 }

@@ -64,17 +64,49 @@ fn viewpoint(
 /// Farthest the line of sight aims from the object toward the middle of its table, m.
 pub const VIEW_TOWARD_TABLE: f64 = 0.12;
 
-/// Where the camera aims: at the object, moved toward the middle of the table it stands on
-/// by up to [`VIEW_TOWARD_TABLE`] (it stays well inside the D435's field of view). An object
-/// placed at a table's side (a plate held by its rim) would otherwise share the view with the
-/// surface below that side, and perception takes the largest plane in view for the table.
-fn view_target(scene: &SceneInstance, object: &str, position: Vector3<f64>) -> Vector3<f64> {
-    // The table under where the plan puts it (its support in the scene is where it started).
-    let Some(o) = scene.object(object) else {
+/// Share of the camera's narrower half field of view the aimed-off object stays within.
+const VIEW_KEEP: f64 = 0.8;
+
+/// Where the camera aims from `distance`: at the object, moved toward the middle of the table
+/// it stands on by up to [`VIEW_TOWARD_TABLE`], and only so far that the whole object stays
+/// within [`VIEW_KEEP`] of the narrower half of the view (near viewpoints see little). An
+/// object placed at a table's side (a plate held by its rim) would otherwise share the view
+/// with the surface below that side, and perception takes the plane with most support in
+/// the middle of the view for the table.
+fn view_target(
+    scene: &SceneInstance,
+    object: &str,
+    position: Vector3<f64>,
+    distance: f64,
+) -> Vector3<f64> {
+    let (Some(o), Some(table)) = (
+        scene.object(object),
+        support_table(scene, object, &position),
+    ) else {
         return position;
     };
+    let mut toward = table.pose.translation.vector - position;
+    toward.z = 0.0;
+    let d = toward.norm();
+    let c = &scene.camera;
+    let half_view = (0.5 * f64::from(c.width) / c.fx).min(0.5 * f64::from(c.height) / c.fy);
+    let room = VIEW_KEEP * half_view * distance - o.shape.footprint_radius();
+    let shift = d.min(VIEW_TOWARD_TABLE).min(room.max(0.0));
+    if d < 1e-9 || shift <= 0.0 {
+        return position;
+    }
+    position + toward * (shift / d)
+}
+
+/// The table under `object` at `position` (its support in the scene is where it started).
+fn support_table<'a>(
+    scene: &'a SceneInstance,
+    object: &str,
+    position: &Vector3<f64>,
+) -> Option<&'a orl_scenario::Table> {
+    let o = scene.object(object)?;
     let bottom = position.z - o.shape.half_height();
-    let Some(table) = scene
+    scene
         .tables
         .iter()
         .filter(|t| t.covers_xy(position.x, position.y, -o.shape.footprint_radius()))
@@ -83,16 +115,44 @@ fn view_target(scene: &SceneInstance, object: &str, position: Vector3<f64>) -> V
                 .abs()
                 .total_cmp(&(b.top_z() - bottom).abs())
         })
-    else {
-        return position;
-    };
-    let mut toward = table.pose.translation.vector - position;
-    toward.z = 0.0;
-    let d = toward.norm();
-    if d < 1e-9 {
-        return position;
+}
+
+/// Least share of the view's middle (the central half of the image each way) over the
+/// object's table for a viewpoint to be preferred.
+const MIN_TABLE_SHARE: f64 = 0.5;
+
+/// Share of the middle of the view from `camera` (optical frame: z forward, x right, y
+/// down) that falls on `table`'s top where the object (at `object`, footprint radius
+/// `footprint`) does not hide it: rays through a grid over the central half of the image
+/// each way, met with the top's plane.
+fn table_share(
+    table: &orl_scenario::Table,
+    camera: &Isometry3<f64>,
+    spec: &orl_scenario::CameraSpec,
+    object: &Vector3<f64>,
+    footprint: f64,
+) -> f64 {
+    const GRID: usize = 8;
+    let top = table.top_z();
+    let (w, h) = (f64::from(spec.width), f64::from(spec.height));
+    let origin = camera.translation.vector;
+    let mut on = 0;
+    for i in 0..GRID {
+        for j in 0..GRID {
+            let u = w * (0.25 + 0.5 * (i as f64 + 0.5) / GRID as f64);
+            let v = h * (0.25 + 0.5 * (j as f64 + 0.5) / GRID as f64);
+            let ray = camera.rotation
+                * Vector3::new((u - spec.cx) / spec.fx, (v - spec.cy) / spec.fy, 1.0);
+            if ray.z >= -1e-9 {
+                continue;
+            }
+            let p = origin + ray * ((top - origin.z) / ray.z);
+            if table.covers_xy(p.x, p.y, 0.0) && (p - object).xy().norm() > footprint {
+                on += 1;
+            }
+        }
     }
-    position + toward * (d.min(VIEW_TOWARD_TABLE) / d)
+    on as f64 / (GRID * GRID) as f64
 }
 
 /// Name of the step in a plan.
@@ -137,7 +197,7 @@ pub fn observation_step(
     let (position, _) = placed.object_pose?;
     let start = last_configuration(plan)?;
     let after = final_scene(scene, plan);
-    let target = view_target(&after, &object, Vector3::from(position));
+    let position = Vector3::from(position);
     let world = CollisionWorld::from_scene(
         &after,
         panda,
@@ -153,16 +213,31 @@ pub fn observation_step(
     let hand_to_tcp = panda.link_poses(&start).hand().inverse() * panda.tcp_pose(&start);
     let robot = base.translation.vector;
     let ik = IkOptions::analytic_near(start, 4);
-    let candidates = VIEW_TILTS.iter().flat_map(|&tilt| {
-        VIEW_DISTANCES
-            .iter()
-            .flat_map(move |&d| ROLLS.iter().map(move |&roll| (tilt, d, roll)))
+    // Viewpoints whose view's middle is mostly the object's table first (perception takes the
+    // plane with most support there for the table); any view of the object after them.
+    let candidates = [true, false].into_iter().flat_map(|mostly_table| {
+        VIEW_TILTS.iter().flat_map(move |&tilt| {
+            VIEW_DISTANCES
+                .iter()
+                .flat_map(move |&d| ROLLS.iter().map(move |&roll| (mostly_table, tilt, d, roll)))
+        })
     });
+    let table = support_table(&after, &object, &position);
+    let footprint = after
+        .object(&object)
+        .map_or(0.0, |o| o.shape.footprint_radius());
     // A free viewpoint whose motion the RRT cannot find in its time is rare; a few such
     // searches bound the whole step's time.
     let mut searches = 0;
-    for (tilt, distance, roll) in candidates {
+    for (mostly_table, tilt, distance, roll) in candidates {
+        let target = view_target(&after, &object, position, distance);
         let camera = viewpoint(&target, &robot, distance, tilt, roll);
+        let share = table.map_or(1.0, |t| {
+            table_share(t, &camera, &scene.camera, &position, footprint)
+        });
+        if mostly_table != (share >= MIN_TABLE_SHARE) {
+            continue;
+        }
         let tcp = camera * mount.inverse() * hand_to_tcp;
         let Ok(solutions) = panda.inverse_kinematics(&(base.inverse() * tcp), &ik) else {
             continue;
@@ -250,7 +325,14 @@ mod tests {
                 .find(|s| s.action == "place")
                 .unwrap();
             let cup = Vector3::from(placed.object_pose.unwrap().0);
-            let aim = view_target(&final_scene(&scene, &plan), "cup", cup);
+            // The distance the viewpoint was taken from: the one whose aim it is that far from.
+            let after = final_scene(&scene, &plan);
+            let aim = VIEW_DISTANCES
+                .iter()
+                .map(|&d| (d, view_target(&after, "cup", cup, d)))
+                .find(|(d, aim)| ((aim - camera.translation.vector).norm() - d).abs() < 1e-6)
+                .map(|(_, aim)| aim)
+                .unwrap_or_else(|| panic!("seed {seed}: the camera is at no view distance"));
             assert!((aim - cup).norm() <= VIEW_TOWARD_TABLE + 1e-9);
             let to_cup = aim - camera.translation.vector;
             let forward = camera.rotation * Vector3::z();

@@ -155,11 +155,7 @@ pub fn plan_skill_step(
     };
     let z = table.top_z() + motion.tcp_height();
     let home_yaw = yaw_of(&(scene.robot.base * panda.tcp_pose(home)));
-    let first = top_down(
-        Vector3::new(from[0], from[1], z),
-        hand_yaw((to[1] - from[1]).atan2(to[0] - from[0]), home_yaw),
-    );
-    let above = Translation3::new(0.0, 0.0, EdgePushMotion::APPROACH) * first;
+    let nearest = hand_yaw((to[1] - from[1]).atan2(to[0] - from[0]), home_yaw);
     let line = Vector3::new(to[0] - from[0], to[1] - from[1], 0.0);
 
     // Transits keep clear of the tables and of every object where it is seen, fingers closed.
@@ -177,14 +173,28 @@ pub fn plan_skill_step(
         ..CartesianOptions::default()
     };
     let base = scene.robot.base;
-    let solutions = panda
-        .inverse_kinematics(
-            &(base.inverse() * above),
-            &IkOptions::analytic_near(*start, IK_SOLUTIONS),
-        )
-        .map_err(|e| unreachable(format!("no IK above the push's start: {e}")))?;
+    // The closed fingers are square: each quarter turn of the hand presents the same face to
+    // the push. The one nearest the wrist's yaw at home first (as training turns it), the
+    // others where that one's hand or arm would meet the scene (a higher table beside).
     let mut first_failure = None;
-    for q in solutions.iter().filter(|q| world.is_valid(q)) {
+    let mut tried = 0;
+    let candidates = [0.0, FRAC_PI_2, -FRAC_PI_2, PI]
+        .into_iter()
+        .flat_map(|turn| {
+            let first = top_down(Vector3::new(from[0], from[1], z), nearest + turn);
+            let above = Translation3::new(0.0, 0.0, EdgePushMotion::APPROACH) * first;
+            panda
+                .inverse_kinematics(
+                    &(base.inverse() * above),
+                    &IkOptions::analytic_near(*start, IK_SOLUTIONS),
+                )
+                .unwrap_or_default()
+        });
+    for q in candidates
+        .inspect(|_| tried += 1)
+        .filter(|q| world.is_valid(q))
+    {
+        let q = &q;
         let lines = (|| {
             let descent = cartesian_line(
                 &world,
@@ -282,8 +292,8 @@ pub fn plan_skill_step(
     }
     Err(unreachable(first_failure.unwrap_or_else(|| {
         format!(
-            "none of the {} IK solutions above its start is clear of the scene",
-            solutions.len()
+            "none of the {tried} IK solutions above its start (four turns of the hand) is \
+             clear of the scene"
         )
     })))
 }

@@ -434,6 +434,100 @@ mod tests {
         );
     }
 
+    /// The pick-place plan with a skill and its observe put between its first two steps.
+    fn plan_with_a_skill() -> Plan {
+        let mut plan = pick_place_plan();
+        let skill = PlanStep {
+            action: "edgepush".into(),
+            args: vec!["cup".into()],
+            object: Some("cup".into()),
+            object_pose: None,
+            grasp: None,
+            motion: Motion::Skill(orl_domain::plan::SkillCall {
+                skill: "edgepush".into(),
+                objects: vec!["cup".into()],
+                initial_state: vec![0.6, 0.0, 0.0],
+                sub_goal: vec![0.55, 0.22],
+                expected_effect: vec![0.55, 0.23, 0.0],
+                optimism: 0.7,
+            }),
+        };
+        let observe = PlanStep {
+            action: "observe".into(),
+            motion: Motion::Observe,
+            ..skill.clone()
+        };
+        plan.steps.insert(1, skill);
+        plan.steps.insert(2, observe);
+        plan
+    }
+
+    #[test]
+    fn a_plan_is_carried_up_to_its_first_skill_which_it_names_with_its_sub_goal() {
+        let plan = plan_with_a_skill();
+        let msg = plan_message(&plan).unwrap();
+        assert_eq!(msg.outcome, PlanOutcome::Solved);
+        // Only the first step (a motion) runs; the skill's call is handed over.
+        let names: Vec<&str> = msg.actions().iter().map(|a| a.name.as_str()).collect();
+        assert_eq!(names, [plan.steps[0].action.as_str()]);
+        assert_eq!(msg.skill.skill.as_str(), "edgepush");
+        assert_eq!(msg.skill.objects().collect::<Vec<_>>(), ["cup"]);
+        assert_eq!(msg.skill.goal(), &[0.55, 0.22]);
+        assert_eq!(msg.skill.optimism, 0.7);
+        assert!(!msg.hands_over_at_once());
+        // A plan that starts with the skill has nothing to run before it.
+        let mut first = plan.clone();
+        first.steps.remove(0);
+        let msg = plan_message(&first).unwrap();
+        assert!(msg.actions().is_empty() && msg.hands_over_at_once());
+        // An observe with no skill before it has nothing to observe: refused.
+        let mut bare = plan;
+        bare.steps.remove(1);
+        let err = plan_message(&bare).unwrap_err();
+        assert!(
+            matches!(err, PlanMessageError::NotCarried { step: 1, .. }),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_skill_step_carries_its_motions_hand_and_durations_or_says_it_is_done() {
+        let call = SkillCall::new("edgepush", &["plate"], &[]).unwrap();
+        let q = [0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0];
+        let step = SkillStep::Motion {
+            action: vec![0.5, 0.5, 0.5],
+            push: ([0.5, 0.0], [0.5, 0.1]),
+            motions: vec![
+                orl_domain::skill_step::StepMotion {
+                    name: "close_hand",
+                    path: vec![q],
+                    fingers: Some(0.0),
+                    min_duration_s: 0.0,
+                },
+                orl_domain::skill_step::StepMotion {
+                    name: "skill_push",
+                    path: vec![q, q],
+                    fingers: None,
+                    min_duration_s: 1.3,
+                },
+            ],
+        };
+        let mut msg = orl_messages::boxed_default::<orl_messages::Plan>();
+        write_step(&step, &call, &mut msg).unwrap();
+        assert_eq!(msg.outcome, PlanOutcome::Solved);
+        assert_eq!(msg.skill, call);
+        let a = msg.actions();
+        assert_eq!(a.len(), 2);
+        assert_eq!(a[0].gripper.action, GripperAction::Move);
+        assert_eq!(a[0].gripper.width, 0.0);
+        assert_eq!(a[1].gripper.action, GripperAction::Hold);
+        assert_eq!(a[1].min_duration_s, 1.3);
+        assert_eq!(a[1].args().collect::<Vec<_>>(), ["plate"]);
+        write_step(&SkillStep::Done, &call, &mut msg).unwrap();
+        assert_eq!(msg.outcome, PlanOutcome::Done);
+        assert!(msg.actions().is_empty() && msg.hands_over_at_once());
+    }
+
     #[test]
     fn long_labels_are_cut_at_a_character_boundary() {
         assert_eq!(fit_symbol("cup"), "cup");

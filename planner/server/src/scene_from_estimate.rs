@@ -442,6 +442,47 @@ mod tests {
     }
 
     #[test]
+    fn the_tables_are_turned_and_moved_to_the_edges_perception_sees() {
+        let scenario = load("edge-push");
+        for seed in 1..=5 {
+            let truth = scenario.instantiate(seed).unwrap();
+            let table = truth.table("low_table").unwrap().clone();
+            let top = table.top_z();
+            let (hx, hy) = (table.half_extents.x, table.half_extents.y);
+            let at = |x: f64, y: f64| {
+                let p = table.pose * nalgebra::Point3::new(x, y, 0.0);
+                [p.x, p.y, top]
+            };
+            // Parts of the near side and of the +y side, as a view from home shows them, and
+            // an edge of another surface (the floor's) that matches no side.
+            let mut estimate = ground_truth(&truth);
+            for (a, b) in [(at(-hx, -0.2), at(-hx, 0.15)), (at(-0.3, hy), at(0.1, hy))] {
+                estimate
+                    .push_edge(orl_messages::TableEdge { start: a, end: b })
+                    .unwrap();
+            }
+            estimate
+                .push_edge(orl_messages::TableEdge {
+                    start: [0.3, 0.9, 0.0],
+                    end: [0.9, 0.9, 0.0],
+                })
+                .unwrap();
+            let mut scene = scenario.nominal();
+            fit_tables(&mut scene, estimate.edges());
+            let fitted = scene.table("low_table").unwrap();
+            let yaw = |t: &orl_scenario::Table| t.pose.rotation.euler_angles().2;
+            assert!((yaw(fitted) - yaw(&table)).abs() < 1e-9, "seed {seed}");
+            let d = (fitted.pose.translation.vector - table.pose.translation.vector).norm();
+            assert!(d < 1e-9, "seed {seed}: {d} m off");
+            // The high table, seen nowhere, keeps the file's pose.
+            assert_eq!(
+                scene.table("high_table"),
+                scenario.nominal().table("high_table")
+            );
+        }
+    }
+
+    #[test]
     fn a_ground_truth_estimate_gives_back_the_scene() {
         let scenario = load("pick-place");
         for seed in 0..5 {

@@ -274,3 +274,50 @@ fn a_theta_that_reads_images_names_the_view_the_planner_renders_for_it() {
     assert_eq!(field, "planning.observation");
     assert!(message.contains("reads the state"), "{message}");
 }
+
+#[test]
+fn the_motion_table_says_what_an_action_does_and_bad_values_are_refused() {
+    let m = SkillManifest::load(&bundle_copy("edge-push", "motion-ok", str::to_string)).unwrap();
+    let Some(orl_skills::MotionSpec::EdgePush(push)) = m.motion else {
+        panic!(
+            "the committed EdgePush bundle declares its push: {:?}",
+            m.motion
+        )
+    };
+    assert_eq!(
+        (push.push_radius, push.max_push, push.max_steps),
+        (0.15, 0.2, 20)
+    );
+    // The action's angle 0 starts on +x of the object and heads back across it, a full push.
+    let (start, end) = push.push_line(&[0.0, 0.5, 1.0], [0.5, 0.0], 0.08);
+    assert!(
+        (start[0] - 0.65).abs() < 1e-12 && start[1].abs() < 1e-12,
+        "{start:?}"
+    );
+    assert!(
+        (end[0] - 0.45).abs() < 1e-12 && end[1].abs() < 1e-12,
+        "{end:?}"
+    );
+    // A wide object starts the pusher clear of it.
+    assert!(push.start_radius(0.2) > 0.2 + 0.014);
+    let refused = |test: &str, from: &str, to: &str| -> (String, String) {
+        let dir = bundle_copy("edge-push", test, |t| t.replace(from, to));
+        match SkillManifest::load(&dir) {
+            Err(SkillError::Manifest { field, message, .. }) => (field, message),
+            other => panic!("{test}: expected a refusal, got {other:?}"),
+        }
+    };
+    let (field, message) = refused("motion-speed", "speed = 0.1", "speed = -0.1");
+    assert_eq!(field, "motion.speed");
+    assert!(message.contains("-0.1"), "{message}");
+    let (field, _) = refused("motion-steps", "max_steps = 20", "max_steps = 0");
+    assert_eq!(field, "motion.max_steps");
+    let (_, message) = refused("motion-kind", "kind = \"edge_push\"", "kind = \"juggle\"");
+    assert!(
+        message.contains("`juggle`") && message.contains("edge_push"),
+        "{message}"
+    );
+    // A bundle without the table loads; the stack then cannot carry it out.
+    let m = SkillManifest::load(&retrieve_copy("motion-none", str::to_string)).unwrap();
+    assert!(m.motion.is_none());
+}

@@ -701,3 +701,84 @@ fn a_bar_seen_where_the_plans_grasp_closes_has_the_cup_picked_and_placed_with_an
     let want = picked.tcp_pose(&place.object_isometry().unwrap());
     assert!((tcp.translation.vector - want.translation.vector).norm() < 1e-3);
 }
+
+#[test]
+fn an_edge_push_step_is_the_policys_push_carried_out_by_the_arm_and_done_once_the_plate_can_be_picked()
+ {
+    use orl_domain::skill_step::{SkillStep, plan_skill_step};
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    let skill = PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}"));
+    let scenario = Scenario::load(orl_test_support::scenario("edge-push")).unwrap();
+    let panda = Panda::new();
+    let objects = ["plate".to_string()];
+    let scene = scenario.instantiate(3).unwrap();
+    let home = scene.robot.home;
+    let step = plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 0, 3).unwrap();
+    let SkillStep::Motion {
+        action,
+        push,
+        motions,
+    } = step
+    else {
+        panic!("a plate in the middle of the table is pushed first")
+    };
+    assert!(action.iter().all(|a| (0.0..=1.0).contains(a)), "{action:?}");
+    let names: Vec<&str> = motions.iter().map(|m| m.name).collect();
+    assert_eq!(
+        names,
+        [
+            "close_hand",
+            "skill_transit",
+            "skill_descent",
+            "skill_push",
+            "skill_lift",
+            "skill_home"
+        ]
+    );
+    // Each motion starts where the one before ended, from the start and back home.
+    assert_eq!(motions[0].path, vec![home]);
+    assert_eq!(motions[0].fingers, Some(0.0));
+    for w in motions.windows(2) {
+        assert_eq!(
+            w[0].path.last(),
+            w[1].path.first(),
+            "{} -> {}",
+            w[0].name,
+            w[1].name
+        );
+    }
+    assert_eq!(motions[5].path.last(), Some(&home));
+    // The push runs along the policy's line, the TCP at the trained height, at its speed.
+    let base = scene.robot.base;
+    let tcp = |q| base * panda.tcp_pose(q);
+    let push_path = &motions[3].path;
+    let (a, b) = (tcp(&push_path[0]), tcp(push_path.last().unwrap()));
+    let top = scene.table("low_table").unwrap().top_z();
+    for (p, want) in [(a, push.0), (b, push.1)] {
+        let t = p.translation.vector;
+        assert!(
+            (t.x - want[0]).abs() < 1e-3 && (t.y - want[1]).abs() < 1e-3,
+            "{t:?} {want:?}"
+        );
+        assert!((t.z - (top + 0.013)).abs() < 1e-3, "{t:?}");
+    }
+    let length = (b.translation.vector - a.translation.vector).norm();
+    assert!((motions[3].min_duration_s - (length / 0.1 + 0.3)).abs() < 1e-9);
+
+    // The plate where `orl run` of this seed saw it after two pushes, over the side where a
+    // rim grasp reaches it: nothing left to do.
+    let mut over = scene.clone();
+    let plate = over.objects.iter_mut().find(|o| o.name == "plate").unwrap();
+    plate.pose = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(0.6665, 0.2083, plate.pose.translation.z),
+        nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, -1.181),
+    );
+    let done = plan_skill_step(&over, &panda, &skill, &objects, &[], &home, &home, 0, 3).unwrap();
+    assert_eq!(done, SkillStep::Done);
+    // A budget spent is an error naming the skill, never another push.
+    let err =
+        plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 20, 3).unwrap_err();
+    assert!(err.to_string().contains("20 steps"), "{err}");
+}
