@@ -190,11 +190,11 @@ pub fn plan_skill_step(
                 )
                 .unwrap_or_default()
         });
-    for q in candidates
+    for solution in candidates
         .inspect(|_| tried += 1)
         .filter(|q| world.is_valid(q))
     {
-        let q = &q;
+        let q = &solution;
         let lines = (|| {
             let descent = cartesian_line(
                 &world,

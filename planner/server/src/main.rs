@@ -33,8 +33,8 @@ struct Cli {
     /// Skill bundle folder whose action joins the domain (repeat, or comma-separate, for
     /// several; an empty value names none); a bundle that cannot be planned with stops the
     /// process at start-up (exit 2), naming its file.
-    #[arg(long = "skill", value_delimiter = ',')]
-    skills: Vec<PathBuf>,
+    #[arg(long = "skill")]
+    skills: Vec<String>,
 }
 
 fn main() -> ExitCode {
@@ -47,10 +47,14 @@ fn main() -> ExitCode {
             time_limit_s: cli.time_limit,
             max_estimate_age_s: cli.max_estimate_age,
             estimate_wait_s: cli.estimate_wait,
+            // Split here, not by clap: an empty value (a graph's `{skills}` with none) must
+            // name no bundle rather than be refused as missing.
             skills: cli
                 .skills
-                .into_iter()
-                .filter(|p| !p.as_os_str().is_empty())
+                .iter()
+                .flat_map(|s| s.split(','))
+                .filter(|s| !s.is_empty())
+                .map(PathBuf::from)
                 .collect(),
         };
         let summary = Planner::new(config)

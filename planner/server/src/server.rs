@@ -382,6 +382,8 @@ impl Planner {
                     .ok_or_else(|| RequestError::UnknownSkill(name.to_owned()))?;
                 let scene = self.scene(job)?;
                 let objects: Vec<String> = call.objects().map(str::to_owned).collect();
+                // The step starts where the arm is (the request's start, in the scene's
+                // home) and ends at the scenario's home, where the camera sees the table.
                 let home = self.scenario.nominal().robot.home;
                 let step = plan_skill_step(
                     &scene,
