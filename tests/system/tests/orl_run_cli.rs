@@ -212,6 +212,12 @@ fn bad_input_is_refused_before_anything_starts() {
         err.contains("--time-limit 0 must be a positive number"),
         "{err}"
     );
+    let (code, err) = run(&["scenarios/edge-push.toml", "--skill", "models/no-such"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("--skill models/no-such: no skill.toml in that folder"),
+        "{err}"
+    );
     let missing = graph_file(
         &ns,
         "[[process]]\nname = \"ghost\"\nbinary = \"orl-ghost\"\n",
