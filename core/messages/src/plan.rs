@@ -475,6 +475,29 @@ mod tests {
     }
 
     #[test]
+    fn a_plan_with_nothing_to_run_hands_over_and_its_reason_is_cut_to_fit() {
+        let mut plan = boxed_default::<Plan>();
+        plan.outcome = PlanOutcome::Solved;
+        assert!(
+            !plan.hands_over_at_once(),
+            "no skill named: nothing to hand over to"
+        );
+        plan.skill = SkillCall::new("edgepush", &["plate"], &[]).unwrap();
+        assert!(plan.hands_over_at_once());
+        plan.push_action("move", &[], &[[0.0; JOINTS]], GripperCommand::default())
+            .unwrap();
+        assert!(!plan.hands_over_at_once(), "a motion runs before the skill");
+        plan.clear();
+        assert!(!plan.skill.is_some());
+        plan.outcome = PlanOutcome::Done;
+        assert!(plan.hands_over_at_once());
+        plan.set_reason(&"é".repeat(200));
+        assert!(plan.reason.len() <= Reason::CAPACITY && plan.reason.as_str().starts_with('é'));
+        plan.clear();
+        assert!(plan.reason.is_empty());
+    }
+
+    #[test]
     fn a_skill_call_keeps_its_objects_and_goal_within_bounds() {
         let call = SkillCall::new("edgepush", &["plate"], &[0.5, 0.23]).unwrap();
         assert!(call.is_some());
