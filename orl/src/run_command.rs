@@ -181,7 +181,6 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
     for fact in &scene.goal {
         request.push_goal(&fact.to_string())?;
     }
-    request.sequence = 1;
     let values: BTreeMap<String, String> = [
         ("scenario", scenario_path.display().to_string()),
         ("seed", args.seed.to_string()),
@@ -291,9 +290,8 @@ fn supervise(
     let mut last_beat: Option<Instant> = None;
     let mut executive_failure: Option<(RunFailure, Instant)> = None;
     let mut latest: Option<Box<SceneEstimate>> = None;
-    // The request answered next, and how requests are numbered.
+    // The request answered next.
     let mut current = request.clone();
-    let mut sequence = 0u64;
     let mut after = Then::CheckGoal;
     // CLOCK_MONOTONIC time the arm last came to rest (0: it has not moved yet).
     let mut rest_ns = 0u64;
@@ -375,8 +373,7 @@ fn supervise(
         }
         if phase == Phase::StartingGraph && supervisor.all_ready() {
             ports.request.update_connections().map_err(ipc)?;
-            current = next_request(request, &mut sequence, RequestKind::Task, None, 0, measured);
-            ports.request.send_copy(current.clone()).map_err(ipc)?;
+            ask(ports, &mut current, RequestKind::Task, None, 0, measured).map_err(ipc)?;
             tracing::info!(
                 "every process is ready after {:.1} s; asked for a plan of {} with goal {}",
                 start.elapsed().as_secs_f64(),
@@ -455,15 +452,15 @@ fn supervise(
                         current.skill.step
                     );
                     report.refinements += 1;
-                    current = next_request(
-                        request,
-                        &mut sequence,
+                    ask(
+                        ports,
+                        &mut current,
                         RequestKind::Refine,
                         None,
                         rest_ns,
                         measured,
-                    );
-                    ports.request.send_copy(current.clone()).map_err(ipc)?;
+                    )
+                    .map_err(ipc)?;
                     phase = Phase::Planning;
                 }
                 PlanOutcome::Infeasible | PlanOutcome::TimedOut => {
@@ -561,15 +558,15 @@ fn supervise(
                 };
             }
             Some((Then::SkillStep(call), rest)) => {
-                current = next_request(
-                    request,
-                    &mut sequence,
+                ask(
+                    ports,
+                    &mut current,
                     RequestKind::SkillStep,
                     Some(call),
                     rest,
                     measured,
-                );
-                ports.request.send_copy(current.clone()).map_err(ipc)?;
+                )
+                .map_err(ipc)?;
                 phase = Phase::Planning;
             }
             None => {}
@@ -604,24 +601,23 @@ fn supervise(
     }
 }
 
-/// The run's next request: `base` (scenario, seed, limit, goal) as `kind`, numbered on, from
-/// the arm's measured configuration, planned from an estimate captured after `observed_after_ns`.
-fn next_request(
-    base: &PlanRequest,
-    sequence: &mut u64,
+/// Sends `current` as the run's next request: numbered on, as `kind` (with `skill`), from
+/// the arm's measured configuration `start`, planned from an estimate captured after
+/// `observed_after_ns`; its scenario, seed, limit and goal stay the run's.
+fn ask(
+    ports: &Ports,
+    current: &mut PlanRequest,
     kind: RequestKind,
     skill: Option<SkillCall>,
     observed_after_ns: u64,
     start: Option<[f64; orl_messages::JOINTS]>,
-) -> PlanRequest {
-    *sequence += 1;
-    let mut r = base.clone();
-    r.sequence = *sequence;
-    r.kind = kind;
-    r.skill = skill.unwrap_or_default();
-    r.observed_after_ns = observed_after_ns;
-    r.set_start(start);
-    r
+) -> Result<(), orl_messages::IpcError> {
+    current.sequence += 1;
+    current.kind = kind;
+    current.skill = skill.unwrap_or_default();
+    current.observed_after_ns = observed_after_ns;
+    current.set_start(start);
+    ports.request.send_copy(current.clone()).map(|_| ())
 }
 
 /// The planner's `--skill` value: the bundle folders, absolute, comma-separated (empty for

@@ -96,6 +96,14 @@ impl EdgePushMotion {
     /// and half length 0.025 m on fingers 0.0584 m down the hand; TCP at 0.1034 m), m.
     pub const FINGERTIP_BELOW_TCP: f64 = 0.008;
 
+    /// The hand's yaw for a push heading `heading` (rad, world): the closed fingers are
+    /// square, so every quarter turn presents the same face; of those, the one nearest the
+    /// wrist's yaw at home, `home` (a small turn of the arm).
+    pub fn hand_yaw(heading: f64, home: f64) -> f64 {
+        use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+        home + ((heading - home + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4)
+    }
+
     /// Height of the TCP above the table top while pushing, m.
     pub fn tcp_height(&self) -> f64 {
         self.push_gap + Self::FINGERTIP_BELOW_TCP

@@ -78,7 +78,7 @@ impl Default for HandGeometry {
 }
 
 /// The TCP pointing straight down with its closing axis (y) turned by `yaw` about world z.
-fn top_down(yaw: f64) -> UnitQuaternion<f64> {
+pub fn top_down(yaw: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
         * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI)
 }

@@ -152,6 +152,18 @@ pub struct SceneInstance {
 }
 
 impl SceneInstance {
+    /// The table an object of `shape` centred at `centre` stands on: of the tables under it
+    /// (the centre over the top, or within the footprint's radius of it: an object pushed over
+    /// a side), the one whose top is nearest the object's bottom, with that gap, m.
+    pub fn table_under(&self, centre: &Vector3<f64>, shape: &Shape) -> Option<(&Table, f64)> {
+        let bottom = centre.z - shape.half_height();
+        self.tables
+            .iter()
+            .filter(|t| t.covers_xy(centre.x, centre.y, -shape.footprint_radius()))
+            .map(|t| (t, (bottom - t.top_z()).abs()))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
     pub fn table(&self, name: &str) -> Option<&Table> {
         self.tables.iter().find(|t| t.name == name)
     }

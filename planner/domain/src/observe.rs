@@ -79,10 +79,10 @@ fn view_target(
     position: Vector3<f64>,
     distance: f64,
 ) -> Vector3<f64> {
-    let (Some(o), Some(table)) = (
-        scene.object(object),
-        support_table(scene, object, &position),
-    ) else {
+    let Some(o) = scene.object(object) else {
+        return position;
+    };
+    let Some(table) = scene.table(&o.support) else {
         return position;
     };
     let mut toward = table.pose.translation.vector - position;
@@ -96,25 +96,6 @@ fn view_target(
         return position;
     }
     position + toward * (shift / d)
-}
-
-/// The table under `object` at `position` (its support in the scene is where it started).
-fn support_table<'a>(
-    scene: &'a SceneInstance,
-    object: &str,
-    position: &Vector3<f64>,
-) -> Option<&'a orl_scenario::Table> {
-    let o = scene.object(object)?;
-    let bottom = position.z - o.shape.half_height();
-    scene
-        .tables
-        .iter()
-        .filter(|t| t.covers_xy(position.x, position.y, -o.shape.footprint_radius()))
-        .min_by(|a, b| {
-            (a.top_z() - bottom)
-                .abs()
-                .total_cmp(&(b.top_z() - bottom).abs())
-        })
 }
 
 /// Least share of the view's middle (the central half of the image each way) over the
@@ -158,7 +139,8 @@ fn table_share(
 /// Name of the step in a plan.
 pub const OBSERVE_ACTION: &str = "observe";
 
-/// Where each object is once `plan` has run: the scene's poses, then each place's.
+/// Where each object is once `plan` has run, on which table: the scene's poses, then each
+/// place's.
 fn final_scene(scene: &SceneInstance, plan: &Plan) -> SceneInstance {
     let mut after = scene.clone();
     for step in &plan.steps {
@@ -168,8 +150,18 @@ fn final_scene(scene: &SceneInstance, plan: &Plan) -> SceneInstance {
         let (Some(name), Some(pose)) = (&step.object, step.object_isometry()) else {
             continue;
         };
+        let Some(shape) = after.object(name).map(|o| o.shape) else {
+            continue;
+        };
+        // The table it now stands on.
+        let support = after
+            .table_under(&pose.translation.vector, &shape)
+            .map(|(t, _)| t.name.clone());
         if let Some(o) = after.objects.iter_mut().find(|o| &o.name == name) {
             o.pose = pose;
+            if let Some(support) = support {
+                o.support = support;
+            }
         }
     }
     after
@@ -222,7 +214,7 @@ pub fn observation_step(
                 .flat_map(move |&d| ROLLS.iter().map(move |&roll| (mostly_table, tilt, d, roll)))
         })
     });
-    let table = support_table(&after, &object, &position);
+    let table = after.object(&object).and_then(|o| after.table(&o.support));
     let footprint = after
         .object(&object)
         .map_or(0.0, |o| o.shape.footprint_radius());

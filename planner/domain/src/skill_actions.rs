@@ -385,7 +385,7 @@ pub fn open_skills(dirs: &[PathBuf]) -> Result<Vec<Arc<PlanningSkill>>, SkillLoa
         .collect()
 }
 
-fn yaw_of(p: &Isometry3<f64>) -> f64 {
+pub(crate) fn yaw_of(p: &Isometry3<f64>) -> f64 {
     let x = p.rotation * nalgebra::Vector3::x();
     x.y.atan2(x.x)
 }

@@ -9,9 +9,9 @@
 //! straight descent, the push at the trained speed, a straight lift, and a transit back to
 //! the home configuration, where the camera sees the table for the next estimate.
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+use std::f64::consts::{FRAC_PI_2, PI};
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, Vector3};
 use orl_motion::{
     CartesianOptions, CollisionOptions, CollisionWorld, LineFrame, RrtOptions, cartesian_line,
     rrt_connect,
@@ -20,7 +20,7 @@ use orl_robot_model::{IkOptions, JointVector, Panda};
 use orl_scenario::SceneInstance;
 use orl_skills::{EdgePushMotion, MotionSpec, SkillError};
 
-use crate::skill_actions::PlanningSkill;
+use crate::skill_actions::{PlanningSkill, yaw_of};
 use crate::streams::{SceneGeometry, StreamSettings};
 
 /// Why no step could be made.
@@ -155,7 +155,7 @@ pub fn plan_skill_step(
     };
     let z = table.top_z() + motion.tcp_height();
     let home_yaw = yaw_of(&(scene.robot.base * panda.tcp_pose(home)));
-    let nearest = hand_yaw((to[1] - from[1]).atan2(to[0] - from[0]), home_yaw);
+    let nearest = EdgePushMotion::hand_yaw((to[1] - from[1]).atan2(to[0] - from[0]), home_yaw);
     let line = Vector3::new(to[0] - from[0], to[1] - from[1], 0.0);
 
     // Transits keep clear of the tables and of every object where it is seen, fingers closed.
@@ -181,7 +181,10 @@ pub fn plan_skill_step(
     let candidates = [0.0, FRAC_PI_2, -FRAC_PI_2, PI]
         .into_iter()
         .flat_map(|turn| {
-            let first = top_down(Vector3::new(from[0], from[1], z), nearest + turn);
+            let first = Isometry3::from_parts(
+                Translation3::new(from[0], from[1], z),
+                orl_grasps::top_down(nearest + turn),
+            );
             let above = Translation3::new(0.0, 0.0, EdgePushMotion::APPROACH) * first;
             panda
                 .inverse_kinematics(
@@ -296,42 +299,4 @@ pub fn plan_skill_step(
              clear of the scene"
         )
     })))
-}
-
-/// The TCP pointing straight down at `position`, its x axis at `yaw`.
-fn top_down(position: Vector3<f64>, yaw: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::from(position),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
-            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
-    )
-}
-
-/// Yaw of a pose's x axis in the table plane.
-fn yaw_of(pose: &Isometry3<f64>) -> f64 {
-    let x = pose.rotation * Vector3::x();
-    x.y.atan2(x.x)
-}
-
-/// The closed fingers are square: of the four yaws that present the same face to a push
-/// heading `yaw`, the one nearest the wrist's yaw at home (a small turn of the arm), as the
-/// training environment's arm mode turns the hand.
-fn hand_yaw(yaw: f64, home: f64) -> f64 {
-    home + ((yaw - home + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_hand_turns_at_most_an_eighth_of_a_turn_from_home() {
-        for yaw in [-3.0, -1.0, 0.0, 0.7, 2.0, 3.1] {
-            let h = hand_yaw(yaw, 0.3);
-            assert!((h - 0.3).abs() <= FRAC_PI_4 + 1e-12, "{yaw}: {h}");
-            // The same face: a multiple of a quarter turn from the push's heading.
-            let k = (h - yaw) / FRAC_PI_2;
-            assert!((k - k.round()).abs() < 1e-9, "{yaw}: {h}");
-        }
-    }
 }

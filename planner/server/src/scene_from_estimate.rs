@@ -341,13 +341,8 @@ pub fn scene_from_estimate(
         let e = seen[ei];
         let bottom = e.position.z - e.shape.half_height();
         let support = scene
-            .tables
-            .iter()
-            // An object pushed over a side (EdgePush) may stand with its centre beyond it.
-            .filter(|t| t.covers_xy(e.position.x, e.position.y, -e.shape.footprint_radius()))
-            .map(|t| (t, (bottom - t.top_z()).abs()))
+            .table_under(&e.position, &e.shape)
             .filter(|(_, gap)| *gap <= SUPPORT_TOLERANCE)
-            .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(t, _)| (t.name.clone(), t.top_z()));
         let Some((support, top)) = support else {
             return Err(SceneEstimateError::NoSupport {

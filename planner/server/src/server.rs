@@ -351,71 +351,69 @@ impl Planner {
     /// to a skill: a refinement grounds what followed that skill again.
     pub fn answer(&self, job: &Job, pending: &mut Option<Plan>) -> Result<Reply, RequestError> {
         let request = &job.request;
-        match request.kind {
-            RequestKind::Task => {
-                let plan = self.plan(job)?;
-                *pending = hands_over(&plan).then(|| plan.clone());
-                Ok(Reply::Plan(plan))
-            }
-            RequestKind::Refine => {
-                let Some(previous) = pending.take() else {
+        let plan = match request.kind {
+            RequestKind::SkillStep => return self.skill_step(job).map(Reply::Step),
+            RequestKind::Task => self.plan(job)?,
+            RequestKind::Refine => match pending.take() {
+                Some(previous) => self.refined(job, &previous)?,
+                None => {
                     tracing::warn!(
                         "request {}: no plan to refine (none handed over to a skill); the task is \
                          planned from what is seen",
                         request.sequence
                     );
-                    let plan = self.plan(job)?;
-                    *pending = hands_over(&plan).then(|| plan.clone());
-                    return Ok(Reply::Plan(plan));
-                };
-                let plan = self.refined(job, &previous)?;
-                *pending = hands_over(&plan).then(|| plan.clone());
-                Ok(Reply::Plan(plan))
-            }
-            RequestKind::SkillStep => {
-                let call = &request.skill;
-                let name = call.skill.as_str();
-                let skill = self
-                    .skills
-                    .iter()
-                    .find(|s| s.name().eq_ignore_ascii_case(name))
-                    .ok_or_else(|| RequestError::UnknownSkill(name.to_owned()))?;
-                let scene = self.scene(job)?;
-                let objects: Vec<String> = call.objects().map(str::to_owned).collect();
-                // The step starts where the arm is (the request's start, in the scene's
-                // home) and ends at the scenario's home, where the camera sees the table.
-                let home = self.scenario.nominal().robot.home;
-                let step = plan_skill_step(
-                    &scene,
-                    &self.panda,
-                    skill,
-                    &objects,
-                    call.goal(),
-                    &scene.robot.home,
-                    &home,
-                    call.step,
-                    request.seed.wrapping_add(u64::from(call.step)),
-                )?;
-                match &step {
-                    SkillStep::Done => tracing::info!(
-                        "request {}: skill {name} on {objects:?}: effect reached after {} step(s)",
-                        request.sequence,
-                        call.step
-                    ),
-                    SkillStep::Motion { action, push, .. } => tracing::info!(
-                        "request {}: skill {name} step {}: action {action:?}, push ({:.3}, {:.3}) \
-                         -> ({:.3}, {:.3})",
-                        request.sequence,
-                        call.step + 1,
-                        push.0[0],
-                        push.0[1],
-                        push.1[0],
-                        push.1[1]
-                    ),
+                    self.plan(job)?
                 }
-                Ok(Reply::Step(step))
-            }
+            },
+        };
+        *pending = hands_over(&plan).then(|| plan.clone());
+        Ok(Reply::Plan(plan))
+    }
+
+    /// The next step of the skill a [`RequestKind::SkillStep`] names, from the scene seen now.
+    fn skill_step(&self, job: &Job) -> Result<SkillStep, RequestError> {
+        let request = &job.request;
+        let call = &request.skill;
+        let name = call.skill.as_str();
+        let skill = self
+            .skills
+            .iter()
+            .find(|s| s.name().eq_ignore_ascii_case(name))
+            .ok_or_else(|| RequestError::UnknownSkill(name.to_owned()))?;
+        let scene = self.scene(job)?;
+        let objects: Vec<String> = call.objects().map(str::to_owned).collect();
+        // The step starts where the arm is (the request's start, in the scene's
+        // home) and ends at the scenario's home, where the camera sees the table.
+        let home = self.scenario.nominal().robot.home;
+        let step = plan_skill_step(
+            &scene,
+            &self.panda,
+            skill,
+            &objects,
+            call.goal(),
+            &scene.robot.home,
+            &home,
+            call.step,
+            request.seed.wrapping_add(u64::from(call.step)),
+        )?;
+        match &step {
+            SkillStep::Done => tracing::info!(
+                "request {}: skill {name} on {objects:?}: effect reached after {} step(s)",
+                request.sequence,
+                call.step
+            ),
+            SkillStep::Motion { action, push, .. } => tracing::info!(
+                "request {}: skill {name} step {}: action {action:?}, push ({:.3}, {:.3}) \
+                 -> ({:.3}, {:.3})",
+                request.sequence,
+                call.step + 1,
+                push.0[0],
+                push.0[1],
+                push.1[0],
+                push.1[1]
+            ),
         }
+        Ok(step)
     }
 
     /// After the skill `previous` handed over to, and its observe: the steps that followed

@@ -179,6 +179,16 @@ fn retrieve_copy(test: &str, edit: impl Fn(&str) -> String) -> std::path::PathBu
     bundle_copy("retrieve", test, edit)
 }
 
+/// The (field, message) a copy of the committed bundle `models/NAME` is refused with once
+/// `from` in its manifest is replaced by `to`.
+fn refused(name: &str, test: &str, from: &str, to: &str) -> (String, String) {
+    let dir = bundle_copy(name, test, |t| t.replace(from, to));
+    match SkillManifest::load(&dir) {
+        Err(SkillError::Manifest { field, message, .. }) => (field, message),
+        other => panic!("{test}: expected a refusal, got {other:?}"),
+    }
+}
+
 /// A copy of the committed bundle `models/NAME` with its manifest passed through `edit`.
 fn bundle_copy(name: &str, test: &str, edit: impl Fn(&str) -> String) -> std::path::PathBuf {
     let from = orl_test_support::workspace_root().join("models").join(name);
@@ -206,13 +216,7 @@ fn the_planning_table_is_checked_against_the_operator_and_the_state_space() {
         ("CanRetrieveFrom", "CanRetrieveTo")
     );
 
-    let refused = |test: &str, from: &str, to: &str| -> (String, String) {
-        let dir = retrieve_copy(test, |t| t.replace(from, to));
-        match SkillManifest::load(&dir) {
-            Err(SkillError::Manifest { field, message, .. }) => (field, message),
-            other => panic!("{test}: expected a refusal, got {other:?}"),
-        }
-    };
+    let refused = |test: &str, from: &str, to: &str| refused("retrieve", test, from, to);
     // The target must be one of the state's objects, not a pose.
     let (field, message) = refused("planning-target", "target = \"?o\"", "target = \"?pb\"");
     assert_eq!(field, "planning.target");
@@ -300,13 +304,7 @@ fn the_motion_table_says_what_an_action_does_and_bad_values_are_refused() {
     );
     // A wide object starts the pusher clear of it.
     assert!(push.start_radius(0.2) > 0.2 + 0.014);
-    let refused = |test: &str, from: &str, to: &str| -> (String, String) {
-        let dir = bundle_copy("edge-push", test, |t| t.replace(from, to));
-        match SkillManifest::load(&dir) {
-            Err(SkillError::Manifest { field, message, .. }) => (field, message),
-            other => panic!("{test}: expected a refusal, got {other:?}"),
-        }
-    };
+    let refused = |test: &str, from: &str, to: &str| refused("edge-push", test, from, to);
     let (field, message) = refused("motion-speed", "speed = 0.1", "speed = -0.1");
     assert_eq!(field, "motion.speed");
     assert!(message.contains("-0.1"), "{message}");
@@ -320,4 +318,16 @@ fn the_motion_table_says_what_an_action_does_and_bad_values_are_refused() {
     // A bundle without the table loads; the stack then cannot carry it out.
     let m = SkillManifest::load(&retrieve_copy("motion-none", str::to_string)).unwrap();
     assert!(m.motion.is_none());
+}
+
+#[test]
+fn a_push_turns_the_hand_at_most_an_eighth_of_a_turn_from_home() {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+    for yaw in [-3.0, -1.0, 0.0, 0.7, 2.0, 3.1] {
+        let h = orl_skills::EdgePushMotion::hand_yaw(yaw, 0.3);
+        assert!((h - 0.3).abs() <= FRAC_PI_4 + 1e-12, "{yaw}: {h}");
+        // The same face: a multiple of a quarter turn from the push's heading.
+        let k = (h - yaw) / FRAC_PI_2;
+        assert!((k - k.round()).abs() < 1e-9, "{yaw}: {h}");
+    }
 }

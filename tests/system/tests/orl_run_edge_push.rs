@@ -50,11 +50,7 @@ fn orl_run_edge_push_pushes_the_plate_over_the_side_then_picks_and_places_it() {
         "orl run edge-push seed 3: {:.1} s, {steps} push(es)",
         start.elapsed().as_secs_f64()
     );
-    let arm = monitor.record();
-    assert!(arm.reflex.is_none(), "{arm:?}");
-    assert!(arm.position_violation.is_none(), "{arm:?}");
-    assert!(arm.peak_speed_ratio <= 1.0, "{arm:?}");
-    assert!(arm.last_speed <= support::REST_SPEED, "{arm:?}");
+    monitor.record().assert_clean_run();
     let left = wait_gone(&ns, Duration::from_secs(5));
     assert!(left.is_empty(), "left running: {left:?}");
 }

@@ -26,11 +26,8 @@ fn orl_run_pick_place_reaches_the_goal_through_every_process() {
     );
     let arm = monitor.record();
     assert!(arm.samples > 1000, "{arm:?}");
-    assert!(arm.reflex.is_none(), "{arm:?}");
-    assert!(arm.position_violation.is_none(), "{arm:?}");
-    assert!(arm.peak_speed_ratio <= 1.0, "{arm:?}");
-    // It ended at rest.
-    assert!(arm.last_speed <= support::REST_SPEED, "{arm:?}");
+    // Within its limits, no reflex, at rest at the end.
+    arm.assert_clean_run();
     // Every process of the run stopped with it.
     let left = wait_gone(&ns, Duration::from_secs(5));
     assert!(left.is_empty(), "left running: {left:?}");

@@ -1,8 +1,6 @@
 //! One skill execution, in either mode: the effector's straight-line motion, settling, and
 //! the poses and render shapes of what the effector moved.
 
-use std::f64::consts::PI;
-
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 use orl_grasps::{Grasp, GraspKind};
 use orl_robot_model::LinkId;
@@ -65,11 +63,7 @@ const OPEN_WIDTH: f64 = 0.08;
 
 /// The TCP pointing straight down, its closing axis turned by `yaw`.
 fn top_down(position: Vector3<f64>, yaw: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::from(position),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
-            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
-    )
+    Isometry3::from_parts(Translation3::from(position), orl_grasps::top_down(yaw))
 }
 
 /// Yaw of a pose's x axis in the table plane.
@@ -422,7 +416,7 @@ fn push_tcp_line(
     let half_height = crate::tabletop_cell::PUSHER_HALF_EXTENTS[2];
     let tcp_z = -half_height + FINGERTIP_BELOW_TCP;
     let home = yaw_of(&reach.home_tcp());
-    let hand_yaw = home + ((yaw - home + PI / 4.0).rem_euclid(PI / 2.0) - PI / 4.0);
+    let hand_yaw = orl_skills::EdgePushMotion::hand_yaw(yaw, home);
     let first = top_down(start.coords + Vector3::z() * tcp_z, hand_yaw);
     (
         Translation3::new(0.0, 0.0, PUSH_APPROACH) * first,

@@ -191,6 +191,17 @@ pub struct ArmRecord {
 /// Below this every joint counts as at rest, rad/s.
 pub const REST_SPEED: f64 = 1e-3;
 
+impl ArmRecord {
+    /// What a run that reached its goal must show of the arm: no reflex, every joint inside
+    /// its position and velocity limits throughout, and at rest at the end.
+    pub fn assert_clean_run(&self) {
+        assert!(self.reflex.is_none(), "{self:?}");
+        assert!(self.position_violation.is_none(), "{self:?}");
+        assert!(self.peak_speed_ratio <= 1.0, "{self:?}");
+        assert!(self.last_speed <= REST_SPEED, "{self:?}");
+    }
+}
+
 /// A node of the test in the run's namespace that records every state and status of orl-sim.
 pub struct ArmMonitor {
     record: Arc<Mutex<ArmRecord>>,
