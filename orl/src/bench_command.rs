@@ -162,6 +162,8 @@ pub struct Tally {
     pub longest_period_ms: Option<Spread>,
     /// Runs that missed their goal by how much (m), worst fact of each.
     pub goal_miss_m: Option<Spread>,
+    /// Seeds whose run planned a missed grasp again (reached the goal or not).
+    pub grasp_replanned: Vec<u64>,
 }
 
 impl Tally {
@@ -189,6 +191,11 @@ impl Tally {
                     .filter(|f| f.cause == FailureCause::GoalMissed)
                     .and(r.worst_miss_m())
             }),
+            grasp_replanned: reports
+                .iter()
+                .filter(|r| r.grasp_replans > 0)
+                .map(|r| r.seed)
+                .collect(),
         }
     }
 
@@ -209,6 +216,14 @@ impl Tally {
                     list.join(" ")
                 );
             }
+        }
+        if !self.grasp_replanned.is_empty() {
+            let list: Vec<String> = self.grasp_replanned.iter().map(u64::to_string).collect();
+            out += &format!(
+                "\n{} run(s) planned a missed grasp again: seeds {}\n",
+                list.len(),
+                list.join(" ")
+            );
         }
         out += "\n| measure | median | max |\n|---|---|---|\n";
         let row = |name: &str, s: &Option<Spread>, digits: usize| match s {

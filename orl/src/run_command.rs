@@ -79,6 +79,10 @@ pub struct RunArgs {
     /// models/edge-push; the stack executes its steps closed loop from perception.
     #[arg(long = "skill")]
     skills: Vec<PathBuf>,
+    /// Grasps that held nothing the run plans again from what perception sees next (the
+    /// executive backs the arm out along the approach first); one more ends the run.
+    #[arg(long, default_value_t = 2)]
+    grasp_replans: u32,
 }
 
 /// Period of the heartbeat (20 Hz; the executive's deadline is 200 ms).
@@ -117,6 +121,8 @@ enum Then {
     CheckGoal,
     /// Ask the planner for this skill call's next step (closed loop, from what is seen).
     SkillStep(SkillCall),
+    /// Ask for the task again, from what is seen now.
+    Replan,
 }
 
 /// Where the run stands.
@@ -499,6 +505,23 @@ fn supervise(
             };
             let message = event.message.as_str();
             match event.kind {
+                // The arm is at rest where the approach began, clear of the scene: the
+                // object may have moved, so plan the task again from what is seen now (the
+                // paper's refinement at its smallest).
+                ExecEventKind::BackedOut
+                    if matches!(phase, Phase::Planned | Phase::Executing)
+                        && report.grasp_replans < args.grasp_replans =>
+                {
+                    report.grasp_replans += 1;
+                    tracing::warn!(
+                        "executive{action}: {message}; planning again from what is seen \
+                         (grasp re-plan {} of {})",
+                        report.grasp_replans,
+                        args.grasp_replans
+                    );
+                    rest_ns = event.time_ns;
+                    act = Some((Then::Replan, event.time_ns));
+                }
                 ExecEventKind::Finished => {
                     tracing::info!("executive: finished{action} {message}");
                     if matches!(phase, Phase::Planned | Phase::Executing) {
@@ -524,11 +547,19 @@ fn supervise(
                         event.kind
                     );
                 }
-                ExecEventKind::Failed | ExecEventKind::Stopped | ExecEventKind::Watchdog => {
+                ExecEventKind::Failed
+                | ExecEventKind::Stopped
+                | ExecEventKind::Watchdog
+                | ExecEventKind::BackedOut => {
                     let what = match event.kind {
-                        ExecEventKind::Failed => "the executive failed",
-                        ExecEventKind::Stopped => "the executive stopped the arm",
-                        _ => "the executive's watchdog stopped the arm",
+                        ExecEventKind::Failed => "the executive failed".to_owned(),
+                        ExecEventKind::Stopped => "the executive stopped the arm".to_owned(),
+                        ExecEventKind::BackedOut => format!(
+                            "the executive backed out of a missed grasp after {} re-plan(s) \
+                             (--grasp-replans {})",
+                            report.grasp_replans, args.grasp_replans
+                        ),
+                        _ => "the executive's watchdog stopped the arm".to_owned(),
                     };
                     // The first report names the fault; the Stopped that follows it repeats it.
                     executive_failure.get_or_insert((
@@ -556,6 +587,10 @@ fn supervise(
                     finished_ns,
                     since: Instant::now(),
                 };
+            }
+            Some((Then::Replan, rest)) => {
+                ask(ports, &mut current, RequestKind::Task, None, rest, measured).map_err(ipc)?;
+                phase = Phase::Planning;
             }
             Some((Then::SkillStep(call), rest)) => {
                 ask(

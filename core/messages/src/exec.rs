@@ -23,6 +23,10 @@ pub enum ExecEventKind {
     Watchdog = 6,
     /// Every action of the plan is done and the arm is at rest.
     Finished = 7,
+    /// A grasp held nothing (fault `GraspMissed`): the hand opened again and the arm backed
+    /// out along the approach to where it began, and is at rest there, clear of the scene;
+    /// the rest of the plan is abandoned. The caller may observe and plan again.
+    BackedOut = 8,
 }
 
 /// What went wrong, on a Failed, Stopped or Watchdog event: the classes a tally of runs counts

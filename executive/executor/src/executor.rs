@@ -398,6 +398,9 @@ pub enum Outcome {
     Failed(Reason),
     /// Stopped by the watchdog or on request; the arm was brought to rest.
     Stopped(Reason),
+    /// A grasp held nothing ([`Reason::GraspMissed`]); the hand reopened and the arm backed
+    /// out along the approach, to rest where it began.
+    BackedOut(Reason),
 }
 
 /// The control loop over one arm.
@@ -744,12 +747,47 @@ impl<A: ArmDriver> ControlLoop<A> {
             if action.gripper.action != GripperAction::Hold
                 && let Err(r) = self.run_gripper(action.gripper, plan.grasp_epsilon)
             {
-                return self.stop_with(seq, index32, r);
+                return match (&action.back_out, r) {
+                    (Some((open, path)), Reason::GraspMissed { .. }) => {
+                        self.back_out(seq, index32, r, *open, path, plan.grasp_epsilon)
+                    }
+                    _ => self.stop_with(seq, index32, r),
+                };
             }
             self.emit(ExecEventKind::ActionDone, seq, index32, Reason::None);
         }
         self.emit(ExecEventKind::Finished, seq, u32::MAX, Reason::None);
         Outcome::Finished
+    }
+
+    /// After the missed grasp `missed` at the end of action `action`: opens the hand with
+    /// `open` and runs `path` (the approach reversed), so the fingers leave the object's
+    /// surroundings the way they came. Any problem on the way stops the arm as usual.
+    fn back_out(
+        &mut self,
+        seq: u64,
+        action: u32,
+        missed: Reason,
+        open: GripperCommand,
+        path: &crate::trajectory::JointTrajectory,
+        epsilon: f64,
+    ) -> Outcome {
+        if let Err(r) = self.run_gripper(open, epsilon) {
+            return self.stop_with(seq, action, r);
+        }
+        for q in &path.samples {
+            if let Some(r) = self.silence() {
+                return self.stop_with(seq, action, r);
+            }
+            if let Err(e) = self.command(*q) {
+                let r = Self::reason_of(&e);
+                drop(e);
+                return self.stop_with(seq, action, r);
+            }
+        }
+        self.last_send_return_ns = None;
+        self.emit(ExecEventKind::BackedOut, seq, action, missed);
+        Outcome::BackedOut(missed)
     }
 
     /// Runs a hand command with the arm at rest, mirroring and watching meanwhile.

@@ -140,6 +140,10 @@ fn event_message(event: &LoopEvent) -> FixedString<128> {
     let text = match event.kind {
         ExecEventKind::Started => format!("plan {} started", event.plan),
         ExecEventKind::Finished => format!("plan {} finished", event.plan),
+        ExecEventKind::BackedOut => format!(
+            "plan {}: {}; backed out along the approach",
+            event.plan, event.reason
+        ),
         _ if event.plan == 0 => event.reason.to_string(),
         _ if event.reason == Reason::None => format!("plan {}", event.plan),
         _ => format!("plan {}: {}", event.plan, event.reason),
@@ -204,7 +208,7 @@ pub fn serve(
      -> Result<(), NodeError> {
         event_sequence += 1;
         match kind {
-            ExecEventKind::Failed | ExecEventKind::Watchdog => {
+            ExecEventKind::Failed | ExecEventKind::Watchdog | ExecEventKind::BackedOut => {
                 tracing::warn!("{kind:?}: {message}")
             }
             _ => tracing::info!("{kind:?}: {message}"),

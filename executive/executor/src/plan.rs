@@ -91,6 +91,11 @@ pub struct PreparedAction {
     pub trajectory: JointTrajectory,
     /// Issued once the path is done (`Hold` for none).
     pub gripper: GripperCommand,
+    /// For an action that ends in a grasp: if the grasp holds nothing, the hand command that
+    /// opens the hand again as the approach was planned (the last opening commanded before
+    /// it, else the hand's full opening) and the approach reversed, back to where it began.
+    /// Prepared here so that the loop allocates nothing when it backs out.
+    pub back_out: Option<(GripperCommand, JointTrajectory)>,
 }
 
 /// A whole plan ready to run: every trajectory computed, every limit checked.
@@ -219,6 +224,13 @@ pub fn prepare(
     }
     let mut start = *measured;
     let mut actions = Vec::with_capacity(plan.actions().len());
+    // The opening the hand was last commanded to, before the action being prepared.
+    let mut opening = GripperCommand {
+        action: GripperAction::Move,
+        width: 2.0 * config.gripper.finger_max,
+        speed: config.gripper.speed,
+        force: 0.0,
+    };
     for (index, action) in plan.actions().iter().enumerate() {
         let name = action.name.as_str().to_owned();
         let trajectory =
@@ -246,10 +258,16 @@ pub fn prepare(
             _ => trajectory,
         };
         start = trajectory.end();
+        let back_out = (action.gripper.action == GripperAction::Grasp)
+            .then(|| (opening, trajectory.reversed()));
+        if action.gripper.action == GripperAction::Move {
+            opening = action.gripper;
+        }
         actions.push(PreparedAction {
             name,
             trajectory,
             gripper: action.gripper,
+            back_out,
         });
     }
     Ok(PreparedPlan {

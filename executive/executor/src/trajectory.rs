@@ -189,6 +189,25 @@ impl JointTrajectory {
         }
     }
 
+    /// The same motion run backwards, from its end at rest to its start at rest: every
+    /// sample visited in reverse order, so velocity and acceleration keep their magnitudes
+    /// (jerk flips sign) and the limits checked on the original hold. How a missed grasp
+    /// backs out along the approach it came down.
+    pub fn reversed(&self) -> Self {
+        let moving = self.samples.len().saturating_sub(REST_CYCLES);
+        let samples = self.samples[..moving]
+            .iter()
+            .rev()
+            .copied()
+            .chain(std::iter::repeat_n(self.start, REST_CYCLES + 1))
+            .collect();
+        Self {
+            start: self.end(),
+            samples,
+            ..self.clone()
+        }
+    }
+
     /// The position command of cycle `cycle` (1-based, as the commands are sent; 0 is the
     /// start), holding the end after the last.
     pub fn at_cycle(&self, cycle: usize) -> [f64; DOF] {

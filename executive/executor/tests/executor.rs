@@ -256,3 +256,115 @@ fn bad_plans_are_refused_naming_action_waypoint_and_value() {
         "{e}"
     );
 }
+
+/// An ideal hand on which every grasp closes on nothing; it records what it was asked.
+struct EmptyHand {
+    width: f64,
+    calls: std::sync::Arc<std::sync::Mutex<Vec<(&'static str, f64)>>>,
+}
+
+impl orl_drivers::GripperDriver for EmptyHand {
+    fn move_to(&mut self, width: f64, _speed: f64) -> Result<(), orl_drivers::GripperError> {
+        self.width = width;
+        self.calls.lock().unwrap().push(("move", width));
+        Ok(())
+    }
+    fn grasp(&mut self, grasp: &orl_drivers::Grasp) -> Result<bool, orl_drivers::GripperError> {
+        self.width = 0.0;
+        self.calls.lock().unwrap().push(("grasp", grasp.width));
+        Ok(false)
+    }
+    fn read_state(&mut self) -> Result<orl_drivers::GripperState, orl_drivers::GripperError> {
+        Ok(orl_drivers::GripperState {
+            width: self.width,
+            grasped: false,
+        })
+    }
+}
+
+#[test]
+fn a_grasp_that_holds_nothing_reopens_the_hand_and_backs_out_along_the_approach() {
+    use orl_messages::{GripperAction, GripperCommand};
+    let above = home_plus([0.3, 0.2, -0.2, 0.3, 0.1, 0.2, 0.3]);
+    let down = home_plus([0.3, 0.35, -0.2, 0.45, 0.1, 0.3, 0.3]);
+    let open = GripperCommand {
+        action: GripperAction::Move,
+        width: 0.07,
+        speed: 0.1,
+        force: 0.0,
+    };
+    let grasp = GripperCommand {
+        action: GripperAction::Grasp,
+        width: 0.04,
+        speed: 0.05,
+        force: 20.0,
+    };
+    let mut plan = plan_of(&[]);
+    for (name, path, hand) in [
+        ("move", vec![HOME, above], open),
+        ("pick", vec![above, down], grasp),
+        ("pick_retreat", vec![down, above], GripperCommand::default()),
+        ("move_home", vec![above, HOME], GripperCommand::default()),
+    ] {
+        plan.push_action(name, &[], &path, hand).unwrap();
+    }
+    let prepared = prepare(&plan, &HOME, &PlanConfig::default()).unwrap();
+    assert!(prepared.actions[0].back_out.is_none());
+    let (reopen, _) = prepared.actions[1]
+        .back_out
+        .as_ref()
+        .expect("a grasp backs out");
+    assert_eq!(
+        *reopen, open,
+        "the hand reopens as the approach was planned"
+    );
+
+    let calls = std::sync::Arc::default();
+    let hand = EmptyHand {
+        width: 0.04,
+        calls: std::sync::Arc::clone(&calls),
+    };
+    let (link, server) = orl_executive::executor::gripper_link();
+    let hand_thread =
+        std::thread::spawn(move || orl_executive::executor::serve_gripper(hand, server));
+    let (ports, mut peer) = loop_ports(Some(link));
+    let mut control = ControlLoop::new(RecordingArm::at(HOME), LoopConfig::default(), ports);
+    let outcome = control.execute(&prepared);
+    assert!(
+        matches!(outcome, Outcome::BackedOut(Reason::GraspMissed { width }) if width == 0.0),
+        "{outcome:?}"
+    );
+    use ExecEventKind::*;
+    assert_eq!(
+        kinds(&events(&mut peer)),
+        [
+            (Started, u32::MAX),
+            (ActionStarted, 0),
+            (ActionDone, 0),
+            (ActionStarted, 1),
+            (BackedOut, 1)
+        ],
+        "the rest of the plan is abandoned"
+    );
+    // After the approach, the approach's own samples in reverse, ending at rest where it
+    // began; nothing of the retreat or the move home.
+    let sent = &control.arm().backend().commands;
+    let approach = &prepared.actions[1].trajectory.samples;
+    let before = prepared.actions[0].trajectory.samples.len() + approach.len();
+    let back = &sent[before..];
+    let moving = approach.len() - orl_executive::trajectory::REST_CYCLES;
+    assert!(
+        back.iter()
+            .zip(approach[..moving].iter().rev())
+            .all(|(a, b)| a == b),
+        "backs out along the approach"
+    );
+    assert_eq!(*sent.last().unwrap(), above);
+    assert_eq!(first_break(&HOME, sent, 0.5), None, "one smooth history");
+    drop(control);
+    hand_thread.join().unwrap();
+    assert_eq!(
+        *calls.lock().unwrap(),
+        [("move", 0.07), ("grasp", 0.04), ("move", 0.07)]
+    );
+}

@@ -168,6 +168,9 @@ pub struct RunReport {
     /// Refinements after a skill (paper, III-E).
     #[serde(default)]
     pub refinements: u32,
+    /// Grasps that held nothing and were planned again from what perception saw next.
+    #[serde(default)]
+    pub grasp_replans: u32,
 }
 
 impl RunReport {
@@ -187,6 +190,7 @@ impl RunReport {
             goal: Vec::new(),
             skill_steps: 0,
             refinements: 0,
+            grasp_replans: 0,
         }
     }
 

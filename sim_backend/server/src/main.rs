@@ -40,6 +40,10 @@ struct Cli {
     /// SCHED_FIFO (asked by default; refused without privileges, which is logged).
     #[arg(long)]
     no_realtime: bool,
+    /// Fault injection for recovery tests: the first N grasps find their object knocked out
+    /// from between the fingers as they start to close.
+    #[arg(long, default_value_t = 0)]
+    knock_grasps: u32,
 }
 
 fn main() -> ExitCode {
@@ -61,6 +65,7 @@ fn serve(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
             .render_threads
             .unwrap_or_else(orl_sim_server::default_render_threads),
         realtime_priority: !cli.no_realtime,
+        knock_grasps: cli.knock_grasps,
     };
     let mut server = SimServer::new(config)?;
     let summary = server.run(stop)?;

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use nalgebra::Isometry3;
 use orl_drivers::sim_client::protocol::{
     ArmReflex, ReflexLimit, SIM_JOINT_COMMAND, SIM_REQUEST, SIM_ROBOT_STATE, SIM_STATUS,
     STATUS_PERIOD_STEPS, SimRequest, SimRequestKind, SimStatus,
@@ -13,7 +14,9 @@ use orl_messages::{
     FixedString, GripperAction, Ipc, JointCommand, RobotState, TopicPublisher, TopicSubscriber,
 };
 use orl_scenario::Scenario;
-use orl_sim_world::{ArmCommand, ArmFault, LimitKind, SimConfig, SimWorld};
+use orl_sim_world::{
+    ArmCommand, ArmFault, GripperCommand, LimitKind, SimConfig, SimError, SimWorld,
+};
 
 use crate::cycle_timing::PeriodHistogram;
 use crate::depth_stream::{DepthStream, RenderJob};
@@ -72,6 +75,9 @@ pub struct ServerConfig {
     /// Real time: ask for SCHED_FIFO on the physics thread (a refusal is logged and the loop
     /// runs at normal priority, the renderer below it).
     pub realtime_priority: bool,
+    /// Fault injection for recovery tests: the first this many grasps find their object
+    /// knocked out from between the fingers as they start to close ([`knock_target`]).
+    pub knock_grasps: u32,
 }
 
 /// Every core but one, which the physics thread keeps (at least one).
@@ -93,8 +99,49 @@ impl ServerConfig {
             late_command_ticks: LATE_COMMAND_TICKS,
             render_threads: default_render_threads(),
             realtime_priority: true,
+            knock_grasps: 0,
         }
     }
+}
+
+/// Objects farther than this from the TCP (horizontally) are not between the fingers, m.
+const KNOCK_REACH: f64 = 0.1;
+/// How far beyond its footprint a knocked object leaves the fingers' line, m (a finger pad
+/// is 2 cm wide).
+const KNOCK_CLEARANCE: f64 = 0.03;
+
+/// Where a knock puts the object nearest between the fingers of a hand at `tcp`: moved
+/// horizontally across the fingers' closing axis (along the hand's x) by its footprint radius
+/// plus [`KNOCK_CLEARANCE`], to the side nearer its table's centre, so that the fingers close
+/// on nothing and the object still stands on its table. `None` when no object is near.
+pub fn knock_target(world: &SimWorld) -> Option<(String, Isometry3<f64>)> {
+    let tcp = world.tcp_pose();
+    let at = tcp.translation.vector.xy();
+    let held = world.held_body();
+    let scene = world.scene();
+    let (object, pose) = scene
+        .objects
+        .iter()
+        .filter(|o| Some(o.name.as_str()) != held)
+        .filter_map(|o| Some((o, world.body_pose(&o.name).ok()?)))
+        .map(|(o, p)| ((p.translation.vector.xy() - at).norm(), o, p))
+        .filter(|(d, _, _)| *d <= KNOCK_REACH)
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, o, p)| (o, p))?;
+    let across = (tcp.rotation * nalgebra::Vector3::x()).xy();
+    let across = across.try_normalize(1e-6)?;
+    let shift = across * (object.shape.footprint_radius() + KNOCK_CLEARANCE);
+    let centre = scene
+        .table(&object.support)
+        .map_or(at, |t| t.pose.translation.vector.xy());
+    let here = pose.translation.vector.xy();
+    let to = [here + shift, here - shift]
+        .into_iter()
+        .min_by(|a, b| (a - centre).norm().total_cmp(&(b - centre).norm()))?;
+    let mut moved = pose;
+    moved.translation.vector.x = to.x;
+    moved.translation.vector.y = to.y;
+    Some((object.name.clone(), moved))
 }
 
 /// What a run did, logged at shutdown.
@@ -134,6 +181,8 @@ pub struct SimServer {
     last_sub_command: orl_messages::GripperCommand,
     /// The last accepted arm command while a motion is commanded.
     last_arm: Option<ArmCommand>,
+    /// Grasps still to be knocked ([`ServerConfig::knock_grasps`]).
+    knocks_left: u32,
     late_ticks: u32,
     /// A refused command has been logged since the last accepted one.
     refusal_logged: bool,
@@ -249,6 +298,7 @@ impl SimServer {
         };
         Ok(Self {
             frame_seed: config.seed.unwrap_or(0),
+            knocks_left: config.knock_grasps,
             config,
             world,
             states,
@@ -395,11 +445,32 @@ impl SimServer {
         }
         self.last_sub_command = *command;
         if let Some(c) = gripper_command(command) {
-            match self.gripper.start(&mut self.world, 0, c) {
+            match self.start_gripper(0, c) {
                 Ok(()) => self.status_dirty = true,
                 Err(e) => tracing::warn!("gripper sub-command refused: {e}"),
             }
         }
+    }
+
+    /// Starts a hand motion; a grasp first meets the knock fault while any is left.
+    fn start_gripper(&mut self, request: u64, command: GripperCommand) -> Result<(), SimError> {
+        if matches!(command, GripperCommand::Grasp { .. }) && self.knocks_left > 0 {
+            self.knocks_left -= 1;
+            match knock_target(&self.world) {
+                Some((name, pose)) => {
+                    tracing::warn!(
+                        "fault injected: `{name}` knocked from between the fingers to ({:.3}, \
+                         {:.3}) as the grasp starts ({} knock(s) left)",
+                        pose.translation.x,
+                        pose.translation.y,
+                        self.knocks_left
+                    );
+                    self.world.set_body_pose(&name, &pose)?;
+                }
+                None => tracing::warn!("fault injection: no object between the fingers to knock"),
+            }
+        }
+        self.gripper.start(&mut self.world, request, command)
     }
 
     /// Handles every pending request; a lock-step gripper request runs to its end here.
@@ -419,10 +490,7 @@ impl SimServer {
                 }
                 SimRequestKind::Gripper => match gripper_command(&request.gripper) {
                     None => Err("gripper request with action Hold".to_owned()),
-                    Some(c) => self
-                        .gripper
-                        .start(&mut self.world, request.id, c)
-                        .map_err(|e| e.to_string()),
+                    Some(c) => self.start_gripper(request.id, c).map_err(|e| e.to_string()),
                 },
             };
             self.status.last_request = request.id;
