@@ -160,40 +160,81 @@ impl Cell {
         target_yaw: f64,
         speed: &EffectorSpeed,
     ) -> Result<(), ExecutionFailure> {
+        self.slide(scene, tool, target_xy, target_yaw, None, speed)
+    }
+
+    /// As [`Cell::slide_tool`], the tool held at `grip` (m along its own x axis from its
+    /// centre, with the top grasp there): the grip point moves in a straight line from where
+    /// it is to where `target` puts it, the yaw turned uniformly (the shorter way), in every
+    /// mode. A target that keeps the grip point where it is turns the tool about the hand:
+    /// a sweep.
+    pub fn slide_tool_gripped(
+        &mut self,
+        scene: &SceneInstance,
+        tool: &str,
+        grip: f64,
+        target_xy: [f64; 2],
+        target_yaw: f64,
+        speed: &EffectorSpeed,
+    ) -> Result<(), ExecutionFailure> {
+        if !grip.is_finite() {
+            return Err(format!("grip offset {grip} is not finite"));
+        }
+        self.slide(scene, tool, target_xy, target_yaw, Some(grip), speed)
+    }
+
+    fn slide(
+        &mut self,
+        scene: &SceneInstance,
+        tool: &str,
+        target_xy: [f64; 2],
+        target_yaw: f64,
+        grip: Option<f64>,
+        speed: &EffectorSpeed,
+    ) -> Result<(), ExecutionFailure> {
         let start = self.body_pose(tool);
         let target = Isometry3::from_parts(
             Translation3::new(target_xy[0], target_xy[1], start.translation.z),
             UnitQuaternion::from_axis_angle(&Vector3::z_axis(), target_yaw),
         );
-        let distance = (target.translation.vector - start.translation.vector).norm();
+        // The point that moves in a straight line: the grip, else the tool's centre.
+        let held_at = Translation3::new(grip.unwrap_or(0.0), 0.0, 0.0);
+        let (from, to) = (start * held_at, target * held_at);
+        let distance = (to.translation.vector - from.translation.vector).norm();
         let turn = start.rotation.angle_to(&target.rotation);
         let profile = LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp);
         let others = self.others_xy(scene, tool);
+        let grasp = |reach: &HandReach| -> Result<Grasp, ExecutionFailure> {
+            let shape = tool_shape(scene, tool)?;
+            match grip {
+                None => slide_grasp(&shape, &start, &target, &others, reach),
+                Some(g) => {
+                    choose_slide_grasp(grip_grasps(&shape, g), &start, &target, &others, reach)
+                }
+            }
+        };
         match self {
             Cell::Kinematic { cell, reach } => {
                 if let Some(reach) = reach {
-                    let shape = tool_shape(scene, tool)?;
-                    slide_grasp(&shape, &start, &target, &others, reach)?;
+                    grasp(reach)?;
                 }
                 cell.set_held(tool, true);
                 let dt = cell.dt();
+                let back = held_at.inverse();
                 for k in 1..=profile.cycles(dt) {
                     let s = profile.progress(k as f64 * dt);
-                    let pose = Isometry3::from_parts(
-                        Translation3::from(
-                            start.translation.vector.lerp(&target.translation.vector, s),
-                        ),
+                    let at = Isometry3::from_parts(
+                        Translation3::from(from.translation.vector.lerp(&to.translation.vector, s)),
                         start.rotation.slerp(&target.rotation, s),
                     );
-                    cell.set_kinematic_target(tool, &pose);
+                    cell.set_kinematic_target(tool, &(at * back));
                     cell.step();
                 }
                 cell.set_held(tool, false);
                 Ok(())
             }
             Cell::Arm { arm, reach } => {
-                let shape = tool_shape(scene, tool)?;
-                let grasp = slide_grasp(&shape, &start, &target, &others, reach)?;
+                let grasp = grasp(reach)?;
                 let approach = grasp.approach;
                 let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
                 arm.move_fingers(OPEN_WIDTH).map_err(phase("opening"))?;
@@ -362,13 +403,41 @@ pub(crate) fn slide_grasp(
     others: &[Vector2<f64>],
     reach: &HandReach,
 ) -> Result<Grasp, ExecutionFailure> {
-    let home = reach.home_tcp();
-    let mut first_failure = None;
-    let mut top = 0;
-    orl_grasps::grasps(shape, &orl_grasps::HandGeometry::default())
+    let top = orl_grasps::grasps(shape, &orl_grasps::HandGeometry::default())
         .into_iter()
         .filter(|g| g.kind == GraspKind::Top)
-        .inspect(|_| top += 1)
+        .collect();
+    choose_slide_grasp(top, start, target, others, reach)
+}
+
+/// The tool's top grasps at its centre (both yaws), moved `grip` along its x axis: the
+/// grasps of a grip point.
+pub(crate) fn grip_grasps(shape: &Shape, grip: f64) -> Vec<Grasp> {
+    orl_grasps::grasps(shape, &orl_grasps::HandGeometry::default())
+        .into_iter()
+        .filter(|g| {
+            g.kind == GraspKind::Top && g.object_to_tcp.translation.vector.xy().norm() < 1e-9
+        })
+        .map(|mut g| {
+            g.object_to_tcp.translation.vector.x += grip;
+            g
+        })
+        .collect()
+}
+
+/// Of the top grasps `candidates`, the one [`slide_grasp`] describes.
+fn choose_slide_grasp(
+    candidates: Vec<Grasp>,
+    start: &Isometry3<f64>,
+    target: &Isometry3<f64>,
+    others: &[Vector2<f64>],
+    reach: &HandReach,
+) -> Result<Grasp, ExecutionFailure> {
+    let home = reach.home_tcp();
+    let mut first_failure = None;
+    let top = candidates.len();
+    candidates
+        .into_iter()
         .filter(|g| {
             let end = g.tcp_pose(target);
             let line = reach.follows_path(&[

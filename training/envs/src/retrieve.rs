@@ -439,16 +439,72 @@ impl Env for RetrieveEnv {
         }
         self.action_space.check_action(action)?;
         let (target_xy, yaw) = self.bar_target(action)?;
+        let e = self.episode.as_ref().expect("checked");
+        // The bar looks the same turned half a turn: turn the shorter way.
+        let now = yaw_of(&e.cell.body_pose(&self.config.tool));
+        let yaw = now + fold_half_turn(yaw - now);
+        self.slide_bar(target_xy, yaw, None)
+    }
+
+    /// The demonstrator's action, if it has one (see [`Env::demonstration`]).
+    fn demonstration(&self) -> Option<Vec<f32>> {
+        self.demonstration_action()
+    }
+
+    fn goal_layout(&self) -> Option<crate::GoalLayout> {
+        self.layout()
+    }
+
+    fn effect_state(&self) -> Option<EffectState> {
+        self.effect()
+    }
+}
+
+impl RetrieveEnv {
+    /// One step of the running episode whose action is a slide of the bar held at `grip` (m
+    /// along its axis from its centre): the grip point moves in a straight line to where the
+    /// bar's centre at `target_xy` with yaw `target_yaw` puts it, the yaw turned the shorter
+    /// way (the bar held off-centre is no longer the same turned half a turn); a target that
+    /// keeps the grip point turns the bar about the hand. Rewarded and ended as
+    /// [`Env::step`].
+    pub fn step_gripped(
+        &mut self,
+        grip: f64,
+        target_xy: [f64; 2],
+        target_yaw: f64,
+    ) -> Result<Step, EnvError> {
+        if self.episode.as_ref().is_none_or(|e| e.done) {
+            return Err(EnvError::NotRunning);
+        }
+        if !(grip.is_finite() && target_xy.iter().all(|v| v.is_finite()) && target_yaw.is_finite())
+        {
+            return Err(EnvError::Config {
+                field: "gripped slide",
+                value: format!("grip {grip}, target {target_xy:?}, yaw {target_yaw}"),
+                reason: "must be finite".into(),
+            });
+        }
+        self.slide_bar(target_xy, target_yaw, Some(grip))
+    }
+
+    fn slide_bar(
+        &mut self,
+        target_xy: [f64; 2],
+        yaw: f64,
+        grip: Option<f64>,
+    ) -> Result<Step, EnvError> {
         let c = &self.config;
         let e = self.episode.as_mut().expect("checked");
-        // The bar looks the same turned half a turn: turn the shorter way.
-        let now = yaw_of(&e.cell.body_pose(&c.tool));
-        let yaw = now + fold_half_turn(yaw - now);
         let start = e.cell.time();
-        let failure = e
-            .cell
-            .slide_tool(&e.scene, &c.tool, target_xy, yaw, &c.speed)
-            .err();
+        let failure = match grip {
+            None => e
+                .cell
+                .slide_tool(&e.scene, &c.tool, target_xy, yaw, &c.speed),
+            Some(g) => e
+                .cell
+                .slide_tool_gripped(&e.scene, &c.tool, g, target_xy, yaw, &c.speed),
+        }
+        .err();
         e.cell.settle(&[&c.object, &c.tool], c.settle_time);
         e.steps += 1;
         let obj = e.cell.body_pose(&c.object);
@@ -490,7 +546,7 @@ impl Env for RetrieveEnv {
 
     /// The square demonstrator in the kinematic mode; within the arm's reach (the other two
     /// modes) the one that turns to oblique pulls where the square one is out of reach.
-    fn demonstration(&self) -> Option<Vec<f32>> {
+    fn demonstration_action(&self) -> Option<Vec<f32>> {
         let e = self.episode.as_ref().filter(|e| !e.done)?;
         let observation = self.observe();
         let (along, lateral, yaw) = match e.cell.reach() {
@@ -532,7 +588,7 @@ impl Env for RetrieveEnv {
         Some(self.action_for(along, lateral, yaw))
     }
 
-    fn goal_layout(&self) -> Option<crate::GoalLayout> {
+    fn layout(&self) -> Option<crate::GoalLayout> {
         Some(crate::GoalLayout {
             goal: 6..8,
             achieved: 3..5,
@@ -548,7 +604,7 @@ impl Env for RetrieveEnv {
         })
     }
 
-    fn effect_state(&self) -> Option<EffectState> {
+    fn effect(&self) -> Option<EffectState> {
         let e = self.episode.as_ref()?;
         Some(EffectState {
             object: e.cell.body_pose(&self.config.object),

@@ -235,3 +235,50 @@ fn a_config_naming_a_missing_object_is_refused() {
     .expect("refused");
     assert!(err.to_string().contains("mug"), "{err}");
 }
+
+/// The bar held at its near end beside a cup 0.75 m out, pointing away from the base, turned
+/// a quarter about the hand: the grip stays where it was, the bar's far part comes round
+/// behind the cup and carries it towards the base, in reach of the arm throughout, and the
+/// simulated Panda does the same.
+#[test]
+fn a_bar_held_at_its_end_and_turned_about_the_hand_sweeps_the_cup_back() {
+    for mode in [
+        ExecutionMode::Kinematic,
+        ExecutionMode::KinematicInReach,
+        ExecutionMode::Arm,
+    ] {
+        let mut env = env(mode);
+        let mut scene = scenario("retrieve").nominal();
+        place(&mut scene, "cup", 0.75, 0.0, 0.0);
+        // Grip 0.12 m from the centre: at x 0.62, 6 cm to the side of the cup's line.
+        let grip = -0.12;
+        place(&mut scene, "bar", 0.62 + 0.12, 0.07, 0.0);
+        env.reset_to(scene, [0.5, 0.0]).unwrap();
+        let yaw = -FRAC_PI_2;
+        let target = [0.62, 0.07 - 0.12];
+        let step = env.step_gripped(grip, target, yaw).unwrap();
+        assert!(
+            step.info.execution_failure.is_none(),
+            "{mode:?}: {:?}",
+            step.info.execution_failure
+        );
+        // A quarter turn at the bar's 1 rad/s takes over 1.5 s of simulated time.
+        assert!(
+            step.info.sim_time > 1.5,
+            "{mode:?}: {} s",
+            step.info.sim_time
+        );
+        let bar = step.info.effect.tool.unwrap();
+        let held = bar * nalgebra::Translation3::new(grip, 0.0, 0.0);
+        assert!(
+            (held.translation.vector.xy() - nalgebra::Vector2::new(0.62, 0.07)).norm() < 0.01,
+            "{mode:?}: the grip moved to {}",
+            held.translation.vector
+        );
+        let cup = step.info.effect.object.translation.vector.xy();
+        assert!(
+            cup.norm() < 0.68 && !step.info.off_table,
+            "{mode:?}: cup at {cup}"
+        );
+    }
+}
