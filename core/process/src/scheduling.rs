@@ -7,8 +7,9 @@
 /// Priority asked for a 1 kHz thread (libfranka's default is 80 as well).
 pub const LOOP_PRIORITY: i32 = 80;
 
-/// Nice value of batch threads beside a 1 kHz loop: a tenth of a normal thread's CFS weight,
-/// so that a waking loop thread that did not get SCHED_FIFO still preempts them.
+/// Nice value of batch threads beside a 1 kHz loop where the loops cannot get SCHED_FIFO
+/// ([`fifo_permitted`]): a tenth of a normal thread's CFS weight, so that a waking loop thread
+/// at normal priority still preempts them.
 pub const BATCH_NICE: i32 = 10;
 
 fn check(rc: libc::c_int) -> Result<(), std::io::Error> {
@@ -26,6 +27,21 @@ pub fn set_fifo(priority: i32) -> Result<(), std::io::Error> {
     };
     // SAFETY: `param` is a valid sched_param; thread 0 is the calling thread.
     check(unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) })
+}
+
+/// Whether this host lets a thread of this process take SCHED_FIFO (privileges, RLIMIT_RTPRIO,
+/// the kernel's RT throttling): asked of a short-lived probe thread, so the caller's own
+/// scheduling is untouched. Where it does, the 1 kHz loops preempt everything else and the
+/// batch work beside them needs no lower weight ([`BATCH_NICE`]), which would only starve it
+/// on a host loaded by other programs; where it does not, the lower weight is what keeps a
+/// waking loop ahead.
+pub fn fifo_permitted() -> bool {
+    std::thread::Builder::new()
+        .name("fifo-probe".into())
+        .spawn(|| set_fifo(1).is_ok())
+        .ok()
+        .and_then(|probe| probe.join().ok())
+        .unwrap_or(false)
 }
 
 /// Locks the process's current and future pages in memory (no page faults in the loop).

@@ -17,7 +17,8 @@
 //! max_restarts = 3
 //! backoff_s = 0.5            # doubles after each restart
 //! restart_window_s = 60.0    # ready this long since its last start: restarts count afresh
-//! nice = 10                  # lower CPU weight (0-19), for batch work beside the 1 kHz loops
+//! nice = 10                  # lower CPU weight (0-19) for batch work beside the 1 kHz loops,
+//!                            # applied where the host refuses them SCHED_FIFO
 //! fails_run = true           # its final death ends the run (default true)
 //! ```
 //!

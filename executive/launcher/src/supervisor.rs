@@ -179,6 +179,9 @@ pub struct Supervisor {
     /// Some process ended by a signal: its shared memory may be stale.
     signal_deaths: bool,
     stopped: bool,
+    /// The graph's `nice` values apply: the host refuses SCHED_FIFO, so the 1 kHz loops
+    /// run at normal priority and the batch processes give way to them by weight.
+    nice_applies: bool,
 }
 
 impl Supervisor {
@@ -216,7 +219,23 @@ impl Supervisor {
             });
         }
         let (events_tx, events_rx) = mpsc::channel();
+        let nice_applies = !orl_process::scheduling::fifo_permitted();
+        if slots.iter().any(|s| s.spec.nice != 0) {
+            if nice_applies {
+                tracing::info!(
+                    "SCHED_FIFO is refused here: the graph's nice values apply, so the batch \
+                     processes give way to the 1 kHz loops"
+                );
+            } else {
+                tracing::info!(
+                    "SCHED_FIFO is allowed here: the 1 kHz loops preempt the rest, and the \
+                     graph's nice values are not applied (they would only let other programs \
+                     starve perception and the planner)"
+                );
+            }
+        }
         Ok(Supervisor {
+            nice_applies,
             slots,
             stop_grace: graph.stop_grace,
             events_tx,
@@ -226,6 +245,17 @@ impl Supervisor {
             signal_deaths: false,
             stopped: false,
         })
+    }
+
+    /// Whether the graph's `nice` values apply to the processes started from now on:
+    /// decided in [`Supervisor::new`] by whether the host allows SCHED_FIFO.
+    pub fn nice_applies(&self) -> bool {
+        self.nice_applies
+    }
+
+    /// Overrides that decision (a lab that wants the weights whatever the host allows; tests).
+    pub fn set_nice_applies(&mut self, applies: bool) {
+        self.nice_applies = applies;
     }
 
     /// Starts what is due, handles readiness, exits and restarts, waiting up to `wait` for the
@@ -412,7 +442,7 @@ impl Supervisor {
             name: &slot.spec.name,
             path: &slot.path,
             args: &slot.args,
-            nice: slot.spec.nice,
+            nice: if self.nice_applies { slot.spec.nice } else { 0 },
             ready: &slot.spec.ready,
             tail: slot.tail.clone(),
             events: self.events_tx.clone(),

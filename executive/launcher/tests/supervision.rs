@@ -221,8 +221,8 @@ fn a_process_that_recovered_for_its_window_restarts_with_a_fresh_count() {
     ));
 }
 
-#[test]
-fn a_process_starts_with_the_nice_value_of_its_graph() {
+/// The nice value the graph's `batch` process (nice 7) starts with, the weights applied or not.
+fn batch_nice(applies: bool) -> Option<ExitDescription> {
     let g = graph(&format!(
         "{}{}",
         sh(
@@ -233,18 +233,35 @@ fn a_process_starts_with_the_nice_value_of_its_graph() {
         sh("plain", SERVE, "")
     ));
     let mut sup = Supervisor::new(&g, &values()).unwrap();
-    let launcher = orl_process::scheduling::thread_nice().unwrap();
+    sup.set_nice_applies(applies);
     let events = poll_until(&mut sup, Duration::from_secs(20), |e| {
         e.iter()
             .any(|e| matches!(e, SupervisorEvent::Exited { process, .. } if process == "batch"))
     });
-    let status = events.iter().find_map(|e| match e {
+    sup.stop();
+    events.iter().find_map(|e| match e {
         SupervisorEvent::Exited { status, .. } => Some(*status),
         _ => None,
-    });
+    })
+}
+
+#[test]
+fn a_process_starts_with_the_nice_value_of_its_graph_where_sched_fifo_is_refused() {
+    // Decided by the host: the weights apply exactly where SCHED_FIFO is refused.
+    let g = graph(&sh("plain", SERVE, ""));
+    let sup = Supervisor::new(&g, &values()).unwrap();
+    assert_eq!(
+        sup.nice_applies(),
+        !orl_process::scheduling::fifo_permitted()
+    );
+    let launcher = orl_process::scheduling::thread_nice().unwrap();
     // A value, not an increment: 7, or the launcher's own where it already runs nicer.
-    assert_eq!(status, Some(ExitDescription::Code(launcher.max(7))));
-    sup.stop();
+    assert_eq!(
+        batch_nice(true),
+        Some(ExitDescription::Code(launcher.max(7)))
+    );
+    // With FIFO for the loops, batch work keeps the launcher's weight.
+    assert_eq!(batch_nice(false), Some(ExitDescription::Code(launcher)));
     let refused = Graph::parse(&sh("batch", SERVE, "nice = -5"), "g.toml").unwrap_err();
     assert!(
         refused.to_string().contains("nice") && refused.to_string().contains("-5"),

@@ -117,8 +117,13 @@ fn render_loop(
     }
 }
 
-/// Puts the calling render thread at batch weight ([`BATCH_NICE`]), beside the physics thread.
-fn lower_priority() {
+/// Puts the calling render thread at batch weight ([`BATCH_NICE`]) beside a physics thread
+/// that cannot run SCHED_FIFO; where it can, the renderer (the simulated camera's own
+/// hardware) keeps a normal weight, so that other programs on the host do not starve it.
+fn lower_priority(fifo: bool) {
+    if fifo {
+        return;
+    }
     if let Err(e) = set_thread_nice(BATCH_NICE) {
         tracing::warn!("render thread left at normal priority: {e}");
     }
@@ -135,11 +140,13 @@ impl DepthStream {
     ) -> Result<Self, ServerError> {
         // A pool of its own, smaller than the machine: rendering on every core would compete
         // with the 1 kHz physics thread for each of them.
-        // Its threads run at batch weight: a frame may come late, a physics tick may not.
+        // Its threads run at batch weight where the physics thread cannot preempt them by
+        // SCHED_FIFO: a frame may come late, a physics tick may not.
+        let fifo = orl_process::scheduling::fifo_permitted();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(render_threads.max(1))
             .thread_name(|i| format!("orl-sim-ray-{i}"))
-            .start_handler(|_| lower_priority())
+            .start_handler(move |_| lower_priority(fifo))
             .build()
             .map_err(|e| ServerError::DepthStream(format!("render pool: {e}")))?;
         let (jobs_tx, jobs_rx) = sync_channel::<RenderJob>(1);
@@ -148,7 +155,7 @@ impl DepthStream {
         let thread = std::thread::Builder::new()
             .name("orl-sim-depth".into())
             .spawn(move || {
-                lower_priority();
+                lower_priority(fifo);
                 let opened = Ipc::builder("orl-sim-camera")
                     .namespace(&namespace)
                     .open()

@@ -1,6 +1,7 @@
 //! Success of the scripted Retrieve demonstrator over seeded episodes:
 //! `cargo run --profile test -p orl-skill-envs --example retrieve_expert -- [episodes] [kinematic|kinematic_in_reach|arm]
-//! [scenario.toml]` (default `scenarios/retrieve-released.toml`): success overall and by the cup's
+//! [scenario.toml] [slide|sweep]` (default `scenarios/retrieve-released.toml`, slide): success
+//! overall and by the cup's
 //! distance from the base; with 10 episodes or fewer, every step is printed too. Within the
 //! arm's reach (`kinematic_in_reach`, `arm`) the demonstrator turns to oblique pulls where
 //! the square one is out of reach.
@@ -21,6 +22,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         )
         .into()
     });
+    if let Some(action) = args.next() {
+        config.action = match action.as_str() {
+            "slide" => orl_skill_envs::RetrieveAction::Slide,
+            "sweep" => orl_skill_envs::RetrieveAction::Sweep,
+            other => return Err(format!("action `{other}`: expected slide or sweep").into()),
+        };
+    }
     let mut env = RetrieveEnv::load(&scenario, config)?;
     let (mut success, mut fell, mut steps) = (0, 0, 0);
     // Success by the cup's starting distance from the base, m.

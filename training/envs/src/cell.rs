@@ -55,6 +55,9 @@ const SETTLE_QUIET_CYCLES: u32 = 20;
 const SLIDE_LIFT: f64 = 0.003;
 /// The fingertips' distance below the TCP.
 const FINGERTIP_BELOW_TCP: f64 = orl_skills::EdgePushMotion::FINGERTIP_BELOW_TCP;
+/// Height the hand carries a tool at over the table before it sets it down elsewhere, m
+/// (over a 6 cm cup with room).
+pub(crate) const CARRY_LIFT: f64 = 0.1;
 /// Straight lift after a slide or push, m: the joint-space transit home that follows dips
 /// below the straight line it replaces.
 const RETREAT: f64 = 0.2;
@@ -199,8 +202,8 @@ impl Cell {
         );
         // The point that moves in a straight line: the grip, else the tool's centre.
         let held_at = Translation3::new(grip.unwrap_or(0.0), 0.0, 0.0);
-        let (from, to) = (start * held_at, target * held_at);
-        let distance = (to.translation.vector - from.translation.vector).norm();
+        let distance =
+            ((target * held_at).translation.vector - (start * held_at).translation.vector).norm();
         let turn = start.rotation.angle_to(&target.rotation);
         let profile = LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp);
         let others = self.others_xy(scene, tool);
@@ -219,17 +222,7 @@ impl Cell {
                     grasp(reach)?;
                 }
                 cell.set_held(tool, true);
-                let dt = cell.dt();
-                let back = held_at.inverse();
-                for k in 1..=profile.cycles(dt) {
-                    let s = profile.progress(k as f64 * dt);
-                    let at = Isometry3::from_parts(
-                        Translation3::from(from.translation.vector.lerp(&to.translation.vector, s)),
-                        start.rotation.slerp(&target.rotation, s),
-                    );
-                    cell.set_kinematic_target(tool, &(at * back));
-                    cell.step();
-                }
+                kinematic_line(cell, tool, &start, &target, &held_at, &profile);
                 cell.set_held(tool, false);
                 Ok(())
             }
@@ -272,6 +265,162 @@ impl Cell {
                 arm.go_home().map_err(phase("transit home"))
             }
         }
+    }
+
+    /// Picks the tool up at `grip` (m along its x axis from its centre, the top grasp there),
+    /// carries it [`CARRY_LIFT`] above where it lies to `set_down` (its pose on the table; z
+    /// is the tool's own), lowers it to just above the table and turns it about the grip to
+    /// yaw `turn_to` (the shorter way): a sweep, in one grasp. Refused before anything moves
+    /// when the set-down pose overlaps another object's footprint, or (the modes that
+    /// respect the reach) when the hand could not follow the whole path.
+    #[allow(clippy::too_many_arguments)] // one motion of the skill, named by its parts
+    pub fn set_down_and_turn(
+        &mut self,
+        scene: &SceneInstance,
+        tool: &str,
+        grip: f64,
+        set_down: [f64; 2],
+        set_down_yaw: f64,
+        turn_to: f64,
+        speed: &EffectorSpeed,
+    ) -> Result<(), ExecutionFailure> {
+        let values = [grip, set_down[0], set_down[1], set_down_yaw, turn_to];
+        if !values.iter().all(|v| v.is_finite()) {
+            return Err(format!("set-down and turn {values:?} is not finite"));
+        }
+        let shape = tool_shape(scene, tool)?;
+        let start = self.body_pose(tool);
+        let z = start.translation.z;
+        let yawed = |xy: Vector2<f64>, yaw: f64| {
+            Isometry3::from_parts(
+                Translation3::new(xy.x, xy.y, z),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+            )
+        };
+        let held_at = Translation3::new(grip, 0.0, 0.0);
+        let down = yawed(Vector2::from(set_down), set_down_yaw);
+        // Turned about the grip: the grip stays where the set-down put it.
+        let grip_xy = (down * held_at).translation.vector.xy();
+        let turned = {
+            let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn_to);
+            let centre = grip_xy - (r * held_at.vector).xy();
+            yawed(centre, turn_to)
+        };
+        for (other, at, radius) in self.others_footprints(scene, tool) {
+            if let Some(clear) = footprint_clearance(&shape, &down, at, radius)
+                && clear < 0.0
+            {
+                return Err(format!(
+                    "the set-down pose of `{tool}` overlaps `{other}` by {:.3} m",
+                    -clear
+                ));
+            }
+        }
+        let lift = Translation3::new(0.0, 0.0, CARRY_LIFT);
+        let slide = Translation3::new(0.0, 0.0, SLIDE_LIFT);
+        let others = self.others_xy(scene, tool);
+        let grasp = |reach: &HandReach| {
+            choose_grasp(grip_grasps(&shape, grip), &start, &others, reach, |g| {
+                let end = g.tcp_pose(&turned);
+                vec![
+                    g.pregrasp_pose(&start),
+                    g.tcp_pose(&start),
+                    lift * g.tcp_pose(&start),
+                    lift * g.tcp_pose(&down),
+                    g.tcp_pose(&down),
+                    end,
+                    retreated(&end),
+                ]
+            })
+        };
+        let line = |from: &Isometry3<f64>, to: &Isometry3<f64>| {
+            let distance =
+                ((to * held_at).translation.vector - (from * held_at).translation.vector).norm();
+            let turn = from.rotation.angle_to(&to.rotation);
+            LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp)
+        };
+        let lifted_start = lift * start;
+        let lifted_down = lift * down;
+        match self {
+            Cell::Kinematic { cell, reach } => {
+                if let Some(reach) = reach {
+                    grasp(reach)?;
+                }
+                cell.set_held(tool, true);
+                for (from, to) in [
+                    (&start, &lifted_start),
+                    (&lifted_start, &lifted_down),
+                    (&lifted_down, &down),
+                    (&down, &turned),
+                ] {
+                    kinematic_line(cell, tool, from, to, &held_at, &line(from, to));
+                }
+                cell.set_held(tool, false);
+                Ok(())
+            }
+            Cell::Arm { arm, reach } => {
+                let grasp = grasp(reach)?;
+                let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
+                arm.move_fingers(OPEN_WIDTH).map_err(phase("opening"))?;
+                let approach = LineProfile::new(&[(grasp.approach, speed.linear)], speed.ramp);
+                let up = LineProfile::new(&[(CARRY_LIFT, speed.linear)], speed.ramp);
+                let tcp = |pose: &Isometry3<f64>| grasp.tcp_pose(pose);
+                let above = arm
+                    .line_start(
+                        &grasp.pregrasp_pose(&start),
+                        &[
+                            (tcp(&start), &approach),
+                            (lift * tcp(&start), &up),
+                            (lift * tcp(&down), &line(&lifted_start, &lifted_down)),
+                            (slide * tcp(&down), &up),
+                            (slide * tcp(&turned), &line(&down, &turned)),
+                        ],
+                    )
+                    .map_err(phase("transit to the bar"))?;
+                arm.move_joints(above)
+                    .map_err(phase("transit to the bar"))?;
+                arm.line(&tcp(&start), &approach)
+                    .map_err(phase("approach"))?;
+                arm.grasp(tool).map_err(phase("grasp"))?;
+                arm.shift(Vector3::z() * CARRY_LIFT, speed.linear, speed.ramp)
+                    .map_err(phase("lift"))?;
+                // Where the hand really holds the tool, for the lines that follow.
+                let held = arm.world.body_pose(tool).map_err(|e| e.to_string())?;
+                let tool_to_tcp = held.inverse() * arm.world.tcp_pose();
+                let raised = |pose: &Isometry3<f64>, dz: f64| {
+                    Translation3::new(0.0, 0.0, dz) * pose * tool_to_tcp
+                };
+                let carried = held.translation.z - z;
+                arm.line(&raised(&down, carried), &line(&lifted_start, &lifted_down))
+                    .map_err(phase("carry"))?;
+                arm.line(&raised(&down, SLIDE_LIFT), &up)
+                    .map_err(phase("set-down"))?;
+                arm.line(&raised(&turned, SLIDE_LIFT), &line(&down, &turned))
+                    .map_err(phase("turn"))?;
+                arm.shift(-Vector3::z() * SLIDE_LIFT, speed.linear, speed.ramp)
+                    .map_err(phase("lower"))?;
+                arm.move_fingers(OPEN_WIDTH).map_err(phase("release"))?;
+                arm.shift(Vector3::z() * RETREAT, speed.linear, speed.ramp)
+                    .map_err(phase("retreat"))?;
+                arm.go_home().map_err(phase("transit home"))
+            }
+        }
+    }
+
+    /// The other objects' footprints where the simulation has them now: name, centre in the
+    /// table plane, footprint radius.
+    fn others_footprints(
+        &self,
+        scene: &SceneInstance,
+        name: &str,
+    ) -> Vec<(String, Vector2<f64>, f64)> {
+        scene
+            .objects
+            .iter()
+            .filter(|o| o.name != name)
+            .zip(self.others_xy(scene, name))
+            .map(|(o, at)| (o.name.clone(), at, o.shape.footprint_radius()))
+            .collect()
     }
 
     /// Pushes with the closed fingers: their box's centre moves from `start` to `end` in a
@@ -377,6 +526,49 @@ impl Cell {
     }
 }
 
+/// Moves the held kinematic `tool` from `from` to `to` (tool poses) timed by `profile`: the
+/// point `held_at` of the tool in a straight line, the rotation slerped.
+fn kinematic_line(
+    cell: &mut TabletopCell,
+    tool: &str,
+    from: &Isometry3<f64>,
+    to: &Isometry3<f64>,
+    held_at: &Translation3<f64>,
+    profile: &LineProfile,
+) {
+    let (a, b) = (from * held_at, to * held_at);
+    let back = held_at.inverse();
+    let dt = cell.dt();
+    for k in 1..=profile.cycles(dt) {
+        let s = profile.progress(k as f64 * dt);
+        let at = Isometry3::from_parts(
+            Translation3::from(a.translation.vector.lerp(&b.translation.vector, s)),
+            from.rotation.slerp(&to.rotation, s),
+        );
+        cell.set_kinematic_target(tool, &(at * back));
+        cell.step();
+    }
+}
+
+/// How far a footprint circle (`centre`, `radius`) keeps from a box tool's footprint at
+/// `pose`, m (negative: they overlap); `None` for a tool that is not a box.
+fn footprint_clearance(
+    shape: &Shape,
+    pose: &Isometry3<f64>,
+    centre: Vector2<f64>,
+    radius: f64,
+) -> Option<f64> {
+    let Shape::Cuboid { half_extents } = *shape else {
+        return None;
+    };
+    let local = pose.inverse_transform_point(&Point3::new(centre.x, centre.y, pose.translation.z));
+    let outside = Vector2::new(
+        (local.x.abs() - half_extents.x).max(0.0),
+        (local.y.abs() - half_extents.y).max(0.0),
+    );
+    Some(outside.norm() - radius)
+}
+
 /// Where the TCP ends the straight lift after a slide or push that ended at `tcp`.
 fn retreated(tcp: &Isometry3<f64>) -> Isometry3<f64> {
     Translation3::new(0.0, 0.0, RETREAT) * tcp
@@ -433,19 +625,34 @@ fn choose_slide_grasp(
     others: &[Vector2<f64>],
     reach: &HandReach,
 ) -> Result<Grasp, ExecutionFailure> {
+    choose_grasp(candidates, start, others, reach, |g| {
+        let end = g.tcp_pose(target);
+        vec![
+            g.pregrasp_pose(start),
+            g.tcp_pose(start),
+            end,
+            retreated(&end),
+        ]
+    })
+}
+
+/// Of the top grasps `candidates` of a tool at `start`, those whose TCP path (`path` of the
+/// grasp) the hand can follow; of those the one keeping farthest from the other objects,
+/// then the one nearest the wrist's yaw at home.
+fn choose_grasp(
+    candidates: Vec<Grasp>,
+    start: &Isometry3<f64>,
+    others: &[Vector2<f64>],
+    reach: &HandReach,
+    path: impl Fn(&Grasp) -> Vec<Isometry3<f64>>,
+) -> Result<Grasp, ExecutionFailure> {
     let home = reach.home_tcp();
     let mut first_failure = None;
     let top = candidates.len();
     candidates
         .into_iter()
         .filter(|g| {
-            let end = g.tcp_pose(target);
-            let line = reach.follows_path(&[
-                g.pregrasp_pose(start),
-                g.tcp_pose(start),
-                end,
-                retreated(&end),
-            ]);
+            let line = reach.follows_path(&path(g));
             if let Err(e) = &line {
                 first_failure.get_or_insert_with(|| e.clone());
             }

@@ -46,7 +46,9 @@ pub use edge_grasp::{BoxObstacle, EdgeGraspCheck};
 pub use edge_push::{EdgePushConfig, EdgePushEnv, EdgePushGoal, LabelSource};
 pub use env::{EffectState, Env, EnvError, ExecutionMode, GoalLayout, Step, StepInfo};
 pub use orl_depth_camera::top_down::TopDownDepth;
-pub use retrieve::{PullFrame, RetrieveConfig, RetrieveEnv, TableTop};
+pub use retrieve::{
+    PullFrame, RetrieveAction, RetrieveConfig, RetrieveEnv, Sweep, SweepConfig, TableTop,
+};
 pub use space::BoxSpace;
 pub use tabletop_cell::PUSHER_HALF_EXTENTS;
 pub use vec_env::{VecEnv, VecStep, episode_seed};

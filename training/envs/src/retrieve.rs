@@ -83,6 +83,55 @@ pub struct RetrieveConfig {
     /// Physics step of [`ExecutionMode::Kinematic`], s ([`ExecutionMode::Arm`] runs at
     /// the Franka's 1 kHz).
     pub kinematic_dt: f64,
+    /// What an action asks of the bar.
+    #[serde(default)]
+    pub action: RetrieveAction,
+    /// The sweep's settings ([`RetrieveAction::Sweep`]).
+    #[serde(default)]
+    pub sweep: SweepConfig,
+}
+
+/// What a Retrieve action asks of the bar.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RetrieveAction {
+    /// The bar's next pose in the pull frame, slid there held at its centre (the paper's).
+    #[default]
+    Slide,
+    /// Held at its near end ([`SweepConfig::grip`]), the bar is set down beside the cup on the
+    /// frame's `-n` side (away from the table's middle) pointing away from the goal (`-d`),
+    /// then turned about the hand
+    /// towards the cup: `a0` spans [`SweepConfig::short`] (how far towards the goal from the
+    /// cup the grip is set down), `a1` [`SweepConfig::gap`] (the bar's side from the cup's
+    /// footprint), `a2` [`SweepConfig::turn`]. Within the Panda's reach where the slide is not
+    /// (docs/figures.md, "Retrieve by sweeping").
+    Sweep,
+}
+
+/// Ranges of [`RetrieveAction::Sweep`]'s actions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SweepConfig {
+    /// The grip on the bar, m along its axis from its centre (negative: the end nearer the
+    /// goal once set down).
+    pub grip: f64,
+    /// Distance of the grip from the cup towards the goal, m.
+    pub short: [f64; 2],
+    /// Gap between the bar's side and the cup's footprint circle, m.
+    pub gap: [f64; 2],
+    /// The turn about the hand, rad (under a half turn: the hand turns the shorter way).
+    pub turn: [f64; 2],
+}
+
+impl Default for SweepConfig {
+    fn default() -> Self {
+        Self {
+            grip: -0.12,
+            short: [0.05, 0.25],
+            gap: [0.005, 0.06],
+            turn: [0.0, 2.6],
+        }
+    }
 }
 
 impl Default for RetrieveConfig {
@@ -110,6 +159,8 @@ impl Default for RetrieveConfig {
             },
             settle_time: 1.0,
             kinematic_dt: 0.002,
+            action: RetrieveAction::Slide,
+            sweep: SweepConfig::default(),
         }
     }
 }
@@ -129,6 +180,29 @@ fn positive(field: &'static str, v: f64) -> Result<(), EnvError> {
 /// Folds a yaw into `[-pi/2, pi/2)` (half-turn symmetric bodies).
 pub(crate) fn fold_half_turn(yaw: f64) -> f64 {
     (yaw + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
+}
+
+/// A sweep of the bar ([`RetrieveAction::Sweep`]) in world terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sweep {
+    /// Where the bar is held, m along its axis from its centre.
+    pub grip: f64,
+    /// The bar's centre where it is set down.
+    pub set_down: [f64; 2],
+    /// Its yaw there.
+    pub set_down_yaw: f64,
+    /// Its yaw after the turn about the grip.
+    pub turn_to: f64,
+}
+
+/// What one step does with the bar.
+enum BarMotion {
+    Slide {
+        target_xy: [f64; 2],
+        yaw: f64,
+        grip: Option<f64>,
+    },
+    Sweep(Sweep),
 }
 
 /// ChaCha stream of the episode seed the goal is drawn from.
@@ -197,6 +271,27 @@ impl RetrieveEnv {
             }
         }
         config.speed.validate()?;
+        let w = &config.sweep;
+        for (field, [lo, hi]) in [
+            ("sweep.short", w.short),
+            ("sweep.gap", w.gap),
+            ("sweep.turn", w.turn),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(EnvError::Config {
+                    field,
+                    value: format!("{:?}", [lo, hi]),
+                    reason: "must be [low, high] with low <= high".into(),
+                });
+            }
+        }
+        if !(w.turn[0] >= 0.0 && w.turn[1] < PI && w.grip.is_finite()) {
+            return Err(EnvError::Config {
+                field: "sweep.turn",
+                value: format!("{:?}", w.turn),
+                reason: "must lie in [0, pi): the hand turns the shorter way".into(),
+            });
+        }
         let nominal = scenario.nominal();
         for name in [&config.object, &config.tool] {
             if nominal.object(name).is_none() {
@@ -438,12 +533,20 @@ impl Env for RetrieveEnv {
             return Err(EnvError::NotRunning);
         }
         self.action_space.check_action(action)?;
+        if self.config.action == RetrieveAction::Sweep {
+            let sweep = self.sweep_of(action)?;
+            return self.move_bar(BarMotion::Sweep(sweep));
+        }
         let (target_xy, yaw) = self.bar_target(action)?;
         let e = self.episode.as_ref().expect("checked");
         // The bar looks the same turned half a turn: turn the shorter way.
         let now = yaw_of(&e.cell.body_pose(&self.config.tool));
         let yaw = now + fold_half_turn(yaw - now);
-        self.slide_bar(target_xy, yaw, None)
+        self.move_bar(BarMotion::Slide {
+            target_xy,
+            yaw,
+            grip: None,
+        })
     }
 
     /// The demonstrator's action, if it has one (see [`Env::demonstration`]).
@@ -461,6 +564,55 @@ impl Env for RetrieveEnv {
 }
 
 impl RetrieveEnv {
+    /// The sweep demonstrator: of a grid of set-down places (the grip 5 to 25 cm short of
+    /// the cup, 1 cm beside it), the sweep whose turn leaves the cup nearest its goal, the
+    /// cup taken to ride round the grip at its distance from it, just ahead of the bar.
+    /// Greedy: a goal farther than one sweep brings the cup is approached step by step.
+    fn sweep_demonstration(&self) -> Option<Vec<f32>> {
+        let e = self.episode.as_ref().filter(|e| !e.done)?;
+        let c = &self.config;
+        let w = &c.sweep;
+        let obs = self.observe();
+        let frame = PullFrame::of_observation(&obs, &self.table);
+        let goal = frame.to_local(nalgebra::Vector2::from(e.goal), 0.0);
+        let goal = nalgebra::Vector2::new(goal.0, goal.1);
+        let cup_radius = e.scene.object(&c.object)?.shape.footprint_radius();
+        let half_width = match e.scene.object(&c.tool)?.shape {
+            orl_scenario::Shape::Cuboid { half_extents } => half_extents.y,
+            orl_scenario::Shape::Cylinder { radius, .. } => radius,
+        };
+        let gap = 0.01f64.clamp(w.gap[0], w.gap[1]);
+        let lateral = -(cup_radius + half_width + gap);
+        let mut best: Option<(f64, f64, f64)> = None;
+        let mut best_miss = f64::INFINITY;
+        for i in 0..=8 {
+            let short = w.short[0] + (w.short[1] - w.short[0]) * f64::from(i) / 8.0;
+            let grip = nalgebra::Vector2::new(short, lateral);
+            let rho = grip.norm();
+            // The cup rests against the bar's leading side, ahead of its axis.
+            let ahead = ((cup_radius + half_width) / rho).clamp(-1.0, 1.0).asin();
+            for k in 0..=26 {
+                let turn = w.turn[0] + (w.turn[1] - w.turn[0]) * f64::from(k) / 26.0;
+                let angle = PI - turn - ahead;
+                let at = grip + nalgebra::Vector2::new(angle.cos(), angle.sin()) * rho;
+                let miss = (at - goal).norm();
+                if miss < best_miss {
+                    best_miss = miss;
+                    best = Some((short, gap, turn));
+                }
+            }
+        }
+        let (short, gap, turn) = best?;
+        let unspan = |[lo, hi]: [f64; 2], v: f64| {
+            (2.0 * (v - lo) / (hi - lo).max(1e-12) - 1.0).clamp(-1.0, 1.0)
+        };
+        Some(vec![
+            unspan(w.short, short) as f32,
+            unspan(w.gap, gap) as f32,
+            unspan(w.turn, turn) as f32,
+        ])
+    }
+
     /// One step of the running episode whose action is a slide of the bar held at `grip` (m
     /// along its axis from its centre): the grip point moves in a straight line to where the
     /// bar's centre at `target_xy` with yaw `target_yaw` puts it, the yaw turned the shorter
@@ -484,25 +636,79 @@ impl RetrieveEnv {
                 reason: "must be finite".into(),
             });
         }
-        self.slide_bar(target_xy, target_yaw, Some(grip))
+        self.move_bar(BarMotion::Slide {
+            target_xy,
+            yaw: target_yaw,
+            grip: Some(grip),
+        })
     }
 
-    fn slide_bar(
-        &mut self,
-        target_xy: [f64; 2],
-        yaw: f64,
-        grip: Option<f64>,
-    ) -> Result<Step, EnvError> {
+    /// The sweep a [`RetrieveAction::Sweep`] action asks for in the running episode.
+    pub fn sweep_of(&self, action: &[f32]) -> Result<Sweep, EnvError> {
+        let obs = self.observe_running()?;
+        let frame = PullFrame::of_observation(&obs, &self.table);
+        let e = self.episode.as_ref().expect("running");
+        let c = &self.config;
+        let w = &c.sweep;
+        let a = |i: usize| f64::from(action[i]);
+        let span = |[lo, hi]: [f64; 2], v: f64| lo + (v + 1.0) * 0.5 * (hi - lo);
+        let footprint = |name: &str| {
+            e.scene
+                .object(name)
+                .map_or(0.0, |o| o.shape.footprint_radius())
+        };
+        let half_width = match e.scene.object(&c.tool).map(|o| o.shape) {
+            Some(orl_scenario::Shape::Cuboid { half_extents }) => half_extents.y,
+            Some(orl_scenario::Shape::Cylinder { radius, .. }) => radius,
+            None => 0.0,
+        };
+        let short = span(w.short, a(0));
+        // On the -n side, the table's border side: turned towards the cup, the bar carries
+        // it round towards the table's middle, not over the border.
+        let lateral = -(footprint(&c.object) + half_width + span(w.gap, a(1)));
+        let turn = span(w.turn, a(2));
+        // The bar points along -d (a half turn from d), the grip towards the goal; turning
+        // it towards the cup (from -n towards +n) is a negative turn in the frame.
+        let (grip_xy, set_down_yaw) = frame.to_world(short, lateral, PI);
+        let (_, turned_yaw) = frame.to_world(short, lateral, PI - turn);
+        let axis = nalgebra::Vector2::new(set_down_yaw.cos(), set_down_yaw.sin());
+        let centre = grip_xy - axis * w.grip;
+        Ok(Sweep {
+            grip: w.grip,
+            set_down: [centre.x, centre.y],
+            set_down_yaw,
+            turn_to: turned_yaw,
+        })
+    }
+
+    fn move_bar(&mut self, motion: BarMotion) -> Result<Step, EnvError> {
         let c = &self.config;
         let e = self.episode.as_mut().expect("checked");
         let start = e.cell.time();
-        let failure = match grip {
-            None => e
+        let failure = match motion {
+            BarMotion::Slide {
+                target_xy,
+                yaw,
+                grip: None,
+            } => e
                 .cell
                 .slide_tool(&e.scene, &c.tool, target_xy, yaw, &c.speed),
-            Some(g) => e
+            BarMotion::Slide {
+                target_xy,
+                yaw,
+                grip: Some(g),
+            } => e
                 .cell
                 .slide_tool_gripped(&e.scene, &c.tool, g, target_xy, yaw, &c.speed),
+            BarMotion::Sweep(w) => e.cell.set_down_and_turn(
+                &e.scene,
+                &c.tool,
+                w.grip,
+                w.set_down,
+                w.set_down_yaw,
+                w.turn_to,
+                &c.speed,
+            ),
         }
         .err();
         e.cell.settle(&[&c.object, &c.tool], c.settle_time);
@@ -547,6 +753,9 @@ impl RetrieveEnv {
     /// The square demonstrator in the kinematic mode; within the arm's reach (the other two
     /// modes) the one that turns to oblique pulls where the square one is out of reach.
     fn demonstration_action(&self) -> Option<Vec<f32>> {
+        if self.config.action == RetrieveAction::Sweep {
+            return self.sweep_demonstration();
+        }
         let e = self.episode.as_ref().filter(|e| !e.done)?;
         let observation = self.observe();
         let (along, lateral, yaw) = match e.cell.reach() {
