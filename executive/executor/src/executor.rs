@@ -733,17 +733,9 @@ impl<A: ArmDriver> ControlLoop<A> {
         for (index, action) in plan.actions.iter().enumerate() {
             let index32 = index as u32;
             self.emit(ExecEventKind::ActionStarted, seq, index32, Reason::None);
-            for q in &action.trajectory.samples {
-                if let Some(r) = self.silence() {
-                    return self.stop_with(seq, index32, r);
-                }
-                if let Err(e) = self.command(*q) {
-                    let r = Self::reason_of(&e);
-                    drop(e);
-                    return self.stop_with(seq, index32, r);
-                }
+            if let Err(stopped) = self.follow(seq, index32, &action.trajectory) {
+                return stopped;
             }
-            self.last_send_return_ns = None;
             if action.gripper.action != GripperAction::Hold
                 && let Err(r) = self.run_gripper(action.gripper, plan.grasp_epsilon)
             {
@@ -758,6 +750,28 @@ impl<A: ArmDriver> ControlLoop<A> {
         }
         self.emit(ExecEventKind::Finished, seq, u32::MAX, Reason::None);
         Outcome::Finished
+    }
+
+    /// Sends `trajectory`'s samples, one a cycle, watching the inputs; on the first problem
+    /// the arm is stopped and the outcome returned as the error.
+    fn follow(
+        &mut self,
+        seq: u64,
+        action: u32,
+        trajectory: &crate::trajectory::JointTrajectory,
+    ) -> Result<(), Outcome> {
+        for q in &trajectory.samples {
+            if let Some(r) = self.silence() {
+                return Err(self.stop_with(seq, action, r));
+            }
+            if let Err(e) = self.command(*q) {
+                let r = Self::reason_of(&e);
+                drop(e);
+                return Err(self.stop_with(seq, action, r));
+            }
+        }
+        self.last_send_return_ns = None;
+        Ok(())
     }
 
     /// After the missed grasp `missed` at the end of action `action`: opens the hand with
@@ -775,17 +789,9 @@ impl<A: ArmDriver> ControlLoop<A> {
         if let Err(r) = self.run_gripper(open, epsilon) {
             return self.stop_with(seq, action, r);
         }
-        for q in &path.samples {
-            if let Some(r) = self.silence() {
-                return self.stop_with(seq, action, r);
-            }
-            if let Err(e) = self.command(*q) {
-                let r = Self::reason_of(&e);
-                drop(e);
-                return self.stop_with(seq, action, r);
-            }
+        if let Err(stopped) = self.follow(seq, action, path) {
+            return stopped;
         }
-        self.last_send_return_ns = None;
         self.emit(ExecEventKind::BackedOut, seq, action, missed);
         Outcome::BackedOut(missed)
     }

@@ -117,11 +117,9 @@ fn render_loop(
     }
 }
 
-/// Puts the calling render thread at batch weight ([`BATCH_NICE`]) beside a physics thread
-/// that cannot run SCHED_FIFO; where it can, the renderer (the simulated camera's own
-/// hardware) keeps a normal weight, so that other programs on the host do not starve it.
-fn lower_priority(fifo: bool) {
-    if fifo {
+/// Puts the calling render thread at batch weight ([`BATCH_NICE`]) when `batch`.
+fn lower_priority(batch: bool) {
+    if !batch {
         return;
     }
     if let Err(e) = set_thread_nice(BATCH_NICE) {
@@ -131,22 +129,25 @@ fn lower_priority(fifo: bool) {
 
 impl DepthStream {
     /// Starts the render thread with its own node in `namespace` and a pool of
-    /// `render_threads` ray casters; returns once its publisher is open (or failed to open).
+    /// `render_threads` ray casters, all at batch weight when `batch_weight` (beside a
+    /// physics thread without SCHED_FIFO; beside one with it the renderer, the simulated
+    /// camera's own hardware, keeps a normal weight so other programs cannot starve it);
+    /// returns once its publisher is open (or failed to open).
     pub fn spawn(
         namespace: &str,
         camera: DepthCamera,
         blocking: bool,
         render_threads: usize,
+        batch_weight: bool,
     ) -> Result<Self, ServerError> {
         // A pool of its own, smaller than the machine: rendering on every core would compete
         // with the 1 kHz physics thread for each of them.
         // Its threads run at batch weight where the physics thread cannot preempt them by
         // SCHED_FIFO: a frame may come late, a physics tick may not.
-        let fifo = orl_process::scheduling::fifo_permitted();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(render_threads.max(1))
             .thread_name(|i| format!("orl-sim-ray-{i}"))
-            .start_handler(move |_| lower_priority(fifo))
+            .start_handler(move |_| lower_priority(batch_weight))
             .build()
             .map_err(|e| ServerError::DepthStream(format!("render pool: {e}")))?;
         let (jobs_tx, jobs_rx) = sync_channel::<RenderJob>(1);
@@ -155,7 +156,7 @@ impl DepthStream {
         let thread = std::thread::Builder::new()
             .name("orl-sim-depth".into())
             .spawn(move || {
-                lower_priority(fifo);
+                lower_priority(batch_weight);
                 let opened = Ipc::builder("orl-sim-camera")
                     .namespace(&namespace)
                     .open()

@@ -282,11 +282,16 @@ impl SimServer {
         let commands = ipc.subscriber(&SIM_JOINT_COMMAND)?;
         let requests = ipc.subscriber(&SIM_REQUEST)?;
         let (depth, depth_period_steps) = if rate > 0.0 {
+            // The physics thread runs SCHED_FIFO only in real time, when asked and allowed.
+            let physics_fifo = !config.lockstep
+                && config.realtime_priority
+                && orl_process::scheduling::fifo_permitted();
             let stream = DepthStream::spawn(
                 &config.namespace,
                 *world.depth_camera(),
                 config.lockstep,
                 config.render_threads,
+                !physics_fifo,
             )?;
             (Some(stream), ((1000.0 / rate).round() as u64).max(1))
         } else {

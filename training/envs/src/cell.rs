@@ -202,10 +202,7 @@ impl Cell {
         );
         // The point that moves in a straight line: the grip, else the tool's centre.
         let held_at = Translation3::new(grip.unwrap_or(0.0), 0.0, 0.0);
-        let distance =
-            ((target * held_at).translation.vector - (start * held_at).translation.vector).norm();
-        let turn = start.rotation.angle_to(&target.rotation);
-        let profile = LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp);
+        let profile = held_line(&start, &target, &held_at, speed);
         let others = self.others_xy(scene, tool);
         let grasp = |reach: &HandReach| -> Result<Grasp, ExecutionFailure> {
             let shape = tool_shape(scene, tool)?;
@@ -306,19 +303,21 @@ impl Cell {
             let centre = grip_xy - (r * held_at.vector).xy();
             yawed(centre, turn_to)
         };
-        for (other, at, radius) in self.others_footprints(scene, tool) {
+        let others = self.others_xy(scene, tool);
+        let others_named = scene.objects.iter().filter(|o| o.name != tool);
+        for (other, &at) in others_named.zip(&others) {
+            let radius = other.shape.footprint_radius();
             if let Some(clear) = footprint_clearance(&shape, &down, at, radius)
                 && clear < 0.0
             {
                 return Err(format!(
-                    "the set-down pose of `{tool}` overlaps `{other}` by {:.3} m",
-                    -clear
+                    "the set-down pose of `{tool}` overlaps `{}` by {:.3} m",
+                    other.name, -clear
                 ));
             }
         }
         let lift = Translation3::new(0.0, 0.0, CARRY_LIFT);
         let slide = Translation3::new(0.0, 0.0, SLIDE_LIFT);
-        let others = self.others_xy(scene, tool);
         let grasp = |reach: &HandReach| {
             choose_grasp(grip_grasps(&shape, grip), &start, &others, reach, |g| {
                 let end = g.tcp_pose(&turned);
@@ -333,12 +332,8 @@ impl Cell {
                 ]
             })
         };
-        let line = |from: &Isometry3<f64>, to: &Isometry3<f64>| {
-            let distance =
-                ((to * held_at).translation.vector - (from * held_at).translation.vector).norm();
-            let turn = from.rotation.angle_to(&to.rotation);
-            LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp)
-        };
+        let line =
+            |from: &Isometry3<f64>, to: &Isometry3<f64>| held_line(from, to, &held_at, speed);
         let lifted_start = lift * start;
         let lifted_down = lift * down;
         match self {
@@ -405,22 +400,6 @@ impl Cell {
                 arm.go_home().map_err(phase("transit home"))
             }
         }
-    }
-
-    /// The other objects' footprints where the simulation has them now: name, centre in the
-    /// table plane, footprint radius.
-    fn others_footprints(
-        &self,
-        scene: &SceneInstance,
-        name: &str,
-    ) -> Vec<(String, Vector2<f64>, f64)> {
-        scene
-            .objects
-            .iter()
-            .filter(|o| o.name != name)
-            .zip(self.others_xy(scene, name))
-            .map(|(o, at)| (o.name.clone(), at, o.shape.footprint_radius()))
-            .collect()
     }
 
     /// Pushes with the closed fingers: their box's centre moves from `start` to `end` in a
@@ -524,6 +503,19 @@ impl Cell {
             Cell::Arm { arm, .. } => arm.world.label_name(label),
         }
     }
+}
+
+/// The timing of a tool's motion from `from` to `to` (tool poses) whose point `held_at`
+/// moves in a straight line and whose yaw turns uniformly, at `speed`.
+fn held_line(
+    from: &Isometry3<f64>,
+    to: &Isometry3<f64>,
+    held_at: &Translation3<f64>,
+    speed: &EffectorSpeed,
+) -> LineProfile {
+    let distance = ((to * held_at).translation.vector - (from * held_at).translation.vector).norm();
+    let turn = from.rotation.angle_to(&to.rotation);
+    LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp)
 }
 
 /// Moves the held kinematic `tool` from `from` to `to` (tool poses) timed by `profile`: the

@@ -205,6 +205,17 @@ enum BarMotion {
     Sweep(Sweep),
 }
 
+/// The value in `[lo, hi]` an action element `v` in `[-1, 1]` stands for.
+fn span([lo, hi]: [f64; 2], v: f64) -> f64 {
+    lo + (v + 1.0) * 0.5 * (hi - lo)
+}
+
+/// The action element in `[-1, 1]` that asks for `v` in `[lo, hi]` (clamped; the low end
+/// when the range is a point).
+fn unspan([lo, hi]: [f64; 2], v: f64) -> f64 {
+    (2.0 * (v - lo) / (hi - lo).max(1e-12) - 1.0).clamp(-1.0, 1.0)
+}
+
 /// ChaCha stream of the episode seed the goal is drawn from.
 const GOAL_STREAM: u64 = 1;
 
@@ -361,7 +372,6 @@ impl RetrieveEnv {
 
     fn target_of(&self, frame: &PullFrame, action: &[f32]) -> ([f64; 2], f64) {
         let a = |i: usize| f64::from(action[i]);
-        let span = |[lo, hi]: [f64; 2], v: f64| lo + (v + 1.0) * 0.5 * (hi - lo);
         let c = &self.config;
         let (xy, yaw) = frame.to_world(
             span(c.along, a(0)),
@@ -380,8 +390,6 @@ impl RetrieveEnv {
     /// The action that asks for the bar at `(along, lateral, yaw)` of the running
     /// episode's pull frame (clamped into the action space).
     pub fn action_for(&self, along: f64, lateral: f64, yaw: f64) -> Vec<f32> {
-        let unspan =
-            |[lo, hi]: [f64; 2], v: f64| (2.0 * (v - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0);
         let c = &self.config;
         vec![
             unspan(c.along, along) as f32,
@@ -576,21 +584,16 @@ impl RetrieveEnv {
         let frame = PullFrame::of_observation(&obs, &self.table);
         let goal = frame.to_local(nalgebra::Vector2::from(e.goal), 0.0);
         let goal = nalgebra::Vector2::new(goal.0, goal.1);
-        let cup_radius = e.scene.object(&c.object)?.shape.footprint_radius();
-        let half_width = match e.scene.object(&c.tool)?.shape {
-            orl_scenario::Shape::Cuboid { half_extents } => half_extents.y,
-            orl_scenario::Shape::Cylinder { radius, .. } => radius,
-        };
         let gap = 0.01f64.clamp(w.gap[0], w.gap[1]);
-        let lateral = -(cup_radius + half_width + gap);
-        let mut best: Option<(f64, f64, f64)> = None;
+        let lateral = self.sweep_lateral(&e.scene, gap);
+        let mut best: Option<(f64, f64)> = None;
         let mut best_miss = f64::INFINITY;
         for i in 0..=8 {
             let short = w.short[0] + (w.short[1] - w.short[0]) * f64::from(i) / 8.0;
             let grip = nalgebra::Vector2::new(short, lateral);
             let rho = grip.norm();
             // The cup rests against the bar's leading side, ahead of its axis.
-            let ahead = ((cup_radius + half_width) / rho).clamp(-1.0, 1.0).asin();
+            let ahead = ((-lateral - gap) / rho).clamp(-1.0, 1.0).asin();
             for k in 0..=26 {
                 let turn = w.turn[0] + (w.turn[1] - w.turn[0]) * f64::from(k) / 26.0;
                 let angle = PI - turn - ahead;
@@ -598,14 +601,11 @@ impl RetrieveEnv {
                 let miss = (at - goal).norm();
                 if miss < best_miss {
                     best_miss = miss;
-                    best = Some((short, gap, turn));
+                    best = Some((short, turn));
                 }
             }
         }
-        let (short, gap, turn) = best?;
-        let unspan = |[lo, hi]: [f64; 2], v: f64| {
-            (2.0 * (v - lo) / (hi - lo).max(1e-12) - 1.0).clamp(-1.0, 1.0)
-        };
+        let (short, turn) = best?;
         Some(vec![
             unspan(w.short, short) as f32,
             unspan(w.gap, gap) as f32,
@@ -643,6 +643,22 @@ impl RetrieveEnv {
         })
     }
 
+    /// Where across the pull frame a sweep sets the bar's grip down, `gap` beside the cup's
+    /// footprint: on the -n side, the table's border side, so that turned towards the cup
+    /// the bar carries it round towards the table's middle, not over the border.
+    fn sweep_lateral(&self, scene: &SceneInstance, gap: f64) -> f64 {
+        let c = &self.config;
+        let cup = scene
+            .object(&c.object)
+            .map_or(0.0, |o| o.shape.footprint_radius());
+        let half_width = match scene.object(&c.tool).map(|o| o.shape) {
+            Some(orl_scenario::Shape::Cuboid { half_extents }) => half_extents.y,
+            Some(orl_scenario::Shape::Cylinder { radius, .. }) => radius,
+            None => 0.0,
+        };
+        -(cup + half_width + gap)
+    }
+
     /// The sweep a [`RetrieveAction::Sweep`] action asks for in the running episode.
     pub fn sweep_of(&self, action: &[f32]) -> Result<Sweep, EnvError> {
         let obs = self.observe_running()?;
@@ -651,21 +667,8 @@ impl RetrieveEnv {
         let c = &self.config;
         let w = &c.sweep;
         let a = |i: usize| f64::from(action[i]);
-        let span = |[lo, hi]: [f64; 2], v: f64| lo + (v + 1.0) * 0.5 * (hi - lo);
-        let footprint = |name: &str| {
-            e.scene
-                .object(name)
-                .map_or(0.0, |o| o.shape.footprint_radius())
-        };
-        let half_width = match e.scene.object(&c.tool).map(|o| o.shape) {
-            Some(orl_scenario::Shape::Cuboid { half_extents }) => half_extents.y,
-            Some(orl_scenario::Shape::Cylinder { radius, .. }) => radius,
-            None => 0.0,
-        };
         let short = span(w.short, a(0));
-        // On the -n side, the table's border side: turned towards the cup, the bar carries
-        // it round towards the table's middle, not over the border.
-        let lateral = -(footprint(&c.object) + half_width + span(w.gap, a(1)));
+        let lateral = self.sweep_lateral(&e.scene, span(w.gap, a(1)));
         let turn = span(w.turn, a(2));
         // The bar points along -d (a half turn from d), the grip towards the goal; turning
         // it towards the cup (from -n towards +n) is a negative turn in the frame.
