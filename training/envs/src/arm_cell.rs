@@ -9,7 +9,9 @@
 //! reflexes fails here too.
 
 use nalgebra::{Isometry3, Matrix6, Translation3, Vector3, Vector6};
-use orl_motion::{CollisionOptions, CollisionWorld, RrtOptions, rrt_connect, segment_samples};
+use orl_motion::{
+    CollisionOptions, CollisionWorld, HeldObject, RrtOptions, rrt_connect, segment_samples,
+};
 use orl_robot_model::{IkOptions, JointVector};
 use orl_scenario::SceneInstance;
 use orl_sim_world::{
@@ -34,10 +36,21 @@ pub(crate) struct ArmCell {
     /// The scene for checking transits, its objects moved to where the simulator has them
     /// before each check.
     collision: CollisionWorld,
+    /// The shape of the body [`Self::hold`] took out of the obstacles.
+    held_shape: Option<orl_motion::CollisionShape>,
 }
 
 /// Joint step between collision-checked samples of a transit, rad.
 const TRANSIT_RESOLUTION: f64 = 0.02;
+/// Share of the joint velocity, acceleration and jerk limits a straight line may use; a
+/// line that would use more is slowed down ([`ArmCell::line_trajectory`]).
+const LINE_LIMIT_SHARE: f64 = 0.7;
+/// Stretches of a line's timing tried before it is run as it is (and the reflex, if any,
+/// reported).
+const LINE_RETIMES: usize = 3;
+/// The wrist's q7 values the IK is also seeded at, for solutions that leave a turn of the
+/// hand room in the wrist's range, rad.
+const SPREAD_Q7: [f64; 5] = [-2.4, -1.2, 0.0, 1.2, 2.4];
 /// IK solutions a transit's goal is chosen from.
 const TRANSIT_IK_SOLUTIONS: usize = 8;
 /// Extension rounds of a transit's RRT-Connect search.
@@ -52,13 +65,21 @@ impl ArmCell {
                     scenario: scene.scenario.clone(),
                     message: e.to_string(),
                 })?;
-        Ok(Self { world, collision })
+        Ok(Self {
+            world,
+            collision,
+            held_shape: None,
+        })
     }
 
     /// The collision scene with the objects where the simulator has them now and the
     /// fingers as open as they are.
     fn sync_collision(&mut self) -> Result<(), ExecutionFailure> {
+        let held = self.collision.held().map(|h| h.name.clone());
         for o in &self.world.scene().objects {
+            if held.as_deref() == Some(o.name.as_str()) {
+                continue;
+            }
             if let Ok(pose) = self.world.body_pose(&o.name) {
                 self.collision
                     .set_obstacle_pose(&o.name, pose)
@@ -153,24 +174,72 @@ impl ArmCell {
         Ok(())
     }
 
+    /// Checks the motions that follow with `body` carried by the hand, `tcp_to_body` from
+    /// the TCP (where it is now when `None`), instead of as an obstacle where it lies: a
+    /// transit that carries it, or the configuration it is to be carried to before it is
+    /// picked up. [`Self::unhold`] ends it.
+    pub fn hold(
+        &mut self,
+        body: &str,
+        tcp_to_body: Option<Isometry3<f64>>,
+    ) -> Result<(), ExecutionFailure> {
+        self.sync_collision()?;
+        let obstacle = self
+            .collision
+            .obstacle(body)
+            .ok_or_else(|| format!("no obstacle `{body}` to hold"))?;
+        let tcp_to_body = match tcp_to_body {
+            Some(t) => t,
+            None => self.world.tcp_pose().inverse() * obstacle.pose(),
+        };
+        let held = HeldObject::new(body, obstacle.shape().clone(), tcp_to_body);
+        self.held_shape = Some(obstacle.shape().clone());
+        self.collision.attach(held).map_err(|e| e.to_string())
+    }
+
+    /// Ends [`Self::hold`]: the body is an obstacle again, where the simulator has it now.
+    pub fn unhold(&mut self) -> Result<(), ExecutionFailure> {
+        let (Some(held), Some(shape)) = (self.collision.detach(), self.held_shape.take()) else {
+            return Ok(());
+        };
+        let pose = self
+            .world
+            .body_pose(&held.name)
+            .map_err(|e| e.to_string())?;
+        self.collision
+            .add_obstacle(held.name, shape, pose)
+            .map_err(|e| e.to_string())
+    }
+
     /// Of the IK solutions at `tcp` (nearest the current configuration first), the first
     /// clear of the tables and objects where they are now and accepted by `accept`.
     fn clear_ik(
         &mut self,
         tcp: &Isometry3<f64>,
-        accept: impl Fn(&Self, &JointVector) -> bool,
+        accept: impl Fn(&Self, &JointVector) -> Result<(), ExecutionFailure>,
     ) -> Result<JointVector, ExecutionFailure> {
         let base = self.world.scene().robot.base;
-        let opts = IkOptions {
-            seed: Some(self.world.arm().q),
-            max_solutions: TRANSIT_IK_SOLUTIONS,
-            ..IkOptions::default()
+        let q = self.world.arm().q;
+        let ik = |seed: JointVector, max_solutions| {
+            let opts = IkOptions {
+                seed: Some(seed),
+                max_solutions,
+                ..IkOptions::default()
+            };
+            self.world
+                .panda()
+                .inverse_kinematics(&(base.inverse() * tcp), &opts)
         };
-        let solutions = self
-            .world
-            .panda()
-            .inverse_kinematics(&(base.inverse() * tcp), &opts)
+        let mut solutions = ik(q, TRANSIT_IK_SOLUTIONS)
             .map_err(|e| format!("TCP pose at {} unreachable: {e}", xyz(tcp)))?;
+        // The solver sweeps q7 outwards from the seed's, so the nearest solutions all turn
+        // the wrist alike; a line that turns the hand far needs one from elsewhere in q7's
+        // range: a few from seeds across it, tried after the nearest.
+        for q7 in SPREAD_Q7 {
+            let mut seed = q;
+            seed[6] = q7;
+            solutions.extend(ik(seed, 2).unwrap_or_default());
+        }
         self.sync_collision()?;
         let clear: Vec<JointVector> = solutions
             .iter()
@@ -185,18 +254,22 @@ impl ArmCell {
                 self.contacts(&solutions[0])
             ));
         }
-        clear
-            .iter()
-            .find(|q| accept(self, q))
-            .copied()
-            .ok_or_else(|| {
-                format!(
-                    "TCP pose at {}: none of the {} IK solutions clear of the scene starts a \
-                 line that keeps inside the joint ranges",
-                    xyz(tcp),
-                    clear.len()
-                )
-            })
+        let mut first_refusal = None;
+        for q in &clear {
+            match accept(self, q) {
+                Ok(()) => return Ok(*q),
+                Err(e) => {
+                    first_refusal.get_or_insert(e);
+                }
+            }
+        }
+        Err(format!(
+            "TCP pose at {}: none of the {} IK solutions clear of the scene starts a line that \
+             keeps inside the joint ranges (the nearest: {})",
+            xyz(tcp),
+            clear.len(),
+            first_refusal.unwrap_or_default()
+        ))
     }
 
     /// The configuration to reach `start` in, for the straight lines that follow (each to
@@ -210,15 +283,13 @@ impl ArmCell {
     ) -> Result<JointVector, ExecutionFailure> {
         self.clear_ik(start, |cell, q| {
             let mut at = *q;
-            lines.iter().all(
-                |(end, profile)| match cell.line_trajectory(at, end, profile) {
-                    Ok(path) => {
-                        at = path.last().copied().unwrap_or(at);
-                        true
-                    }
-                    Err(_) => false,
-                },
-            )
+            for (k, (end, profile)) in lines.iter().enumerate() {
+                let path = cell
+                    .line_trajectory(at, end, profile)
+                    .map_err(|e| format!("line {} of {}: {e}", k + 1, lines.len()))?;
+                at = path.last().copied().unwrap_or(at);
+            }
+            Ok(())
         })
     }
 
@@ -228,11 +299,65 @@ impl ArmCell {
     }
 
     /// The joint trajectory, one configuration per cycle, that carries the TCP from its pose
+    /// at `q0` along the straight line to `target` ([`Self::tracked_line`]), timed by
+    /// `profile` or, where that would drive a joint past [`LINE_LIMIT_SHARE`] of its
+    /// velocity, acceleration or jerk limit (near a singularity a slow TCP can need fast
+    /// joints), by the same profile stretched until it does not. Refused where it would leave
+    /// a joint's range.
+    fn line_trajectory(
+        &self,
+        q0: JointVector,
+        target: &Isometry3<f64>,
+        profile: &LineProfile,
+    ) -> Result<Vec<JointVector>, ExecutionFailure> {
+        let mut profile = *profile;
+        let mut path = self.tracked_line(q0, target, &profile)?;
+        for _ in 0..LINE_RETIMES {
+            let excess = self.limit_excess(q0, &path);
+            if excess <= 1.0 {
+                break;
+            }
+            profile = profile.stretched(excess * 1.05);
+            path = self.tracked_line(q0, target, &profile)?;
+        }
+        Ok(path)
+    }
+
+    /// How many times over [`LINE_LIMIT_SHARE`] of the joint limits `path` (one
+    /// configuration a cycle after `q0`, from rest to rest) drives its joints, as the time
+    /// stretch that brings it within: velocity scales with it, acceleration with its square,
+    /// jerk with its cube.
+    fn limit_excess(&self, q0: JointVector, path: &[JointVector]) -> f64 {
+        let limits = self.world.arm().limits();
+        let dt = self.dt();
+        let mut excess: f64 = 0.0;
+        let (mut q1, mut v1, mut a1) = (q0, [0.0; 7], [0.0; 7]);
+        // Held at the end for three cycles: the motion comes to rest there.
+        let last = path.last().copied().unwrap_or(q0);
+        for q in path.iter().copied().chain(std::iter::repeat_n(last, 3)) {
+            let mut v = [0.0; 7];
+            let mut a = [0.0; 7];
+            for i in 0..7 {
+                v[i] = (q[i] - q1[i]) / dt;
+                a[i] = (v[i] - v1[i]) / dt;
+                let j = (a[i] - a1[i]) / dt;
+                let share = LINE_LIMIT_SHARE;
+                excess = excess
+                    .max(v[i].abs() / (share * limits.velocity[i]))
+                    .max((a[i].abs() / (share * limits.acceleration[i])).sqrt())
+                    .max((j.abs() / (share * limits.jerk[i])).cbrt());
+            }
+            (q1, v1, a1) = (q, v, a);
+        }
+        excess
+    }
+
+    /// The joint trajectory, one configuration per cycle, that carries the TCP from its pose
     /// at `q0` along the straight line (position lerp, orientation slerp) to `target`
     /// (world frame), timed by `profile`: damped least squares, three Gauss-Newton
     /// iterations a cycle from the last cycle's configuration. Refused where it would leave
     /// a joint's range.
-    fn line_trajectory(
+    fn tracked_line(
         &self,
         q0: JointVector,
         target: &Isometry3<f64>,

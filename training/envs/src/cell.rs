@@ -61,6 +61,10 @@ pub(crate) const CARRY_LIFT: f64 = 0.1;
 /// Straight lift after a slide or push, m: the joint-space transit home that follows dips
 /// below the straight line it replaces.
 const RETREAT: f64 = 0.2;
+/// The sweep's lift after it lets go of the tool, and the height its carry ends at above the
+/// set-down, m: its transits are checked against the scene with the tool in the hand, and
+/// the sweep works at the edge of the reach, which shrinks with height.
+const SWEEP_CLEARANCE: f64 = 0.04;
 /// Opening before a grasp, m.
 const OPEN_WIDTH: f64 = 0.08;
 
@@ -265,11 +269,15 @@ impl Cell {
     }
 
     /// Picks the tool up at `grip` (m along its x axis from its centre, the top grasp there),
-    /// carries it [`CARRY_LIFT`] above where it lies to `set_down` (its pose on the table; z
-    /// is the tool's own), lowers it to just above the table and turns it about the grip to
-    /// yaw `turn_to` (the shorter way): a sweep, in one grasp. Refused before anything moves
-    /// when the set-down pose overlaps another object's footprint, or (the modes that
-    /// respect the reach) when the hand could not follow the whole path.
+    /// lifts it [`CARRY_LIFT`], carries it to above `set_down` (its pose on the table; z is
+    /// the tool's own), lowers it to just above the table and turns it about the grip to yaw
+    /// `turn_to` (the shorter way): a sweep, in one grasp. A tool that looks the same turned
+    /// half a turn (a box, a cylinder) is gripped at whichever end the hand reaches. With the
+    /// arm the carry is a joint-space transit with the tool in the hand, checked against the
+    /// scene (a straight carry runs the wrist through fast turns); the set-down and the turn
+    /// are straight lines. Refused before anything moves when the set-down pose overlaps
+    /// another object's footprint, or (the modes that respect the reach) when the hand could
+    /// not follow the path, or (with the arm) when no configuration starts its lines.
     #[allow(clippy::too_many_arguments)] // one motion of the skill, named by its parts
     pub fn set_down_and_turn(
         &mut self,
@@ -281,13 +289,201 @@ impl Cell {
         turn_to: f64,
         speed: &EffectorSpeed,
     ) -> Result<(), ExecutionFailure> {
+        let plan = self.plan_sweep(scene, tool, grip, set_down, set_down_yaw, turn_to, speed)?;
+        let SweepPlan {
+            start,
+            down,
+            turned,
+            held_at,
+            ..
+        } = plan;
+        let lift = Translation3::new(0.0, 0.0, CARRY_LIFT);
+        let line =
+            |from: &Isometry3<f64>, to: &Isometry3<f64>| held_line(from, to, &held_at, speed);
+        match self {
+            Cell::Kinematic { cell, .. } => {
+                let lifted_start = lift * start;
+                let lifted_down = lift * down;
+                cell.set_held(tool, true);
+                for (from, to) in [
+                    (&start, &lifted_start),
+                    (&lifted_start, &lifted_down),
+                    (&lifted_down, &down),
+                    (&down, &turned),
+                ] {
+                    kinematic_line(cell, tool, from, to, &held_at, &line(from, to));
+                }
+                cell.set_held(tool, false);
+                Ok(())
+            }
+            Cell::Arm { arm, .. } => {
+                let ArmSweep {
+                    grasp,
+                    pregrasp,
+                    carry_end,
+                } = plan.arm.expect("planned with the arm");
+                let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
+                let approach = LineProfile::new(&[(grasp.approach, speed.linear)], speed.ramp);
+                arm.move_fingers(OPEN_WIDTH).map_err(phase("opening"))?;
+                arm.move_joints(pregrasp)
+                    .map_err(phase("transit to the bar"))?;
+                arm.line(&grasp.tcp_pose(&start), &approach)
+                    .map_err(phase("approach"))?;
+                arm.grasp(tool).map_err(phase("grasp"))?;
+                arm.shift(Vector3::z() * CARRY_LIFT, speed.linear, speed.ramp)
+                    .map_err(phase("lift"))?;
+                // Where the hand really holds the tool (in the frame the sweep was planned
+                // in), for the lines that follow.
+                let body = arm.world.body_pose(tool).map_err(|e| e.to_string())?;
+                let held = body * (plan.body_to_frame);
+                let tool_to_tcp = held.inverse() * arm.world.tcp_pose();
+                let raised = |pose: &Isometry3<f64>, dz: f64| {
+                    Translation3::new(0.0, 0.0, dz) * pose * tool_to_tcp
+                };
+                let lines = sweep_lines(&down, &turned, &held_at, speed, carry_end, raised);
+                let lines: Vec<_> = lines.iter().map(|(p, l)| (*p, l)).collect();
+                // The carry is checked with the tool in the hand, where it will be.
+                arm.hold(tool, None)?;
+                let carry = arm
+                    .line_start(&raised(&down, carry_end), &lines)
+                    .and_then(|above| arm.move_joints(above));
+                arm.unhold()?;
+                carry.map_err(phase("carry"))?;
+                for ((end, profile), name) in lines.iter().zip(SWEEP_LINE_NAMES) {
+                    arm.line(end, profile).map_err(phase(name))?;
+                    if name == "lower" {
+                        arm.move_fingers(OPEN_WIDTH).map_err(phase("release"))?;
+                    }
+                }
+                arm.go_home().map_err(phase("transit home"))
+            }
+        }
+    }
+
+    /// The sweep [`Cell::set_down_and_turn`] would carry out, planned without moving: the
+    /// frame of the tool it grips (the tool's own or turned half a turn), its poses, and with
+    /// the arm the grasp and the configuration above the tool the arm starts from. Refused
+    /// as [`Cell::set_down_and_turn`] refuses.
+    #[allow(clippy::too_many_arguments)] // one motion of the skill, named by its parts
+    pub fn plan_sweep(
+        &mut self,
+        scene: &SceneInstance,
+        tool: &str,
+        grip: f64,
+        set_down: [f64; 2],
+        set_down_yaw: f64,
+        turn_to: f64,
+        speed: &EffectorSpeed,
+    ) -> Result<SweepPlan, ExecutionFailure> {
+        let geometry = self.sweep_geometry(scene, tool, grip, set_down, set_down_yaw, turn_to)?;
+        let ranked = self.sweep_grasps(&geometry)?;
+        let SweepGeometry {
+            body,
+            down,
+            turned,
+            held_at,
+            ..
+        } = geometry;
+        let plan = |start: Isometry3<f64>, arm| SweepPlan {
+            start,
+            down,
+            turned,
+            held_at,
+            body_to_frame: body.inverse() * start,
+            arm,
+        };
+        let Cell::Arm { arm, .. } = self else {
+            return Ok(plan(ranked.map_or(body, |r| r[0].1), None));
+        };
+        let lift = Translation3::new(0.0, 0.0, CARRY_LIFT);
+        let up = LineProfile::new(&[(CARRY_LIFT, speed.linear)], speed.ramp);
+        let mut first_failure = None;
+        for (g, start) in ranked.expect("the arm has its reach") {
+            let approach = LineProfile::new(&[(g.approach, speed.linear)], speed.ramp);
+            let planned = arm
+                .line_start(
+                    &g.pregrasp_pose(&start),
+                    &[
+                        (g.tcp_pose(&start), &approach),
+                        (lift * g.tcp_pose(&start), &up),
+                    ],
+                )
+                .map_err(|e| format!("transit to the bar: {e}"))
+                .and_then(|pregrasp| {
+                    // Checked with the tool in the hand as the grasp will hold it. The carry
+                    // ends high where it can (clear of what the set-down comes down beside),
+                    // else low (the reach shrinks with height).
+                    arm.hold(tool, Some(g.object_to_tcp.inverse()))?;
+                    let mut failure = String::new();
+                    let mut carry_end = None;
+                    for height in [CARRY_LIFT, SWEEP_CLEARANCE] {
+                        let lines =
+                            sweep_lines(&down, &turned, &held_at, speed, height, |p, dz| {
+                                Translation3::new(0.0, 0.0, dz) * g.tcp_pose(p)
+                            });
+                        let lines: Vec<_> = lines.iter().map(|(p, l)| (*p, l)).collect();
+                        let above = Translation3::new(0.0, 0.0, height) * g.tcp_pose(&down);
+                        match arm.line_start(&above, &lines) {
+                            Ok(_) => {
+                                carry_end = Some(height);
+                                break;
+                            }
+                            Err(e) => failure = e,
+                        }
+                    }
+                    arm.unhold()?;
+                    let carry_end = carry_end.ok_or_else(|| format!("carry: {failure}"))?;
+                    Ok(ArmSweep {
+                        grasp: g,
+                        pregrasp,
+                        carry_end,
+                    })
+                });
+            match planned {
+                Ok(arm) => return Ok(plan(start, Some(arm))),
+                Err(e) => {
+                    first_failure.get_or_insert(e);
+                }
+            }
+        }
+        Err(first_failure.unwrap_or_else(|| "no grasp of the tool".into()))
+    }
+
+    /// Whether the hand could follow the sweep [`Cell::set_down_and_turn`] describes, as far
+    /// as the arm's reach tells without moving (always, in the mode without a reach): what a
+    /// demonstrator asks before it proposes the sweep.
+    #[allow(clippy::too_many_arguments)] // one motion of the skill, named by its parts
+    pub fn sweep_in_reach(
+        &self,
+        scene: &SceneInstance,
+        tool: &str,
+        grip: f64,
+        set_down: [f64; 2],
+        set_down_yaw: f64,
+        turn_to: f64,
+    ) -> Result<(), ExecutionFailure> {
+        let geometry = self.sweep_geometry(scene, tool, grip, set_down, set_down_yaw, turn_to)?;
+        self.sweep_grasps(&geometry).map(|_| ())
+    }
+
+    /// The poses of a sweep and the grasps it could grip the tool with; refused when a value
+    /// is not finite or the set-down pose overlaps another object's footprint.
+    fn sweep_geometry(
+        &self,
+        scene: &SceneInstance,
+        tool: &str,
+        grip: f64,
+        set_down: [f64; 2],
+        set_down_yaw: f64,
+        turn_to: f64,
+    ) -> Result<SweepGeometry, ExecutionFailure> {
         let values = [grip, set_down[0], set_down[1], set_down_yaw, turn_to];
         if !values.iter().all(|v| v.is_finite()) {
             return Err(format!("set-down and turn {values:?} is not finite"));
         }
         let shape = tool_shape(scene, tool)?;
-        let start = self.body_pose(tool);
-        let z = start.translation.z;
+        let body = self.body_pose(tool);
+        let z = body.translation.z;
         let yawed = |xy: Vector2<f64>, yaw: f64| {
             Isometry3::from_parts(
                 Translation3::new(xy.x, xy.y, z),
@@ -316,90 +512,60 @@ impl Cell {
                 ));
             }
         }
-        let lift = Translation3::new(0.0, 0.0, CARRY_LIFT);
-        let slide = Translation3::new(0.0, 0.0, SLIDE_LIFT);
-        let grasp = |reach: &HandReach| {
-            choose_grasp(grip_grasps(&shape, grip), &start, &others, reach, |g| {
-                let end = g.tcp_pose(&turned);
-                vec![
-                    g.pregrasp_pose(&start),
-                    g.tcp_pose(&start),
-                    lift * g.tcp_pose(&start),
-                    lift * g.tcp_pose(&down),
-                    g.tcp_pose(&down),
-                    end,
-                    retreated(&end),
-                ]
-            })
+        // Every tool shape (a box, a cylinder) looks the same turned half a turn.
+        let half_turn = Isometry3::rotation(Vector3::z() * std::f64::consts::PI);
+        let frames = match shape {
+            Shape::Cuboid { .. } | Shape::Cylinder { .. } => [body, body * half_turn],
         };
-        let line =
-            |from: &Isometry3<f64>, to: &Isometry3<f64>| held_line(from, to, &held_at, speed);
-        let lifted_start = lift * start;
-        let lifted_down = lift * down;
-        match self {
-            Cell::Kinematic { cell, reach } => {
-                if let Some(reach) = reach {
-                    grasp(reach)?;
-                }
-                cell.set_held(tool, true);
-                for (from, to) in [
-                    (&start, &lifted_start),
-                    (&lifted_start, &lifted_down),
-                    (&lifted_down, &down),
-                    (&down, &turned),
-                ] {
-                    kinematic_line(cell, tool, from, to, &held_at, &line(from, to));
-                }
-                cell.set_held(tool, false);
-                Ok(())
-            }
-            Cell::Arm { arm, reach } => {
-                let grasp = grasp(reach)?;
-                let phase = |name: &'static str| move |e: String| format!("{name}: {e}");
-                arm.move_fingers(OPEN_WIDTH).map_err(phase("opening"))?;
-                let approach = LineProfile::new(&[(grasp.approach, speed.linear)], speed.ramp);
-                let up = LineProfile::new(&[(CARRY_LIFT, speed.linear)], speed.ramp);
-                let tcp = |pose: &Isometry3<f64>| grasp.tcp_pose(pose);
-                let above = arm
-                    .line_start(
-                        &grasp.pregrasp_pose(&start),
-                        &[
-                            (tcp(&start), &approach),
-                            (lift * tcp(&start), &up),
-                            (lift * tcp(&down), &line(&lifted_start, &lifted_down)),
-                            (slide * tcp(&down), &up),
-                            (slide * tcp(&turned), &line(&down, &turned)),
-                        ],
-                    )
-                    .map_err(phase("transit to the bar"))?;
-                arm.move_joints(above)
-                    .map_err(phase("transit to the bar"))?;
-                arm.line(&tcp(&start), &approach)
-                    .map_err(phase("approach"))?;
-                arm.grasp(tool).map_err(phase("grasp"))?;
-                arm.shift(Vector3::z() * CARRY_LIFT, speed.linear, speed.ramp)
-                    .map_err(phase("lift"))?;
-                // Where the hand really holds the tool, for the lines that follow.
-                let held = arm.world.body_pose(tool).map_err(|e| e.to_string())?;
-                let tool_to_tcp = held.inverse() * arm.world.tcp_pose();
-                let raised = |pose: &Isometry3<f64>, dz: f64| {
-                    Translation3::new(0.0, 0.0, dz) * pose * tool_to_tcp
-                };
-                let carried = held.translation.z - z;
-                arm.line(&raised(&down, carried), &line(&lifted_start, &lifted_down))
-                    .map_err(phase("carry"))?;
-                arm.line(&raised(&down, SLIDE_LIFT), &up)
-                    .map_err(phase("set-down"))?;
-                arm.line(&raised(&turned, SLIDE_LIFT), &line(&down, &turned))
-                    .map_err(phase("turn"))?;
-                arm.shift(-Vector3::z() * SLIDE_LIFT, speed.linear, speed.ramp)
-                    .map_err(phase("lower"))?;
-                arm.move_fingers(OPEN_WIDTH).map_err(phase("release"))?;
-                arm.shift(Vector3::z() * RETREAT, speed.linear, speed.ramp)
-                    .map_err(phase("retreat"))?;
-                arm.go_home().map_err(phase("transit home"))
-            }
-        }
+        let candidates = frames
+            .iter()
+            .flat_map(|f| grip_grasps(&shape, grip).into_iter().map(|g| (g, *f)))
+            .collect();
+        Ok(SweepGeometry {
+            body,
+            down,
+            turned,
+            held_at,
+            candidates,
+            others,
+        })
+    }
+
+    /// The grasps of `geometry` whose path the hand can follow, best first
+    /// ([`rank_grasps`]); `None` in the mode without a reach.
+    fn sweep_grasps(
+        &self,
+        geometry: &SweepGeometry,
+    ) -> Result<Option<Vec<FramedGrasp>>, ExecutionFailure> {
+        let Some(reach) = self.reach() else {
+            return Ok(None);
+        };
+        let lift = Translation3::new(0.0, 0.0, CARRY_LIFT);
+        let above = Translation3::new(0.0, 0.0, SWEEP_CLEARANCE);
+        let path = |g: &Grasp, start: &Isometry3<f64>| {
+            let end = g.tcp_pose(&geometry.turned);
+            vec![
+                g.pregrasp_pose(start),
+                g.tcp_pose(start),
+                lift * g.tcp_pose(start),
+                // The carry is no line: only its ends are checked.
+                above * g.tcp_pose(&geometry.down),
+                g.tcp_pose(&geometry.down),
+                end,
+                above * end,
+            ]
+        };
+        rank_grasps(
+            geometry.candidates.clone(),
+            &geometry.others,
+            reach,
+            |g, s| {
+                let p = path(g, s);
+                reach.follows_path(&p[..3])?;
+                reach.follows_path(&p[3..])
+            },
+        )
+        .map(Some)
     }
 
     /// Pushes with the closed fingers: their box's centre moves from `start` to `end` in a
@@ -516,6 +682,73 @@ fn held_line(
     let distance = ((to * held_at).translation.vector - (from * held_at).translation.vector).norm();
     let turn = from.rotation.angle_to(&to.rotation);
     LineProfile::new(&[(distance, speed.linear), (turn, speed.yaw)], speed.ramp)
+}
+
+/// A grasp of a tool with the tool's frame it is relative to (the body's own, or turned
+/// half a turn for a tool that looks the same that way).
+type FramedGrasp = (Grasp, Isometry3<f64>);
+
+/// The poses of a sweep ([`Cell::sweep_geometry`]).
+struct SweepGeometry {
+    /// The tool's body pose now.
+    body: Isometry3<f64>,
+    down: Isometry3<f64>,
+    turned: Isometry3<f64>,
+    held_at: Translation3<f64>,
+    /// The grasps of the grip, each with the tool's frame it grips.
+    candidates: Vec<FramedGrasp>,
+    /// Where the other objects are, in the table plane.
+    others: Vec<Vector2<f64>>,
+}
+
+/// A sweep planned by [`Cell::plan_sweep`].
+pub(crate) struct SweepPlan {
+    /// The tool's frame the sweep grips (its body's, or turned half a turn).
+    start: Isometry3<f64>,
+    /// The tool's pose set down, and turned.
+    down: Isometry3<f64>,
+    turned: Isometry3<f64>,
+    /// The grip point in the tool's frame.
+    held_at: Translation3<f64>,
+    /// The tool's body frame to the gripped frame.
+    body_to_frame: Isometry3<f64>,
+    /// With the arm: how.
+    arm: Option<ArmSweep>,
+}
+
+/// How the arm carries out a sweep.
+pub(crate) struct ArmSweep {
+    grasp: Grasp,
+    /// The configuration above the tool the approach starts at.
+    pregrasp: orl_robot_model::JointVector,
+    /// Height above the set-down the carry ends at, m.
+    carry_end: f64,
+}
+
+/// The sweep's straight lines after the carry, in this order.
+const SWEEP_LINE_NAMES: [&str; 4] = ["set-down", "turn", "lower", "retreat"];
+
+/// The TCP's straight lines of a sweep after the carry ([`SWEEP_LINE_NAMES`]): down to
+/// just above the table, the turn about the grip, the lowering, and (the fingers opened)
+/// the retreat up, after a carry that ended `carry_end` above the set-down; `tcp(pose, dz)` is the TCP holding the tool at `pose` raised by `dz`.
+fn sweep_lines(
+    down: &Isometry3<f64>,
+    turned: &Isometry3<f64>,
+    held_at: &Translation3<f64>,
+    speed: &EffectorSpeed,
+    carry_end: f64,
+    tcp: impl Fn(&Isometry3<f64>, f64) -> Isometry3<f64>,
+) -> [(Isometry3<f64>, LineProfile); 4] {
+    let straight = |d: f64| LineProfile::new(&[(d, speed.linear)], speed.ramp);
+    [
+        (tcp(down, SLIDE_LIFT), straight(carry_end - SLIDE_LIFT)),
+        (
+            tcp(turned, SLIDE_LIFT),
+            held_line(down, turned, held_at, speed),
+        ),
+        (tcp(turned, 0.0), straight(SLIDE_LIFT)),
+        (tcp(turned, SWEEP_CLEARANCE), straight(SWEEP_CLEARANCE)),
+    ]
 }
 
 /// Moves the held kinematic `tool` from `from` to `to` (tool poses) timed by `profile`: the
@@ -638,33 +871,52 @@ fn choose_grasp(
     reach: &HandReach,
     path: impl Fn(&Grasp) -> Vec<Isometry3<f64>>,
 ) -> Result<Grasp, ExecutionFailure> {
+    let candidates = candidates.into_iter().map(|g| (g, *start)).collect();
+    let ranked = rank_grasps(candidates, others, reach, |g, _| {
+        reach.follows_path(&path(g))
+    })?;
+    Ok(ranked.into_iter().next().expect("ranked is never empty").0)
+}
+
+/// Of the top grasps `candidates` (each with the tool's frame at the start it grips), those
+/// `feasible` accepts, best first: the one keeping farthest from the other objects, then
+/// the one nearest the wrist's yaw at home. Refused, with the first reason, when none is.
+fn rank_grasps(
+    candidates: Vec<FramedGrasp>,
+    others: &[Vector2<f64>],
+    reach: &HandReach,
+    feasible: impl Fn(&Grasp, &Isometry3<f64>) -> Result<(), ExecutionFailure>,
+) -> Result<Vec<FramedGrasp>, ExecutionFailure> {
     let home = reach.home_tcp();
     let mut first_failure = None;
     let top = candidates.len();
-    candidates
+    let mut ranked: Vec<_> = candidates
         .into_iter()
-        .filter(|g| {
-            let line = reach.follows_path(&path(g));
-            if let Err(e) = &line {
+        .filter(|(g, start)| {
+            let ok = feasible(g, start);
+            if let Err(e) = &ok {
                 first_failure.get_or_insert_with(|| e.clone());
             }
-            line.is_ok()
+            ok.is_ok()
         })
-        .map(|g| {
-            let at = g.tcp_pose(start).translation.vector.xy();
+        .map(|(g, start)| {
+            let at = g.tcp_pose(&start).translation.vector.xy();
             let clearance = others
                 .iter()
                 .map(|o| (o - at).norm())
                 .fold(f64::INFINITY, f64::min);
-            let turn = g.tcp_pose(start).rotation.angle_to(&home.rotation);
-            (g, (clearance * 100.0).round(), turn)
+            let turn = g.tcp_pose(&start).rotation.angle_to(&home.rotation);
+            ((g, start), (clearance * 100.0).round(), turn)
         })
-        .min_by(|a, b| b.1.total_cmp(&a.1).then(a.2.total_cmp(&b.2)))
-        .map(|(g, _, _)| g)
-        .ok_or_else(|| match first_failure {
-            Some(e) if top > 0 => format!("no grasp of the tool in reach for the slide: {e}"),
+        .collect();
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.2.total_cmp(&b.2)));
+    if ranked.is_empty() {
+        return Err(match first_failure {
+            Some(e) if top > 0 => format!("no grasp of the tool in reach: {e}"),
             _ => "the tool has no top grasp".to_string(),
-        })
+        });
+    }
+    Ok(ranked.into_iter().map(|(c, _, _)| c).collect())
 }
 
 /// Height of the closed fingers' start above the push, m.

@@ -30,6 +30,14 @@ impl LineProfile {
         .at_least(2.0 * ramp)
     }
 
+    /// The same motion `factor` times slower (ramps included).
+    pub fn stretched(&self, factor: f64) -> Self {
+        Self {
+            duration: self.duration * factor,
+            ramp: self.ramp * factor,
+        }
+    }
+
     fn at_least(self, duration: f64) -> Self {
         if self.duration >= duration {
             self

@@ -586,8 +586,9 @@ impl RetrieveEnv {
         let goal = nalgebra::Vector2::new(goal.0, goal.1);
         let gap = 0.01f64.clamp(w.gap[0], w.gap[1]);
         let lateral = self.sweep_lateral(&e.scene, gap);
-        let mut best: Option<(f64, f64)> = None;
-        let mut best_miss = f64::INFINITY;
+        // Every set-down and turn of the grid, by how near its goal it leaves the cup; the
+        // first the hand can carry out (as far as the arm's reach tells) is proposed.
+        let mut grid = Vec::new();
         for i in 0..=8 {
             let short = w.short[0] + (w.short[1] - w.short[0]) * f64::from(i) / 8.0;
             let grip = nalgebra::Vector2::new(short, lateral);
@@ -598,19 +599,33 @@ impl RetrieveEnv {
                 let turn = w.turn[0] + (w.turn[1] - w.turn[0]) * f64::from(k) / 26.0;
                 let angle = PI - turn - ahead;
                 let at = grip + nalgebra::Vector2::new(angle.cos(), angle.sin()) * rho;
-                let miss = (at - goal).norm();
-                if miss < best_miss {
-                    best_miss = miss;
-                    best = Some((short, turn));
-                }
+                grid.push(((at - goal).norm(), short, turn));
             }
         }
-        let (short, turn) = best?;
-        Some(vec![
-            unspan(w.short, short) as f32,
-            unspan(w.gap, gap) as f32,
-            unspan(w.turn, turn) as f32,
-        ])
+        grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let action = |&(_, short, turn): &(f64, f64, f64)| {
+            vec![
+                unspan(w.short, short) as f32,
+                unspan(w.gap, gap) as f32,
+                unspan(w.turn, turn) as f32,
+            ]
+        };
+        let in_reach = grid.iter().map(action).find(|a| {
+            self.sweep_of(a).is_ok_and(|s| {
+                e.cell
+                    .sweep_in_reach(
+                        &e.scene,
+                        &c.tool,
+                        s.grip,
+                        s.set_down,
+                        s.set_down_yaw,
+                        s.turn_to,
+                    )
+                    .is_ok()
+            })
+        });
+        // None in reach: the nearest, which the step refuses with the reason.
+        in_reach.or_else(|| grid.first().map(action))
     }
 
     /// One step of the running episode whose action is a slide of the bar held at `grip` (m

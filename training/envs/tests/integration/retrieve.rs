@@ -282,3 +282,44 @@ fn a_bar_held_at_its_end_and_turned_about_the_hand_sweeps_the_cup_back() {
         );
     }
 }
+
+/// The sweep grips the bar at whichever end the hand reaches: here the end its grip names
+/// lies 0.85 m from the base, beyond the arm's reach, and the other end is taken (the bar
+/// looks the same turned half a turn). With the arm the carry is a transit with the bar
+/// in the hand, and the cup comes back in every mode.
+#[test]
+fn a_sweep_grips_the_bar_at_the_end_the_hand_reaches() {
+    for mode in [
+        ExecutionMode::Kinematic,
+        ExecutionMode::KinematicInReach,
+        ExecutionMode::Arm,
+    ] {
+        let mut env = RetrieveEnv::new(
+            scenario("retrieve"),
+            RetrieveConfig {
+                mode,
+                action: orl_skill_envs::RetrieveAction::Sweep,
+                ..RetrieveConfig::default()
+            },
+        )
+        .unwrap();
+        let mut scene = scenario("retrieve").nominal();
+        place(&mut scene, "cup", 0.85, 0.1, 0.0);
+        place(&mut scene, "bar", 0.72, -0.12, PI);
+        env.reset_to(scene, [0.5, 0.05]).unwrap();
+        let grip = env.sweep_of(&[0.6, -0.6, 0.0]).unwrap().grip;
+        let named_end = nalgebra::Vector2::new(0.72 - grip, -0.12).norm();
+        assert!(named_end > 0.8, "the named end at {named_end} m");
+        let step = env.step(&[0.6, -0.6, 0.0]).unwrap();
+        assert!(
+            step.info.execution_failure.is_none(),
+            "{mode:?}: {:?}",
+            step.info.execution_failure
+        );
+        let cup = step.info.effect.object.translation.vector.xy();
+        assert!(
+            cup.norm() < 0.75 && !step.info.off_table,
+            "{mode:?}: cup at {cup}"
+        );
+    }
+}
