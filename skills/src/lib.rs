@@ -24,6 +24,7 @@ mod inference;
 pub mod manifest;
 mod onnx_file;
 pub mod policy;
+pub mod retrieve;
 pub mod runtime;
 mod signature;
 pub mod space;
@@ -35,7 +36,8 @@ pub use discriminator::Discriminator;
 pub use error::SkillError;
 pub use manifest::{
     ActionScaling, DiscriminatorInput, DiscriminatorSpec, EdgePushMotion, MotionSpec, ObjectState,
-    ObservationKind, PlanningSpec, PolicySpec, ProbabilityKind, SkillManifest, Spaces, Versions,
+    ObservationKind, PlanningSpec, PolicySpec, ProbabilityKind, SkillManifest, Spaces, SweepMotion,
+    Versions,
 };
 pub use policy::Policy;
 pub use runtime::{OnnxRuntime, locate_library};

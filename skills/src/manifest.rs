@@ -67,6 +67,55 @@ pub enum MotionSpec {
     /// the angle `2 pi a0`, heads back across the centre turned by `pi (a1 - 0.5)`, and
     /// pushes `max_push * a2` in a straight line at `speed`, `push_gap` above the table.
     EdgePush(EdgePushMotion),
+    /// Retrieve by sweeping: held at `grip`, the bar is picked up, carried to beside the cup
+    /// and set down there, turned about the hand and let go ([`crate::retrieve::SweepSpace`]
+    /// says what the action's three elements in [-1, 1] span).
+    Sweep(SweepMotion),
+}
+
+/// [`MotionSpec::Sweep`]'s parameters, m, rad, m/s and rad/s.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepMotion {
+    /// The grip on the bar, m along its axis from its centre.
+    pub grip: f64,
+    /// Range of the grip's distance from the cup towards the goal, m.
+    pub short: [f64; 2],
+    /// Range of the gap between the bar's side and the cup's footprint circle, m.
+    pub gap: [f64; 2],
+    /// Range of the turn about the hand, rad.
+    pub turn: [f64; 2],
+    /// Speed of the hand along straight lines, m/s.
+    pub speed: f64,
+    /// Rate of the turn, rad/s.
+    pub yaw_rate: f64,
+    /// Seconds of the speed ramp at either end of each line.
+    pub ramp: f64,
+    /// Most sweeps of one call (the episode length it was trained with).
+    pub max_steps: u32,
+}
+
+impl SweepMotion {
+    /// Height the hand lifts the bar to after grasping it, and carries it at where it can,
+    /// m (over a 6 cm cup with room).
+    pub const CARRY_LIFT: f64 = 0.1;
+    /// Height above the set-down the carry ends at where the reach needs it (it shrinks with
+    /// height), and the lift after letting go, m: transits are checked against the scene
+    /// with the bar in the hand.
+    pub const CLEARANCE: f64 = 0.04;
+    /// Height of the bar above the table while it turns: dragged along the table it would
+    /// twist in the fingers, m.
+    pub const TURN_LIFT: f64 = 0.003;
+
+    /// The action's ranges.
+    pub fn space(&self) -> crate::retrieve::SweepSpace {
+        crate::retrieve::SweepSpace {
+            grip: self.grip,
+            short: self.short,
+            gap: self.gap,
+            turn: self.turn,
+        }
+    }
 }
 
 /// [`MotionSpec::EdgePush`]'s parameters, m and m/s.
@@ -171,6 +220,9 @@ pub struct PlanningSpec {
     /// For a Θ that reads the policy's observation, the view the planner renders from the
     /// scene it estimates to ask it.
     pub observation: Option<ObservationKind>,
+    /// The observation the planner builds for π in execution: `observation`'s view unless
+    /// the table names another (Retrieve: `pull_frame`); `None` when the planner builds none.
+    pub policy_observation: Option<ObservationKind>,
 }
 
 /// An observation the planner can render from the poses it believes.
@@ -180,6 +232,10 @@ pub enum ObservationKind {
     /// EdgePush's view: the table seen straight down from above the target object, labelled
     /// per pixel beyond the edge (0), table (1) or object (2), 48 rows of 64.
     TopDownDepth,
+    /// Retrieve's: the state (bar, then cup, as `[x, y, yaw]` with the yaw folded to a half
+    /// turn), the goal `[x, y]`, and the bar's pose in the pull frame with the cup's distance
+    /// from the goal ([`crate::retrieve::write_pull_features`]).
+    PullFrame,
 }
 
 impl ObservationKind {
@@ -187,6 +243,7 @@ impl ObservationKind {
     pub const fn elements(self) -> usize {
         match self {
             Self::TopDownDepth => 48 * 64,
+            Self::PullFrame => crate::retrieve::OBSERVATION_LEN,
         }
     }
 }
@@ -321,6 +378,7 @@ struct RawManifest {
 #[serde(tag = "kind", rename_all = "snake_case")]
 enum RawMotion {
     EdgePush(EdgePushMotion),
+    Sweep(SweepMotion),
 }
 
 #[derive(Deserialize)]
@@ -334,6 +392,8 @@ struct RawPlanning {
     steered: bool,
     #[serde(default)]
     observation: Option<Spanned<ObservationKind>>,
+    #[serde(default)]
+    policy_observation: Option<Spanned<ObservationKind>>,
 }
 
 #[derive(Deserialize)]
@@ -754,7 +814,10 @@ fn motion_spec(
     raw: &Spanned<RawMotion>,
     spaces: &Spaces,
 ) -> Result<MotionSpec, SkillError> {
-    let RawMotion::EdgePush(m) = raw.get_ref();
+    let m = match raw.get_ref() {
+        RawMotion::EdgePush(m) => m,
+        RawMotion::Sweep(m) => return sweep_motion(at, raw, m, spaces),
+    };
     let lengths = [
         ("motion.push_radius", m.push_radius),
         ("motion.max_push", m.max_push),
@@ -794,6 +857,65 @@ fn motion_spec(
         ));
     }
     Ok(MotionSpec::EdgePush(*m))
+}
+
+/// Checks a sweep's `[motion]`: ranges finite and ordered, speeds positive, an action of three
+/// elements in [-1, 1].
+fn sweep_motion(
+    at: &Locator,
+    raw: &Spanned<RawMotion>,
+    m: &SweepMotion,
+    spaces: &Spaces,
+) -> Result<MotionSpec, SkillError> {
+    if !m.grip.is_finite() {
+        return Err(at.error(
+            raw.span(),
+            "motion.grip",
+            format!("{} must be finite", m.grip),
+        ));
+    }
+    for (field, [lo, hi]) in [
+        ("motion.short", m.short),
+        ("motion.gap", m.gap),
+        ("motion.turn", m.turn),
+    ] {
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(at.error(
+                raw.span(),
+                field,
+                format!("[{lo}, {hi}] must be finite with low <= high"),
+            ));
+        }
+    }
+    if m.gap[0] < 0.0 {
+        return Err(at.error(raw.span(), "motion.gap", "a gap below 0 overlaps the cup"));
+    }
+    for (field, v) in [
+        ("motion.speed", m.speed),
+        ("motion.yaw_rate", m.yaw_rate),
+        ("motion.ramp", m.ramp),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(at.error(
+                raw.span(),
+                field,
+                format!("{v} must be positive and finite"),
+            ));
+        }
+    }
+    if m.max_steps == 0 {
+        return Err(at.error(raw.span(), "motion.max_steps", "must be at least 1"));
+    }
+    let action = &spaces.action;
+    let unit = action.low().iter().all(|&l| l == -1.0) && action.high().iter().all(|&h| h == 1.0);
+    if action.low().len() != 3 || !unit {
+        return Err(at.error(
+            raw.span(),
+            "motion.kind",
+            "sweep reads an action of three elements in [-1, 1] (spaces.action)",
+        ));
+    }
+    Ok(MotionSpec::Sweep(*m))
 }
 
 /// Checks `[planning]` against the operator and the state space.
@@ -930,6 +1052,29 @@ fn planning_spec(
         }
         _ => {}
     }
+    let policy_observation = match &raw.policy_observation {
+        Some(o) if o.get_ref().elements() != spaces.observation.len() => {
+            return Err(at.error(
+                o.span(),
+                "planning.policy_observation",
+                format!(
+                    "{:?} has {} elements, spaces.observation {}",
+                    o.get_ref(),
+                    o.get_ref().elements(),
+                    spaces.observation.len()
+                ),
+            ));
+        }
+        Some(o) if *o.get_ref() == ObservationKind::PullFrame && objects != 2 => {
+            return Err(at.error(
+                o.span(),
+                "planning.policy_observation",
+                "pull_frame reads two objects' poses (the bar's, then the cup's)",
+            ));
+        }
+        Some(o) => Some(*o.get_ref()),
+        None => observation.as_ref().map(|o| o.0),
+    };
     Ok(PlanningSpec {
         state: names[0].clone(),
         objects,
@@ -940,6 +1085,7 @@ fn planning_spec(
         object_state,
         steered: raw.steered,
         observation: observation.map(|o| o.0),
+        policy_observation,
     })
 }
 

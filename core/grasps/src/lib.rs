@@ -97,6 +97,21 @@ fn horizontal(approach: Vector3<f64>, closing_up: bool) -> UnitQuaternion<f64> {
     )))
 }
 
+/// The top grasps of `shape` at its centre (both yaws of each closing direction), moved
+/// `offset` along its x axis: how a tool is held at a grip point (a bar at its end).
+pub fn top_grasps_at(shape: &Shape, hand: &HandGeometry, offset: f64) -> Vec<Grasp> {
+    grasps(shape, hand)
+        .into_iter()
+        .filter(|g| {
+            g.kind == GraspKind::Top && g.object_to_tcp.translation.vector.xy().norm() < 1e-9
+        })
+        .map(|mut g| {
+            g.object_to_tcp.translation.vector.x += offset;
+            g
+        })
+        .collect()
+}
+
 /// Every grasp of `shape` the hand can make, in a fixed order.
 pub fn grasps(shape: &Shape, hand: &HandGeometry) -> Vec<Grasp> {
     let fits = |width: f64| width + 2.0 * hand.clearance <= hand.max_width;

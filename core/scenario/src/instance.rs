@@ -29,6 +29,15 @@ impl Shape {
         }
     }
 
+    /// Half the width across the local x axis in the table plane (a bar's half-thickness, the
+    /// side a tool presents when it lies along x): a box's y half-extent, a cylinder's radius.
+    pub fn half_width(&self) -> f64 {
+        match *self {
+            Shape::Cuboid { half_extents } => half_extents.y,
+            Shape::Cylinder { radius, .. } => radius,
+        }
+    }
+
     /// Radius of the bounding sphere about the shape's origin.
     pub fn bounding_radius(&self) -> f64 {
         self.footprint_radius().hypot(self.half_height())

@@ -15,6 +15,7 @@ pub mod skill_actions;
 pub mod skill_step;
 pub mod solve;
 pub mod streams;
+mod sweep_step;
 pub mod values;
 
 /// The domain and stream files, compiled in so the planner process needs no data folder.

@@ -23,7 +23,6 @@
 //! (`orl-depth-camera`).
 
 use std::collections::HashMap;
-use std::f64::consts::{FRAC_PI_2, PI};
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -51,7 +50,7 @@ pub struct PlanningSkill {
     /// π, for the skill's steps in execution.
     policy: Mutex<Policy>,
     sub_goals: SubGoalGenerator,
-    /// The view Θ reads, for a Θ on observations.
+    /// The view Θ or π reads, for a skill on observations.
     view: Option<TopDownDepth>,
 }
 
@@ -99,8 +98,9 @@ impl PlanningSkill {
             ));
         };
         // The manifest checked that a Θ on observations names a view of the right size.
-        let view = match spec.observation {
-            Some(ObservationKind::TopDownDepth) => {
+        let top_down = |o| o == Some(ObservationKind::TopDownDepth);
+        let view = match top_down(spec.observation) || top_down(spec.policy_observation) {
+            true => {
                 if spec.objects != 1 {
                     return Err(SkillLoadError::unusable(
                         &manifest,
@@ -109,12 +109,8 @@ impl PlanningSkill {
                 }
                 Some(TopDownDepth::released())
             }
-            None => None,
+            false => None,
         };
-        debug_assert_eq!(
-            view.is_some(),
-            manifest.discriminator.input_space == DiscriminatorInput::Observation
-        );
         Ok(Self {
             manifest,
             spec,
@@ -138,7 +134,7 @@ impl PlanningSkill {
                 let t = p.translation.vector;
                 let yaw = yaw_of(p);
                 let yaw = match self.spec.object_state {
-                    ObjectState::XyYawHalfTurn => fold_half_turn(yaw),
+                    ObjectState::XyYawHalfTurn => orl_skills::retrieve::fold_half_turn(yaw),
                     ObjectState::XyYaw => yaw,
                 };
                 [t.x, t.y, yaw]
@@ -178,8 +174,13 @@ impl PlanningSkill {
         poses: &[Isometry3<f64>],
     ) -> Result<bool, SkillError> {
         let state = self.state_of(poses);
-        let Some(view) = &self.view else {
-            return self.accepts(&state);
+        let view = match &self.view {
+            Some(view)
+                if self.manifest.discriminator.input_space == DiscriminatorInput::Observation =>
+            {
+                view
+            }
+            _ => return self.accepts(&state),
         };
         if !self.in_state_space(&state) {
             return Ok(false);
@@ -212,6 +213,39 @@ impl PlanningSkill {
         Some(view.observe(&shapes, &poses[0], table_top, VIEW_SEED))
     }
 
+    /// Retrieve's observation ([`orl_skills::retrieve::pull_observation`]) of the skill's
+    /// objects at `poses` (bar, cup) towards `goal`, on the target's table; `None` when it
+    /// stands on no table.
+    fn pull_observation_in(
+        &self,
+        scene: &SceneInstance,
+        objects: &[String],
+        poses: &[Isometry3<f64>],
+        goal: &[f64],
+    ) -> Option<Vec<f32>> {
+        let table = scene
+            .object(&objects[self.spec.target_index])
+            .and_then(|o| scene.table(&o.support))?;
+        let top = orl_skills::retrieve::TableTop {
+            centre: table.pose.translation.vector.xy(),
+            half: table.half_extents.xy(),
+        };
+        let state: Vec<f32> = self.state_of(poses).iter().map(|&x| x as f32).collect();
+        let state: [f32; 6] = state.try_into().ok()?;
+        let goal = [*goal.first()? as f32, *goal.get(1)? as f32];
+        let space = &self.manifest.spaces.observation;
+        Some(orl_skills::retrieve::pull_observation(
+            &state,
+            goal,
+            &top,
+            |o| {
+                for (v, (lo, hi)) in o.iter_mut().zip(space.low().iter().zip(space.high())) {
+                    *v = v.clamp(*lo as f32, *hi as f32);
+                }
+            },
+        ))
+    }
+
     /// π's action for the skill's objects as `scene` has them, towards `goal` for a policy
     /// steered by x_g. The observation is the view the planner renders from the scene it
     /// believes (perception's estimate in execution), as Θ reads it.
@@ -230,12 +264,20 @@ impl PlanningSkill {
                     .ok_or_else(|| SkillStepError::UnknownObject(n.clone()))
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let Some(view) = &self.view else {
-            return Err(SkillStepError::NoObservation(self.name().to_string()));
-        };
-        let observation = self
-            .view_in(view, scene, objects, &poses)
-            .ok_or_else(|| SkillStepError::NotOnATable(objects[0].clone()))?;
+        let observation = match self.spec.policy_observation {
+            Some(ObservationKind::TopDownDepth) => {
+                let view = self
+                    .view
+                    .as_ref()
+                    .expect("opened with the view its policy reads");
+                self.view_in(view, scene, objects, &poses)
+            }
+            Some(ObservationKind::PullFrame) => {
+                self.pull_observation_in(scene, objects, &poses, goal)
+            }
+            None => return Err(SkillStepError::NoObservation(self.name().to_string())),
+        }
+        .ok_or_else(|| SkillStepError::NotOnATable(objects[0].clone()))?;
         let goal: Vec<f32> = goal.iter().map(|&x| x as f32).collect();
         let goal = self
             .manifest
@@ -388,15 +430,6 @@ pub fn open_skills(dirs: &[PathBuf]) -> Result<Vec<Arc<PlanningSkill>>, SkillLoa
 pub(crate) fn yaw_of(p: &Isometry3<f64>) -> f64 {
     let x = p.rotation * nalgebra::Vector3::x();
     x.y.atan2(x.x)
-}
-
-/// `yaw` folded into `[-pi/2, pi/2]` (half a turn looks the same).
-fn fold_half_turn(yaw: f64) -> f64 {
-    let mut y = yaw.rem_euclid(PI);
-    if y > FRAC_PI_2 {
-        y -= PI;
-    }
-    y
 }
 
 /// The element of `states` with the smallest summed distance to the others.
@@ -745,22 +778,6 @@ fn next_pick_possible(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn half_turns_fold_into_a_quarter_turn_either_side() {
-        for (yaw, want) in [
-            (0.0, 0.0),
-            (PI, 0.0),
-            (-PI, 0.0),
-            (1.0, 1.0),
-            (1.0 + PI, 1.0),
-            (-1.0, -1.0),
-            (2.0, 2.0 - PI),
-            (-2.0, PI - 2.0),
-        ] {
-            assert!((fold_half_turn(yaw) - want).abs() < 1e-12, "{yaw}");
-        }
-    }
 
     #[test]
     fn the_medoid_is_the_state_nearest_the_others() {

@@ -64,10 +64,19 @@ pub enum SkillStepError {
 pub struct StepMotion {
     pub name: &'static str,
     pub path: Vec<JointVector>,
-    /// Moves the fingers to this opening (m, total) once the path is done.
-    pub fingers: Option<f64>,
+    /// What the fingers do once the path is done.
+    pub fingers: Option<Fingers>,
     /// Shortest duration, s (0: the executive's limits decide).
     pub min_duration_s: f64,
+}
+
+/// What the fingers do at the end of a step's motion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fingers {
+    /// Move to this opening, m total (closing without holding, or letting go).
+    Move(f64),
+    /// Close on an object expected `width` wide: a grasp the executive verifies.
+    Grasp { width: f64 },
 }
 
 /// What one step found.
@@ -78,7 +87,9 @@ pub enum SkillStep {
     /// The motions of π's next action.
     Motion {
         action: Vec<f32>,
-        /// The pusher's line in the table plane, world frame.
+        /// What the action does in the table plane, world frame: the pusher's line
+        /// (EdgePush), or the bar's grip from where it is set down to where the turn ends
+        /// (the grip stays put: the sweep's set-down and turned bar centres).
         push: ([f64; 2], [f64; 2]),
         motions: Vec<StepMotion>,
     },
@@ -104,8 +115,12 @@ pub fn plan_skill_step(
     step: u32,
     seed: u64,
 ) -> Result<SkillStep, SkillStepError> {
-    let Some(MotionSpec::EdgePush(motion)) = &skill.manifest.motion else {
+    let Some(spec) = &skill.manifest.motion else {
         return Err(SkillStepError::NoMotion(skill.name().to_string()));
+    };
+    let max_steps = match spec {
+        MotionSpec::EdgePush(m) => m.max_steps,
+        MotionSpec::Sweep(m) => m.max_steps,
     };
     if objects.len() != skill.spec.objects {
         return Err(SkillStepError::Arguments {
@@ -134,12 +149,22 @@ pub fn plan_skill_step(
     if geometry.pick_possible(target, &object.pose, &others) {
         return Ok(SkillStep::Done);
     }
-    if step >= motion.max_steps {
+    if step >= max_steps {
         return Err(SkillStepError::OutOfSteps {
             skill: skill.name().to_string(),
             steps: step,
         });
     }
+    let motion = match spec {
+        MotionSpec::EdgePush(m) => m,
+        MotionSpec::Sweep(m) => {
+            let action = skill.act_in(scene, objects, goal)?;
+            let tool = &objects[1 - skill.spec.target_index];
+            return crate::sweep_step::plan_sweep(
+                scene, panda, m, tool, target, goal, action, start, home, seed,
+            );
+        }
+    };
 
     let action = skill.act_in(scene, objects, goal)?;
     let centre = object.pose.translation.vector;
@@ -253,7 +278,7 @@ pub fn plan_skill_step(
             StepMotion {
                 name: "close_hand",
                 path: vec![*start],
-                fingers: Some(0.0),
+                fingers: Some(Fingers::Move(0.0)),
                 min_duration_s: 0.0,
             },
             StepMotion {

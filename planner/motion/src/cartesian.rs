@@ -6,7 +6,7 @@
 //! branch switch, or a pass near a singularity) ends the motion with an error rather than
 //! letting the arm swing between two close TCP poses.
 
-use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Matrix6, Point3, Translation3, Vector3, Vector6};
 use orl_robot_model::{IkError, IkOptions, JointVector};
 use serde::{Deserialize, Serialize};
 
@@ -21,6 +21,10 @@ pub enum LineFrame {
     /// The TCP frame at the start (its z axis is the approach axis).
     Tcp,
 }
+
+/// Largest turn of the TCP between a [`pose_line`]'s waypoints, rad: 0.05 rad moves a point
+/// 0.15 m from the TCP by 7.5 mm, about the line's own step.
+pub const TURN_STEP: f64 = 0.05;
 
 /// Options of [`cartesian_line`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,15 +140,48 @@ pub fn cartesian_line(
     frame: LineFrame,
     opts: &CartesianOptions,
 ) -> Result<JointPath, CartesianError> {
+    if !displacement.iter().all(|x| x.is_finite()) {
+        return Err(CartesianError::InvalidOption {
+            field: "displacement",
+            value: format!("{displacement:?}"),
+            reason: "must be finite",
+        });
+    }
+    let base = *world.base();
+    let tcp_start = world.panda().tcp_pose(start);
+    let shift = match frame {
+        LineFrame::World => base.inverse_transform_vector(displacement),
+        LineFrame::Tcp => tcp_start.rotation * displacement,
+    };
+    let target = Isometry3::from_parts(
+        Translation3::from(tcp_start.translation.vector + shift),
+        tcp_start.rotation,
+    );
+    pose_line(world, start, &(base * target), opts)
+}
+
+/// Joint path that moves the TCP from its pose at `start` to `target` (world frame): the
+/// position along the straight line, the orientation turned uniformly (slerp) on the way,
+/// as a tool held in the hand is turned about the TCP. Waypoints are at most `opts.step`
+/// apart on the line and [`TURN_STEP`] in the turn; every waypoint but the start is an IK
+/// solution, and the path ends at `target`.
+pub fn pose_line(
+    world: &CollisionWorld,
+    start: &JointVector,
+    target: &Isometry3<f64>,
+    opts: &CartesianOptions,
+) -> Result<JointPath, CartesianError> {
     positive("step", opts.step)?;
     positive("max_joint_jump", opts.max_joint_jump)?;
     positive("edge_resolution", opts.edge_resolution)?;
     positive("position_tolerance", opts.position_tolerance)?;
     positive("orientation_tolerance", opts.orientation_tolerance)?;
-    if !displacement.iter().all(|x| x.is_finite()) {
+    let finite = target.translation.vector.iter().all(|x| x.is_finite())
+        && target.rotation.coords.iter().all(|x| x.is_finite());
+    if !finite {
         return Err(CartesianError::InvalidOption {
-            field: "displacement",
-            value: format!("{displacement:?}"),
+            field: "target",
+            value: format!("{target:?}"),
             reason: "must be finite",
         });
     }
@@ -163,38 +200,46 @@ pub fn cartesian_line(
     // The line is written in the base frame, where IK works.
     let base = *world.base();
     let tcp_start = world.panda().tcp_pose(start);
-    let shift = match frame {
-        LineFrame::World => base.inverse_transform_vector(displacement),
-        LineFrame::Tcp => tcp_start.rotation * displacement,
-    };
-    let waypoints = ((shift.norm() / opts.step).ceil() as usize).max(1);
+    let tcp_end = base.inverse() * target;
+    let shift = tcp_end.translation.vector - tcp_start.translation.vector;
+    let turn = tcp_start.rotation.angle_to(&tcp_end.rotation);
+    let waypoints = ((shift.norm() / opts.step).max(turn / TURN_STEP).ceil() as usize).max(1);
     let mut path = vec![*start];
     let mut previous = *start;
     for k in 1..=waypoints {
         let t = k as f64 / waypoints as f64;
         let target = Isometry3::from_parts(
             Translation3::from(tcp_start.translation.vector + shift * t),
-            tcp_start.rotation,
+            tcp_start.rotation.slerp(&tcp_end.rotation, t),
         );
-        let ik = IkOptions {
-            seed: Some(previous),
-            max_solutions: 1,
-            position_tolerance: opts.position_tolerance,
-            orientation_tolerance: opts.orientation_tolerance,
-            // A seeded DLS attempt rescues waypoints the analytic sweep misses; random
-            // restarts would only find far branches that fail the continuity test anyway.
-            max_restarts: 1,
-            ..IkOptions::default()
+        let unreachable = |source| CartesianError::Unreachable {
+            waypoint: k,
+            waypoints,
+            position: base * Point3::from(target.translation.vector),
+            source,
         };
-        let q = world
-            .panda()
-            .inverse_kinematics(&target, &ik)
-            .map_err(|source| CartesianError::Unreachable {
-                waypoint: k,
-                waypoints,
-                position: base * Point3::from(target.translation.vector),
-                source,
-            })?[0];
+        // A line that turns the hand is tracked from the previous configuration (damped
+        // least squares): the analytic IK keeps the seed's q7, which a turn about the TCP
+        // must change, and would jump between branches. A line that does not turn takes the
+        // analytic IK seeded at the previous configuration, as before.
+        let q = if turn > 1e-6 {
+            track(world, &previous, &target, opts).map_err(unreachable)?
+        } else {
+            let ik = IkOptions {
+                seed: Some(previous),
+                max_solutions: 1,
+                position_tolerance: opts.position_tolerance,
+                orientation_tolerance: opts.orientation_tolerance,
+                // A seeded DLS attempt rescues waypoints the analytic sweep misses; random
+                // restarts would only find far branches that fail the continuity test anyway.
+                max_restarts: 1,
+                ..IkOptions::default()
+            };
+            world
+                .panda()
+                .inverse_kinematics(&target, &ik)
+                .map_err(unreachable)?[0]
+        };
         let jump = max_joint_difference(&q, &previous);
         if jump > opts.max_joint_jump {
             let joint = (0..q.len())
@@ -224,6 +269,51 @@ pub fn cartesian_line(
         previous = q;
     }
     Ok(JointPath::new(path))
+}
+
+/// Iterations of [`track`] for one waypoint.
+const TRACK_ITERATIONS: usize = 50;
+
+/// The configuration nearest `from` whose TCP is at `target` (base frame): damped least
+/// squares from `from`, within the joint limits.
+fn track(
+    world: &CollisionWorld,
+    from: &JointVector,
+    target: &Isometry3<f64>,
+    opts: &CartesianOptions,
+) -> Result<JointVector, IkError> {
+    let panda = world.panda();
+    let limits = &panda.limits().joints;
+    let mut q = *from;
+    let (mut ep, mut eo) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..TRACK_ITERATIONS {
+        let now = panda.tcp_pose(&q);
+        let dp = target.translation.vector - now.translation.vector;
+        let dr = (target.rotation * now.rotation.inverse()).scaled_axis();
+        (ep, eo) = (dp.norm(), dr.norm());
+        if ep <= opts.position_tolerance && eo <= opts.orientation_tolerance {
+            return match limits.first_violation(&q) {
+                None => Ok(q),
+                Some(_) => Err(IkError::Unreachable {
+                    position_error: ep,
+                    orientation_error: eo,
+                }),
+            };
+        }
+        let err = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+        let j = panda.jacobian(&q);
+        let Some(inv) = (j * j.transpose() + Matrix6::identity() * 1e-6).try_inverse() else {
+            break;
+        };
+        let dq = j.transpose() * inv * err;
+        for (qi, d) in q.iter_mut().zip(dq.iter()) {
+            *qi += d;
+        }
+    }
+    Err(IkError::Unreachable {
+        position_error: ep,
+        orientation_error: eo,
+    })
 }
 
 /// Joint path that ends at `goal` after the TCP has moved in a straight line by

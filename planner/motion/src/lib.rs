@@ -30,7 +30,10 @@ mod robot_spheres;
 pub mod rrt_connect;
 pub mod shortcut;
 
-pub use cartesian::{CartesianError, CartesianOptions, LineFrame, approach_line, cartesian_line};
+pub use cartesian::{
+    CartesianError, CartesianOptions, LineFrame, TURN_STEP, approach_line, cartesian_line,
+    pose_line,
+};
 pub use collision_world::{
     Body, Clearance, CollisionOptions, CollisionWorld, Contact, FLOOR, HeldObject, Obstacle,
     RestingContact, WorldError,

@@ -6,7 +6,7 @@
 //! reversed, hand held). Every other step is one action whose hand command is `Hold`.
 
 use orl_domain::plan::{HandAction, Motion, Plan, PlanStep};
-use orl_domain::skill_step::SkillStep;
+use orl_domain::skill_step::{Fingers, SkillStep};
 use orl_messages::plan::{PlanBuildError, SkillCall, Symbol};
 use orl_messages::{GripperAction, GripperCommand, JOINTS, PlanOutcome};
 
@@ -225,14 +225,16 @@ pub fn write_step(
                 q: *q,
             });
         }
-        let gripper = m
-            .fingers
-            .map_or_else(GripperCommand::default, |width| GripperCommand {
+        let gripper = match m.fingers {
+            None => GripperCommand::default(),
+            Some(Fingers::Move(width)) => GripperCommand {
                 action: GripperAction::Move,
                 width,
                 speed: SKILL_FINGER_SPEED,
                 force: 0.0,
-            });
+            },
+            Some(Fingers::Grasp { width }) => gripper_command(&HandAction::Grasp { width }),
+        };
         match out.push_action(m.name, &args, &m.path, gripper) {
             Ok(index) => out.set_min_duration(index, m.min_duration_s),
             Err(source) => {
@@ -501,7 +503,7 @@ mod tests {
                 orl_domain::skill_step::StepMotion {
                     name: "close_hand",
                     path: vec![q],
-                    fingers: Some(0.0),
+                    fingers: Some(orl_domain::skill_step::Fingers::Move(0.0)),
                     min_duration_s: 0.0,
                 },
                 orl_domain::skill_step::StepMotion {

@@ -50,21 +50,19 @@ const SETTLE_LINEAR: f64 = 2e-3;
 const SETTLE_ANGULAR: f64 = 2e-2;
 const SETTLE_QUIET_CYCLES: u32 = 20;
 
-/// Height of the bar above its resting place while the hand slides it ([`ExecutionMode::Arm`]):
-/// dragged along the table it would twist in the fingers.
-const SLIDE_LIFT: f64 = 0.003;
+/// Height of the bar above its resting place while the hand slides or turns it
+/// ([`ExecutionMode::Arm`]): dragged along the table it would twist in the fingers.
+const SLIDE_LIFT: f64 = orl_skills::SweepMotion::TURN_LIFT;
 /// The fingertips' distance below the TCP.
 const FINGERTIP_BELOW_TCP: f64 = orl_skills::EdgePushMotion::FINGERTIP_BELOW_TCP;
-/// Height the hand carries a tool at over the table before it sets it down elsewhere, m
-/// (over a 6 cm cup with room).
-pub(crate) const CARRY_LIFT: f64 = 0.1;
+/// Height the hand lifts a tool to before it carries it elsewhere, m.
+pub(crate) const CARRY_LIFT: f64 = orl_skills::SweepMotion::CARRY_LIFT;
 /// Straight lift after a slide or push, m: the joint-space transit home that follows dips
 /// below the straight line it replaces.
 const RETREAT: f64 = 0.2;
 /// The sweep's lift after it lets go of the tool, and the height its carry ends at above the
-/// set-down, m: its transits are checked against the scene with the tool in the hand, and
-/// the sweep works at the edge of the reach, which shrinks with height.
-const SWEEP_CLEARANCE: f64 = 0.04;
+/// set-down where the reach needs it, m.
+const SWEEP_CLEARANCE: f64 = orl_skills::SweepMotion::CLEARANCE;
 /// Opening before a grasp, m.
 const OPEN_WIDTH: f64 = 0.08;
 
@@ -786,12 +784,13 @@ fn footprint_clearance(
     let Shape::Cuboid { half_extents } = *shape else {
         return None;
     };
-    let local = pose.inverse_transform_point(&Point3::new(centre.x, centre.y, pose.translation.z));
-    let outside = Vector2::new(
-        (local.x.abs() - half_extents.x).max(0.0),
-        (local.y.abs() - half_extents.y).max(0.0),
-    );
-    Some(outside.norm() - radius)
+    Some(orl_skills::retrieve::box_clearance(
+        half_extents.xy(),
+        pose.translation.vector.xy(),
+        yaw_of(pose),
+        centre,
+        radius,
+    ))
 }
 
 /// Where the TCP ends the straight lift after a slide or push that ended at `tcp`.
@@ -827,19 +826,9 @@ pub(crate) fn slide_grasp(
     choose_slide_grasp(top, start, target, others, reach)
 }
 
-/// The tool's top grasps at its centre (both yaws), moved `grip` along its x axis: the
-/// grasps of a grip point.
+/// The tool's top grasps at a grip point `grip` along its x axis.
 pub(crate) fn grip_grasps(shape: &Shape, grip: f64) -> Vec<Grasp> {
-    orl_grasps::grasps(shape, &orl_grasps::HandGeometry::default())
-        .into_iter()
-        .filter(|g| {
-            g.kind == GraspKind::Top && g.object_to_tcp.translation.vector.xy().norm() < 1e-9
-        })
-        .map(|mut g| {
-            g.object_to_tcp.translation.vector.x += grip;
-            g
-        })
-        .collect()
+    orl_grasps::top_grasps_at(shape, &orl_grasps::HandGeometry::default(), grip)
 }
 
 /// Of the top grasps `candidates`, the one [`slide_grasp`] describes.

@@ -108,31 +108,8 @@ pub enum RetrieveAction {
     Sweep,
 }
 
-/// Ranges of [`RetrieveAction::Sweep`]'s actions.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct SweepConfig {
-    /// The grip on the bar, m along its axis from its centre (negative: the end nearer the
-    /// goal once set down).
-    pub grip: f64,
-    /// Distance of the grip from the cup towards the goal, m.
-    pub short: [f64; 2],
-    /// Gap between the bar's side and the cup's footprint circle, m.
-    pub gap: [f64; 2],
-    /// The turn about the hand, rad (under a half turn: the hand turns the shorter way).
-    pub turn: [f64; 2],
-}
-
-impl Default for SweepConfig {
-    fn default() -> Self {
-        Self {
-            grip: -0.12,
-            short: [0.05, 0.25],
-            gap: [0.005, 0.06],
-            turn: [0.0, 2.6],
-        }
-    }
-}
+/// Ranges of [`RetrieveAction::Sweep`]'s actions: the bundle's `[motion]` for a sweep.
+pub use orl_skills::retrieve::SweepSpace as SweepConfig;
 
 impl Default for RetrieveConfig {
     fn default() -> Self {
@@ -177,23 +154,9 @@ fn positive(field: &'static str, v: f64) -> Result<(), EnvError> {
     }
 }
 
-/// Folds a yaw into `[-pi/2, pi/2)` (half-turn symmetric bodies).
-pub(crate) fn fold_half_turn(yaw: f64) -> f64 {
-    (yaw + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
-}
-
-/// A sweep of the bar ([`RetrieveAction::Sweep`]) in world terms.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sweep {
-    /// Where the bar is held, m along its axis from its centre.
-    pub grip: f64,
-    /// The bar's centre where it is set down.
-    pub set_down: [f64; 2],
-    /// Its yaw there.
-    pub set_down_yaw: f64,
-    /// Its yaw after the turn about the grip.
-    pub turn_to: f64,
-}
+pub use orl_skills::retrieve::Sweep;
+pub(crate) use orl_skills::retrieve::fold_half_turn;
+use orl_skills::retrieve::{span, unspan};
 
 /// What one step does with the bar.
 enum BarMotion {
@@ -203,17 +166,6 @@ enum BarMotion {
         grip: Option<f64>,
     },
     Sweep(Sweep),
-}
-
-/// The value in `[lo, hi]` an action element `v` in `[-1, 1]` stands for.
-fn span([lo, hi]: [f64; 2], v: f64) -> f64 {
-    lo + (v + 1.0) * 0.5 * (hi - lo)
-}
-
-/// The action element in `[-1, 1]` that asks for `v` in `[lo, hi]` (clamped; the low end
-/// when the range is a point).
-fn unspan([lo, hi]: [f64; 2], v: f64) -> f64 {
-    (2.0 * (v - lo) / (hi - lo).max(1e-12) - 1.0).clamp(-1.0, 1.0)
 }
 
 /// ChaCha stream of the episode seed the goal is drawn from.
@@ -500,13 +452,9 @@ impl RetrieveEnv {
     /// what the planner feeds the exported policy (the derived pull-frame elements
     /// included).
     pub fn policy_observation(&self, state: &[f32; 6], goal: [f32; 2]) -> Vec<f32> {
-        let mut obs = state.to_vec();
-        obs.extend(goal);
-        obs.extend([0.0; 4]);
-        self.observation_space.clamp(&mut obs);
-        crate::retrieve_expert::write_pull_features(&mut obs, &self.table);
-        self.observation_space.clamp(&mut obs);
-        obs
+        orl_skills::retrieve::pull_observation(state, goal, &self.table, |o| {
+            self.observation_space.clamp(o)
+        })
     }
 
     fn fell(scene: &SceneInstance, name: &str, pose: &Isometry3<f64>) -> bool {
@@ -662,16 +610,20 @@ impl RetrieveEnv {
     /// footprint: on the -n side, the table's border side, so that turned towards the cup
     /// the bar carries it round towards the table's middle, not over the border.
     fn sweep_lateral(&self, scene: &SceneInstance, gap: f64) -> f64 {
+        let (cup, bar) = self.sweep_sizes(scene);
+        SweepConfig::lateral(cup, bar, gap)
+    }
+
+    /// The cup's footprint radius and the bar's half-width in `scene`.
+    fn sweep_sizes(&self, scene: &SceneInstance) -> (f64, f64) {
         let c = &self.config;
-        let cup = scene
-            .object(&c.object)
-            .map_or(0.0, |o| o.shape.footprint_radius());
-        let half_width = match scene.object(&c.tool).map(|o| o.shape) {
-            Some(orl_scenario::Shape::Cuboid { half_extents }) => half_extents.y,
-            Some(orl_scenario::Shape::Cylinder { radius, .. }) => radius,
-            None => 0.0,
+        let size = |name: &str, of: fn(&orl_scenario::Shape) -> f64| {
+            scene.object(name).map_or(0.0, |o| of(&o.shape))
         };
-        -(cup + half_width + gap)
+        (
+            size(&c.object, orl_scenario::Shape::footprint_radius),
+            size(&c.tool, orl_scenario::Shape::half_width),
+        )
     }
 
     /// The sweep a [`RetrieveAction::Sweep`] action asks for in the running episode.
@@ -679,24 +631,8 @@ impl RetrieveEnv {
         let obs = self.observe_running()?;
         let frame = PullFrame::of_observation(&obs, &self.table);
         let e = self.episode.as_ref().expect("running");
-        let c = &self.config;
-        let w = &c.sweep;
-        let a = |i: usize| f64::from(action[i]);
-        let short = span(w.short, a(0));
-        let lateral = self.sweep_lateral(&e.scene, span(w.gap, a(1)));
-        let turn = span(w.turn, a(2));
-        // The bar points along -d (a half turn from d), the grip towards the goal; turning
-        // it towards the cup (from -n towards +n) is a negative turn in the frame.
-        let (grip_xy, set_down_yaw) = frame.to_world(short, lateral, PI);
-        let (_, turned_yaw) = frame.to_world(short, lateral, PI - turn);
-        let axis = nalgebra::Vector2::new(set_down_yaw.cos(), set_down_yaw.sin());
-        let centre = grip_xy - axis * w.grip;
-        Ok(Sweep {
-            grip: w.grip,
-            set_down: [centre.x, centre.y],
-            set_down_yaw,
-            turn_to: turned_yaw,
-        })
+        let (cup, bar) = self.sweep_sizes(&e.scene);
+        Ok(self.config.sweep.sweep(action, &frame, cup, bar))
     }
 
     fn move_bar(&mut self, motion: BarMotion) -> Result<Step, EnvError> {

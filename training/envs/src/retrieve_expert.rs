@@ -15,140 +15,15 @@ use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::Vector2;
 
-use crate::retrieve::fold_half_turn;
+use orl_skills::retrieve::{BEHIND, FRONT, LATERAL, fold_half_turn};
+pub use orl_skills::retrieve::{PullFrame, TableTop, write_pull_features};
 
-/// Lateral distance of the bar's centre from the cup's line while it passes, m: the bar's
-/// half-thickness (0.02), the largest cup's half-diagonal (0.07) and 4 cm of room.
-const LATERAL: f64 = 0.13;
-/// Distance behind the cup's centre where the bar turns square, m.
-const BEHIND: f64 = 0.11;
-/// Distance in front of the cup's centre where the bar comes alongside, m.
-const FRONT: f64 = 0.22;
 /// Half-depth of a cup assumed when pulling, m (the drawn ones are 0.02 to 0.05).
 const CUP_HALF_DEPTH: f64 = 0.035;
 /// Half-thickness of the bar, m.
 const BAR_HALF_THICKNESS: f64 = 0.02;
 /// Turn short of square at the end of phase 3, rad: it fixes the direction of the turn.
 const TURN_MARGIN: f64 = 0.1;
-
-/// The table top the pull frame keeps the bar on: the nominal table's centre and
-/// half-extents (axis-aligned; the drawn table's small yaw is not observed).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TableTop {
-    /// Centre, world `(x, y)`.
-    pub centre: Vector2<f64>,
-    /// Half-extents along world x and y.
-    pub half: Vector2<f64>,
-}
-
-impl TableTop {
-    /// How far `p` lies out towards the border (1 = on it), axis-aligned.
-    fn outward(&self, p: Vector2<f64>) -> f64 {
-        let r = p - self.centre;
-        (r.x / self.half.x).abs().max((r.y / self.half.y).abs())
-    }
-}
-
-/// The frame of the pull: origin at the cup, `d` towards the goal, `n` across it to the
-/// side where the bar's stops beside the cup keep farthest inside the table (towards the
-/// table's centre on a tie). "Beside the cup, on the side with room" is therefore always
-/// `+n`, and the demonstrator's actions in this frame do not jump from side to side: an
-/// actor fitted to them need not learn that discontinuous choice (with the side chosen
-/// outside the frame, 11 % of drawn episodes passed on `-n`, and cloning stopped near 0.70).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PullFrame {
-    /// The cup's position.
-    pub origin: Vector2<f64>,
-    /// Unit vector from the cup to the goal.
-    pub d: Vector2<f64>,
-    /// `d` turned a quarter, to the side of the table's centre.
-    pub n: Vector2<f64>,
-}
-
-impl PullFrame {
-    /// The frame of a cup at `cup` with its goal at `goal` on `table` (a cup on its goal
-    /// pulls towards the robot base at the origin).
-    pub fn new(cup: Vector2<f64>, goal: Vector2<f64>, table: &TableTop) -> Self {
-        let to_goal = goal - cup;
-        let d = if to_goal.norm() > 1e-6 {
-            to_goal.normalize()
-        } else if cup.norm() > 1e-6 {
-            -cup.normalize()
-        } else {
-            Vector2::x()
-        };
-        let left = Vector2::new(-d.y, d.x);
-        let towards_centre = if (table.centre - cup).dot(&left) < 0.0 {
-            -left
-        } else {
-            left
-        };
-        let stops = |n: Vector2<f64>| {
-            table
-                .outward(cup + d * FRONT + n * LATERAL)
-                .max(table.outward(cup - d * BEHIND + n * LATERAL))
-        };
-        let n = if stops(-towards_centre) < stops(towards_centre) {
-            -towards_centre
-        } else {
-            towards_centre
-        };
-        Self { origin: cup, d, n }
-    }
-
-    /// Of an observation `[bar x, y, yaw, cup x, y, yaw, goal x, y]`.
-    pub fn of_observation(observation: &[f32], table: &TableTop) -> Self {
-        let v = |i: usize| f64::from(observation[i]);
-        Self::new(Vector2::new(v(3), v(4)), Vector2::new(v(6), v(7)), table)
-    }
-
-    /// +1 when `n` is `d` turned counter-clockwise, else -1. Yaws in this frame are
-    /// measured from `d` towards `n`, so that they too mean the same on either side.
-    pub fn handedness(&self) -> f64 {
-        if self.d.perp(&self.n) >= 0.0 {
-            1.0
-        } else {
-            -1.0
-        }
-    }
-
-    /// The yaw of `d`.
-    pub fn yaw(&self) -> f64 {
-        self.d.y.atan2(self.d.x)
-    }
-
-    /// World position and yaw of a pose `(along, lateral, yaw)` in this frame.
-    pub fn to_world(&self, along: f64, lateral: f64, yaw: f64) -> (Vector2<f64>, f64) {
-        (
-            self.origin + self.d * along + self.n * lateral,
-            self.yaw() + self.handedness() * yaw,
-        )
-    }
-
-    /// `(along, lateral, yaw)` of a world position and yaw.
-    pub fn to_local(&self, at: Vector2<f64>, yaw: f64) -> (f64, f64, f64) {
-        let r = at - self.origin;
-        (
-            r.dot(&self.d),
-            r.dot(&self.n),
-            self.handedness() * (yaw - self.yaw()),
-        )
-    }
-}
-
-/// Writes elements 8..12 of a Retrieve observation from its first 8: the bar's
-/// `(along, lateral, yaw)` in the pull frame (yaw folded to a half turn) and the cup's
-/// distance from the goal.
-pub(crate) fn write_pull_features(observation: &mut [f32], table: &TableTop) {
-    let v = |i: usize| f64::from(observation[i]);
-    let frame = PullFrame::of_observation(observation, table);
-    let (along, lateral, yaw) = frame.to_local(Vector2::new(v(0), v(1)), v(2));
-    let distance = (Vector2::new(v(6), v(7)) - frame.origin).norm();
-    observation[8] = along as f32;
-    observation[9] = lateral as f32;
-    observation[10] = fold_half_turn(yaw) as f32;
-    observation[11] = distance as f32;
-}
 
 /// Where the square bar's centre ends its pull, along the pull frame, for a cup
 /// `goal_distance` from its goal: the cup, pushed ahead of it, then on its goal.

@@ -32,7 +32,8 @@ from = \"CanRetrieveFrom\"
 to = \"CanRetrieveTo\"
 target = \"?o\"
 object_state = \"xy_yaw_half_turn\"
-steered = true";
+steered = true
+policy_observation = \"pull_frame\"";
 
 /// EdgePush's PDDL parameters: the object, its pose, x_0 and x_g.
 pub const EDGE_PUSH_ARGUMENTS: [&str; 4] = ["?o", "?p", "?x_0", "?x_g"];
@@ -94,6 +95,27 @@ pub fn edge_push_motion_table(m: &orl_skills::EdgePushMotion) -> String {
          pusher_half_extents = [{hx}, {hy}, {hz}]\npush_gap = {}\nspeed = {}\nramp = {}\n\
          max_steps = {}",
         m.push_radius, m.max_push, m.start_clearance, m.push_gap, m.speed, m.ramp, m.max_steps
+    )
+}
+
+/// Retrieve's `[motion]` table for a sweep the environment trained with (`space`, the hand's
+/// `speed`, and `max_steps` sweeps a call).
+pub fn sweep_motion_table(
+    space: &orl_skills::retrieve::SweepSpace,
+    speed: &orl_skill_envs::EffectorSpeed,
+    max_steps: u32,
+) -> String {
+    let range = |[lo, hi]: [f64; 2]| format!("[{lo}, {hi}]");
+    format!(
+        "kind = \"sweep\"\ngrip = {}\nshort = {}\ngap = {}\nturn = {}\nspeed = {}\n\
+         yaw_rate = {}\nramp = {}\nmax_steps = {max_steps}",
+        space.grip,
+        range(space.short),
+        range(space.gap),
+        range(space.turn),
+        speed.linear,
+        speed.yaw,
+        speed.ramp,
     )
 }
 

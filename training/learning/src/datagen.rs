@@ -9,7 +9,6 @@
 //! the dataset is the same for any number of workers, and a generation stopped after a
 //! flush continues where it stopped.
 
-use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -57,21 +56,15 @@ pub(crate) fn yaw_of(pose: &Isometry3<f64>) -> f64 {
     x.y.atan2(x.x)
 }
 
-/// Folds a yaw into `[-pi/2, pi/2)`, as the environment's observation does (the bar and a
-/// box cup look the same turned half a turn).
-fn fold_half_turn(yaw: f64) -> f64 {
-    (yaw + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
-}
-
 /// The state vector of a bar and a cup pose, clamped into `space` like the observation.
 pub fn retrieve_state(bar: &Isometry3<f64>, cup: &Isometry3<f64>, space: &BoxSpace) -> Vec<f64> {
     let raw = [
         bar.translation.x,
         bar.translation.y,
-        fold_half_turn(yaw_of(bar)),
+        orl_skills::retrieve::fold_half_turn(yaw_of(bar)),
         cup.translation.x,
         cup.translation.y,
-        fold_half_turn(yaw_of(cup)),
+        orl_skills::retrieve::fold_half_turn(yaw_of(cup)),
     ];
     raw.iter()
         .enumerate()

@@ -528,7 +528,14 @@ pub fn run_retrieve(
         threshold: f64::from(recipe.discriminator.threshold),
         discriminator_input: orl_skills::DiscriminatorInput::State,
         planning: Some(RETRIEVE_PLANNING.into()),
-        motion: None,
+        // The stack carries out the sweep (the slides lie beyond the arm's reach).
+        motion: (env_config.action == orl_skill_envs::RetrieveAction::Sweep).then(|| {
+            crate::bundle_writer::sweep_motion_table(
+                &env_config.sweep,
+                &env_config.speed,
+                env_config.max_steps,
+            )
+        }),
     };
     let mut bundle = write_bundle(out, &spec)?;
     log(format!("bundle {} opens", out.display()));

@@ -739,7 +739,10 @@ fn an_edge_push_step_is_the_policys_push_carried_out_by_the_arm_and_done_once_th
     );
     // Each motion starts where the one before ended, from the start and back home.
     assert_eq!(motions[0].path, vec![home]);
-    assert_eq!(motions[0].fingers, Some(0.0));
+    assert_eq!(
+        motions[0].fingers,
+        Some(orl_domain::skill_step::Fingers::Move(0.0))
+    );
     for w in motions.windows(2) {
         assert_eq!(
             w[0].path.last(),
