@@ -35,17 +35,20 @@ pub enum HeuristicKind {
     Ff,
 }
 
+/// An exploration queue entry: cost, push order, relaxed node. The cheapest pops first and,
+/// among equal costs, the one pushed last: Fast Downward's bucket queue (a stack per cost),
+/// whose order decides which of equally cheap achievers becomes a fact's best supporter.
 #[derive(Clone, Copy)]
-struct Entry(f64, usize);
+struct Entry(f64, u64, usize);
 impl PartialEq for Entry {
     fn eq(&self, o: &Self) -> bool {
-        self.0 == o.0 && self.1 == o.1
+        self.cmp(o) == Ordering::Equal
     }
 }
 impl Eq for Entry {}
 impl Ord for Entry {
     fn cmp(&self, o: &Self) -> Ordering {
-        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+        o.0.total_cmp(&self.0).then(self.1.cmp(&o.1))
     }
 }
 impl PartialOrd for Entry {
@@ -73,6 +76,12 @@ pub struct RelaxedHeuristic {
     unsat: Vec<u32>,
     op_cost: Vec<f64>,
     heap: BinaryHeap<Entry>,
+    pushes: u64,
+    /// Whether one operator alone reaches the goal: then the goal's cost is final as soon as
+    /// that operator is reached, and the exploration stops there (Fast Downward stops once
+    /// every goal fact is reached).
+    one_goal_rule: bool,
+    goal_reached: bool,
     marked_fact: FixedBitSet,
     marked_op: FixedBitSet,
     marked_action: FixedBitSet,
@@ -89,7 +98,15 @@ pub struct Evaluation {
 }
 
 impl RelaxedHeuristic {
+    /// The heuristic over the actions' costs.
     pub fn new(task: &GroundTask, kind: HeuristicKind) -> Self {
+        Self::with_costs(task, kind, false)
+    }
+
+    /// The heuristic with every action costing 1 where `unit_costs` (plan length, as Fast
+    /// Downward's `adapt_costs(one)`), else over the actions' costs.
+    pub fn with_costs(task: &GroundTask, kind: HeuristicKind, unit_costs: bool) -> Self {
+        let cost_of = |a: &crate::ground::GroundAction| if unit_costs { 1.0 } else { a.cost };
         let mut ops = Vec::new();
         // Each operator's negative conditions, in step with `ops`.
         let mut neg_pre: Vec<Vec<usize>> = Vec::new();
@@ -100,7 +117,7 @@ impl RelaxedHeuristic {
                     action: Some(i),
                     pre: a.pre.clone(),
                     add: a.add.clone(),
-                    cost: a.cost,
+                    cost: cost_of(a),
                 });
                 neg_pre.push(a.pre_neg.clone());
             }
@@ -111,7 +128,7 @@ impl RelaxedHeuristic {
                     action: Some(i),
                     pre,
                     add: e.add.clone(),
-                    cost: a.cost,
+                    cost: cost_of(a),
                 });
                 let mut neg = a.pre_neg.clone();
                 neg.extend(e.pre_neg.iter().copied());
@@ -192,6 +209,9 @@ impl RelaxedHeuristic {
             }
         }
         let m = ops.len();
+        let one_goal_rule = task
+            .goal
+            .is_some_and(|g| ops.iter().filter(|op| op.add.contains(&g)).count() == 1);
         Self {
             kind,
             ops,
@@ -202,6 +222,9 @@ impl RelaxedHeuristic {
             unsat: vec![0; m],
             op_cost: vec![0.0; m],
             heap: BinaryHeap::new(),
+            pushes: 0,
+            one_goal_rule,
+            goal_reached: false,
             marked_fact: FixedBitSet::with_capacity(n),
             marked_op: FixedBitSet::with_capacity(m),
             marked_action: FixedBitSet::with_capacity(task.actions.len()),
@@ -224,35 +247,38 @@ impl RelaxedHeuristic {
         self.kind
     }
 
+    /// h_max or h_add costs from `state`, in Fast Downward's order: operators without
+    /// preconditions first, then the state's facts; the cheapest entry pops first, the last
+    /// pushed among equal costs, and a fact's supporter is the first operator that reaches
+    /// it at its final cost.
     fn propagate(&mut self, state: &FixedBitSet, goal: usize, use_max: bool) {
         self.fact_cost.iter_mut().for_each(|c| *c = f64::INFINITY);
         self.heap.clear();
+        self.pushes = 0;
+        self.goal_reached = false;
         for (i, op) in self.ops.iter().enumerate() {
             self.unsat[i] = op.pre.len() as u32;
             self.op_cost[i] = 0.0;
         }
-        for f in state.ones() {
-            self.fact_cost[f] = 0.0;
-            self.supporter[f] = usize::MAX;
-            self.heap.push(Entry(0.0, f));
-        }
-        for &(d, node) in &self.negated {
-            if !state.contains(d) {
-                self.fact_cost[node] = 0.0;
-                self.supporter[node] = usize::MAX;
-                self.heap.push(Entry(0.0, node));
-            }
-        }
         for k in 0..self.no_pre.len() {
             let o = self.no_pre[k];
-            self.enqueue_op_effects(o, 0.0);
+            self.enqueue_op_effects(o, 0.0, goal);
         }
-        while let Some(Entry(c, f)) = self.heap.pop() {
+        for f in state.ones() {
+            self.reach(f, 0.0, usize::MAX);
+        }
+        for k in 0..self.negated.len() {
+            let (d, node) = self.negated[k];
+            if !state.contains(d) {
+                self.reach(node, 0.0, usize::MAX);
+            }
+        }
+        while let Some(Entry(c, _, f)) = self.heap.pop() {
+            if self.goal_reached || f == goal {
+                break;
+            }
             if c > self.fact_cost[f] {
                 continue;
-            }
-            if f == goal {
-                break;
             }
             for k in 0..self.pre_of[f].len() {
                 let o = self.pre_of[f][k];
@@ -264,20 +290,29 @@ impl RelaxedHeuristic {
                 self.unsat[o] -= 1;
                 if self.unsat[o] == 0 {
                     let base = self.op_cost[o];
-                    self.enqueue_op_effects(o, base);
+                    self.enqueue_op_effects(o, base, goal);
                 }
             }
         }
     }
 
-    fn enqueue_op_effects(&mut self, o: usize, base: f64) {
+    /// Lowers `f`'s cost to `c` through `supporter` if that is cheaper than what it has.
+    fn reach(&mut self, f: usize, c: f64, supporter: usize) {
+        if c < self.fact_cost[f] {
+            self.fact_cost[f] = c;
+            self.supporter[f] = supporter;
+            self.pushes += 1;
+            self.heap.push(Entry(c, self.pushes, f));
+        }
+    }
+
+    fn enqueue_op_effects(&mut self, o: usize, base: f64, goal: usize) {
         let c = base + self.ops[o].cost;
         for k in 0..self.ops[o].add.len() {
             let a = self.ops[o].add[k];
-            if c < self.fact_cost[a] {
-                self.fact_cost[a] = c;
-                self.supporter[a] = o;
-                self.heap.push(Entry(c, a));
+            self.reach(a, c, o);
+            if a == goal && self.one_goal_rule {
+                self.goal_reached = true;
             }
         }
     }

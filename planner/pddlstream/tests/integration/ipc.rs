@@ -166,3 +166,21 @@ fn adl_first_problems_of_the_ipc_selection_solve_within_a_minute() {
         assert_eq!(cost, plan.cost, "{name}");
     }
 }
+
+#[test]
+fn ff_breaks_ties_among_achievers_as_fast_downward_does() {
+    // visitall: every cell at distance d+1 has several achievers at distance d. Taking the
+    // first to reach a fact in Fast Downward's exploration order (the last pushed among
+    // equal costs) solves problem12 with lazy GBFS in about 21,000 expansions (Fast
+    // Downward's own FF: 8,531); the lowest-numbered fact first left it unsolved after
+    // 250,000.
+    let (d, p) = load("visitall-sat11-strips", "problem12");
+    let task = GroundTask::from_pddl(&d, &p).unwrap();
+    let mut config = SearchConfig::from_name("ff-lazy-gbfs").unwrap();
+    config.max_expansions = Some(60_000);
+    let out = search(&task, &config);
+    assert_eq!(out.status, SearchStatus::Solved, "{:?}", out.stats);
+    let plan = out.plan.unwrap();
+    let cost = validate_plan(&d, &p, &task.plan_steps(&plan.actions)).unwrap();
+    assert_eq!(cost, plan.cost);
+}
