@@ -3,7 +3,7 @@
 //! `cargo run --release -p orl-pddlstream --example ipc -- [--search NAME] [--time SECS]
 //! [--fd "PYTHON DRIVER" [--fd-alias ALIAS]] PATH..`: each PATH is a problem file, a domain
 //! folder (its problems beside its `domain.pddl`) or a folder of domain folders. Searches are
-//! [`SearchConfig::from_name`]'s (default `ff-lazy-gbfs`); the limit (default 60 s) bounds each
+//! [`SearchConfig::from_name`]'s (default `lama-first`); the limit (default 60 s) bounds each
 //! problem's search. Every plan is validated on the lifted domain and its reported cost
 //! checked against the replayed one; a plan that fails either counts as unsolved and is
 //! printed as `INVALID`. With `--fd`, Fast Downward (the `up-fast-downward` wheel's
@@ -196,7 +196,7 @@ fn summary(runs: &[&Run], limit: f64) -> String {
 }
 
 fn main() {
-    let mut name = "ff-lazy-gbfs".to_string();
+    let mut name = "lama-first".to_string();
     let mut limit = 60.0;
     let mut fd: Option<Vec<String>> = None;
     let mut alias = "lama-first".to_string();

@@ -58,11 +58,11 @@ impl PartialOrd for Entry {
 }
 
 /// A relaxed operator: an action (Some index) or an axiom.
-struct RelaxedOp {
-    action: Option<usize>,
-    pre: Vec<usize>,
-    add: Vec<usize>,
-    cost: f64,
+pub(super) struct RelaxedOp {
+    pub(super) action: Option<usize>,
+    pub(super) pre: Vec<usize>,
+    pub(super) add: Vec<usize>,
+    pub(super) cost: f64,
 }
 
 /// Heuristic evaluator for one task, with reusable buffers.
@@ -233,8 +233,19 @@ impl RelaxedHeuristic {
         }
     }
 
+    /// The relaxed operators: actions' and conditional effects', then axioms and the
+    /// rules of derived facts' negations.
+    pub(super) fn ops(&self) -> &[RelaxedOp] {
+        &self.ops
+    }
+
+    /// Relaxed nodes: the task's facts, then derived facts' negations and their clauses.
+    pub(super) fn num_nodes(&self) -> usize {
+        self.fact_cost.len()
+    }
+
     /// Whether relaxed node `f` holds in `state`: a fact, or a derived fact's negation.
-    fn holds(&self, f: usize, state: &FixedBitSet) -> bool {
+    pub(super) fn holds(&self, f: usize, state: &FixedBitSet) -> bool {
         if f < self.n_facts {
             return state.contains(f);
         }

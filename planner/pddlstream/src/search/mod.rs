@@ -8,11 +8,15 @@
 //! - lazy: successors enter the open list with their parent's value and are evaluated only
 //!   when popped, which saves heuristic calls where branching is high.
 //!
-//! With preferred operators, a second open list holds only successors reached by them; the
-//! lists alternate, and the preferred one gets a boost of 1000 turns whenever a new best
-//! `h` is found.
+//! With preferred operators, a second open list holds only successors reached by them. With
+//! landmarks (LAMA), the landmark count orders two more lists of its own (all successors,
+//! preferred ones). The lists take turns, the one used least first (the first on ties), and
+//! the preferred ones get a boost of 1000 turns whenever a heuristic finds a new best value.
+//! `lama-first` is Fast Downward's alias of that name: lazy greedy search with FF and the
+//! landmark count, FF's preferred operators, every action counted 1 (`cost_type=one`).
 
 mod heuristic;
+mod landmarks;
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -22,6 +26,7 @@ use fixedbitset::FixedBitSet;
 use rustc_hash::FxHashMap;
 
 pub use heuristic::{Evaluation, HeuristicKind, RelaxedHeuristic};
+pub use landmarks::LandmarkGraph;
 
 use crate::ground::{AxiomEvaluator, GroundTask};
 
@@ -40,6 +45,13 @@ pub struct SearchConfig {
     /// `f = g + weight * h`; `None` orders by `h` alone (greedy best-first).
     pub weight: Option<f64>,
     pub preferred_operators: bool,
+    /// Also guide by the landmark count (its own open lists beside the heuristic's).
+    #[serde(default)]
+    pub landmarks: bool,
+    /// Heuristics and `g` count every action 1 (plan length); plans still report their
+    /// real cost.
+    #[serde(default)]
+    pub unit_costs: bool,
     pub max_expansions: Option<usize>,
     pub max_time: Option<Duration>,
 }
@@ -47,7 +59,7 @@ pub struct SearchConfig {
 /// Why [`SearchConfig::from_name`] rejected a name.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "unknown planner configuration `{0}` (expected ff-astar, ff-wastarN, ff-lazy-wastarN, ff-gbfs, ff-lazy-gbfs, hmax-astar or blind-astar)"
+    "unknown planner configuration `{0}` (expected lama-first, ff-astar, ff-wastarN, ff-lazy-wastarN, ff-gbfs, ff-lazy-gbfs, hmax-astar or blind-astar)"
 )]
 pub struct UnknownConfig(pub String);
 
@@ -64,6 +76,8 @@ impl SearchConfig {
             heuristic: HeuristicKind::Ff,
             weight: Some(weight),
             preferred_operators: weight > 1.0,
+            landmarks: false,
+            unit_costs: false,
             max_expansions: None,
             max_time: None,
         }
@@ -97,8 +111,18 @@ impl SearchConfig {
         }
     }
 
-    /// Parses `ff-astar`, `ff-wastar3`, `ff-lazy-wastar2`, `ff-gbfs`, `ff-lazy-gbfs`,
-    /// `hmax-astar`, `blind-astar`.
+    /// LAMA's first iteration (Fast Downward's `lama-first`): lazy greedy best-first search
+    /// with FF and the landmark count, FF's preferred operators, every action counted 1.
+    pub fn lama_first() -> Self {
+        Self {
+            landmarks: true,
+            unit_costs: true,
+            ..Self::ff_gbfs(SearchAlgorithm::Lazy)
+        }
+    }
+
+    /// Parses `lama-first`, `ff-astar`, `ff-wastar3`, `ff-lazy-wastar2`, `ff-gbfs`,
+    /// `ff-lazy-gbfs`, `hmax-astar`, `blind-astar`.
     pub fn from_name(name: &str) -> Result<Self, UnknownConfig> {
         let bad = || UnknownConfig(name.to_string());
         let weight = |rest: &str| -> Result<f64, UnknownConfig> {
@@ -110,6 +134,7 @@ impl SearchConfig {
             }
         };
         Ok(match name {
+            "lama-first" => Self::lama_first(),
             "ff-astar" => Self::ff_astar(),
             "ff-gbfs" | "ff-eager" => Self::ff_gbfs(SearchAlgorithm::Eager),
             "ff-lazy-gbfs" | "ff-lazy" => Self::ff_gbfs(SearchAlgorithm::Lazy),
@@ -191,45 +216,61 @@ impl PartialOrd for OpenEntry {
     }
 }
 
-/// Alternation between the regular and the preferred open list.
+/// Open lists taking turns: per heuristic (the relaxed one, then the landmark count), one
+/// of all entries and, with preferred operators, one of the preferred ones only.
 struct OpenLists {
-    lists: [BinaryHeap<OpenEntry>; 2],
-    priority: [i64; 2],
-    use_preferred: bool,
+    lists: Vec<BinaryHeap<OpenEntry>>,
+    /// Per list: which heuristic orders it (0 relaxed, 1 landmarks), and preferred only.
+    kinds: Vec<(usize, bool)>,
+    priority: Vec<i64>,
     counter: u64,
 }
 
 impl OpenLists {
-    fn new(use_preferred: bool) -> Self {
+    fn new(use_preferred: bool, landmarks: bool) -> Self {
+        let mut kinds = Vec::new();
+        for h in 0..if landmarks { 2 } else { 1 } {
+            kinds.push((h, false));
+            if use_preferred {
+                kinds.push((h, true));
+            }
+        }
         Self {
-            lists: [BinaryHeap::new(), BinaryHeap::new()],
-            priority: [0, 0],
-            use_preferred,
+            lists: kinds.iter().map(|_| BinaryHeap::new()).collect(),
+            priority: vec![0; kinds.len()],
+            kinds,
             counter: 0,
         }
     }
-    fn push(&mut self, mut e: OpenEntry, preferred: bool) {
+    /// Pushes `e` into every list it belongs to, keyed by `keys[h]` = (f, h) of heuristic h.
+    fn push(&mut self, mut e: OpenEntry, keys: [(f64, f64); 2], preferred: bool) {
         self.counter += 1;
         e.order = self.counter;
-        self.lists[0].push(e);
-        if preferred && self.use_preferred {
-            self.lists[1].push(e);
+        for (list, &(h, only_preferred)) in self.lists.iter_mut().zip(&self.kinds) {
+            if preferred || !only_preferred {
+                (e.f, e.h) = keys[h];
+                list.push(e);
+            }
         }
     }
     fn pop(&mut self) -> Option<OpenEntry> {
-        let pick = if !self.use_preferred || self.lists[1].is_empty() {
-            0
-        } else if self.lists[0].is_empty() || self.priority[1] <= self.priority[0] {
-            1
-        } else {
-            0
-        };
-        let e = self.lists[pick].pop()?;
-        self.priority[pick] += 1;
-        Some(e)
+        let mut best: Option<usize> = None;
+        for i in 0..self.lists.len() {
+            if !self.lists[i].is_empty() && best.is_none_or(|b| self.priority[i] < self.priority[b])
+            {
+                best = Some(i);
+            }
+        }
+        let b = best?;
+        self.priority[b] += 1;
+        self.lists[b].pop()
     }
     fn boost_preferred(&mut self) {
-        self.priority[1] -= 1000;
+        for (p, &(_, only_preferred)) in self.priority.iter_mut().zip(&self.kinds) {
+            if only_preferred {
+                *p -= 1000;
+            }
+        }
     }
 }
 
@@ -275,14 +316,20 @@ impl Applicable {
 struct Node {
     parent: usize,
     action: usize,
+    /// Cost of the path by parent links, as the search counts it (1 an action with
+    /// `unit_costs`).
     g: f64,
     h: f64,
+    /// Landmark count (0 without landmarks).
+    lm: f64,
 }
 
 struct Space {
     states: Vec<FixedBitSet>,
     index: FxHashMap<FixedBitSet, usize>,
     nodes: Vec<Node>,
+    /// Per node, the landmarks reached on its path (empty without landmarks).
+    reached: Vec<FixedBitSet>,
 }
 
 impl Space {
@@ -299,11 +346,12 @@ impl Space {
         let cost = actions.iter().map(|&a| task.actions[a].cost).sum();
         Plan { actions, cost }
     }
-    fn insert(&mut self, s: FixedBitSet, node: Node) -> usize {
+    fn insert(&mut self, s: FixedBitSet, node: Node, reached: FixedBitSet) -> usize {
         let id = self.nodes.len();
         self.index.insert(s.clone(), id);
         self.states.push(s);
         self.nodes.push(node);
+        self.reached.push(reached);
         id
     }
 }
@@ -312,6 +360,39 @@ fn priority(cfg: &SearchConfig, g: f64, h: f64) -> f64 {
     match cfg.weight {
         Some(w) => g + w * h,
         None => h,
+    }
+}
+
+/// What guides a search: the relaxed heuristic and, with landmarks, the landmark count.
+struct Guidance {
+    heur: RelaxedHeuristic,
+    landmarks: Option<LandmarkGraph>,
+}
+
+/// One state's values: the relaxed heuristic's evaluation, the landmark count and the
+/// landmarks reached on the path that evaluated it.
+struct Values {
+    ev: Evaluation,
+    lm: f64,
+    reached: FixedBitSet,
+}
+
+impl Guidance {
+    fn evaluate(
+        &mut self,
+        task: &GroundTask,
+        state: &FixedBitSet,
+        parent_reached: Option<&FixedBitSet>,
+    ) -> Values {
+        let ev = self.heur.evaluate(task, state);
+        let (lm, reached) = match &self.landmarks {
+            Some(g) => {
+                let r = g.reached(parent_reached, state);
+                (g.count(&r, state), r)
+            }
+            None => (0.0, FixedBitSet::new()),
+        };
+        Values { ev, lm, reached }
     }
 }
 
@@ -331,18 +412,30 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
         return finish(SearchStatus::Unsolvable, None, stats);
     }
     let mut axioms = AxiomEvaluator::new(task);
-    let mut heur = RelaxedHeuristic::new(task, config.heuristic);
+    let heur = RelaxedHeuristic::with_costs(task, config.heuristic, config.unit_costs);
+    let landmarks = config
+        .landmarks
+        .then(|| LandmarkGraph::new(task, &heur, config.unit_costs));
+    let mut guide = Guidance { heur, landmarks };
+    let step_cost = |a: usize| {
+        if config.unit_costs {
+            1.0
+        } else {
+            task.actions[a].cost
+        }
+    };
     let applicable = Applicable::new(task);
     let init = task.initial_state(&mut axioms);
-    let e0 = heur.evaluate(task, &init);
+    let v0 = guide.evaluate(task, &init, None);
     stats.evaluated += 1;
-    if !e0.h.is_finite() {
+    if !v0.ev.h.is_finite() {
         return finish(SearchStatus::Unsolvable, None, stats);
     }
     let mut space = Space {
         states: Vec::new(),
         index: FxHashMap::default(),
         nodes: Vec::new(),
+        reached: Vec::new(),
     };
     let root = space.insert(
         init,
@@ -350,39 +443,51 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
             parent: usize::MAX,
             action: usize::MAX,
             g: 0.0,
-            h: e0.h,
+            h: v0.ev.h,
+            lm: v0.lm,
         },
+        v0.reached,
     );
     let mut preferred_of: FxHashMap<usize, Vec<usize>> = FxHashMap::default();
-    preferred_of.insert(root, e0.preferred);
-    let mut open =
-        OpenLists::new(config.preferred_operators && config.heuristic == HeuristicKind::Ff);
-    let mut best_h = e0.h;
+    preferred_of.insert(root, v0.ev.preferred);
+    let mut open = OpenLists::new(
+        config.preferred_operators && config.heuristic == HeuristicKind::Ff,
+        config.landmarks,
+    );
+    // Best values seen of each heuristic: a new best of either boosts the preferred lists.
+    let mut best = [space.nodes[root].h, space.nodes[root].lm];
+    let mut progress = |h: f64, lm: f64| {
+        let better = h < best[0] || lm < best[1];
+        best = [best[0].min(h), best[1].min(lm)];
+        better
+    };
+    let keys =
+        |g: f64, h: f64, lm: f64| [(priority(config, g, h), h), (priority(config, g, lm), lm)];
     let mut succ = Vec::new();
     let lazy = config.algorithm == SearchAlgorithm::Lazy;
     let limit_hit = |stats: &SearchStats| {
         config.max_expansions.is_some_and(|m| stats.expanded >= m)
             || (stats.expanded & 63 == 0 && config.max_time.is_some_and(|t| start.elapsed() >= t))
     };
-    // Expands `node`: pushes its successors (lazy: unevaluated, with the parent's h).
+    // Expands `node`: pushes its successors unevaluated, with the parent's values.
     macro_rules! expand_lazy {
         ($node:expr) => {{
             let n = $node;
             let prefs = preferred_of.remove(&n).unwrap_or_default();
             applicable.collect(task, &space.states[n], &mut succ);
-            let (g, h) = (space.nodes[n].g, space.nodes[n].h);
+            let Node { g, h, lm, .. } = space.nodes[n];
             for &a in &succ {
-                let g2 = g + task.actions[a].cost;
+                let g2 = g + step_cost(a);
                 stats.generated += 1;
                 let e = OpenEntry {
-                    f: priority(config, g2, h),
-                    h,
+                    f: 0.0,
+                    h: 0.0,
                     order: 0,
                     node: n,
                     action: a,
                     g: g2,
                 };
-                open.push(e, prefs.contains(&a));
+                open.push(e, keys(g2, h, lm), prefs.contains(&a));
             }
         }};
     }
@@ -399,17 +504,24 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
             let s = task.successor(e.action, &space.states[e.node], &mut axioms);
             // The parent's g now, not when the entry was queued: it may have been reached
             // more cheaply since.
-            let g = space.nodes[e.node].g + task.actions[e.action].cost;
+            let g = space.nodes[e.node].g + step_cost(e.action);
             let id = match space.index.get(&s) {
                 Some(&m) if space.nodes[m].g <= g => continue,
                 Some(&m) => {
                     space.nodes[m].parent = e.node;
                     space.nodes[m].action = e.action;
                     space.nodes[m].g = g;
+                    if let Some(lg) = &guide.landmarks {
+                        // Reached on every path that got here: the new path's and the old.
+                        let mut r = lg.reached(Some(&space.reached[e.node]), &space.states[m]);
+                        r.intersect_with(&space.reached[m]);
+                        space.nodes[m].lm = lg.count(&r, &space.states[m]);
+                        space.reached[m] = r;
+                    }
                     m
                 }
                 None => {
-                    let ev = heur.evaluate(task, &s);
+                    let v = guide.evaluate(task, &s, Some(&space.reached[e.node]));
                     stats.evaluated += 1;
                     let id = space.insert(
                         s,
@@ -417,22 +529,23 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
                             parent: e.node,
                             action: e.action,
                             g,
-                            h: ev.h,
+                            h: v.ev.h,
+                            lm: v.lm,
                         },
+                        v.reached,
                     );
-                    preferred_of.insert(id, ev.preferred);
+                    preferred_of.insert(id, v.ev.preferred);
                     id
                 }
             };
-            let h = space.nodes[id].h;
+            let Node { h, lm, .. } = space.nodes[id];
             if !h.is_finite() {
                 continue;
             }
             if task.is_goal(&space.states[id]) {
                 return finish(SearchStatus::Solved, Some(space.plan(task, id)), stats);
             }
-            if h < best_h {
-                best_h = h;
+            if progress(h, lm) {
                 open.boost_preferred();
             }
             stats.expanded += 1;
@@ -442,13 +555,14 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
     }
     open.push(
         OpenEntry {
-            f: priority(config, 0.0, e0.h),
-            h: e0.h,
+            f: 0.0,
+            h: 0.0,
             order: 0,
             node: root,
             action: usize::MAX,
             g: 0.0,
         },
+        keys(0.0, space.nodes[root].h, space.nodes[root].lm),
         false,
     );
     while let Some(e) = open.pop() {
@@ -467,7 +581,7 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
         applicable.collect(task, &space.states[n], &mut succ);
         let g = space.nodes[n].g;
         for &a in &succ {
-            let g2 = g + task.actions[a].cost;
+            let g2 = g + step_cost(a);
             let s = task.successor(a, &space.states[n], &mut axioms);
             stats.generated += 1;
             let id = match space.index.get(&s) {
@@ -479,42 +593,50 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
                     if !space.nodes[m].h.is_finite() {
                         continue;
                     }
+                    if let Some(lg) = &guide.landmarks {
+                        let mut r = lg.reached(Some(&space.reached[n]), &space.states[m]);
+                        r.intersect_with(&space.reached[m]);
+                        space.nodes[m].lm = lg.count(&r, &space.states[m]);
+                        space.reached[m] = r;
+                    }
                     m
                 }
                 None => {
-                    let ev = heur.evaluate(task, &s);
+                    let v = guide.evaluate(task, &s, Some(&space.reached[n]));
                     stats.evaluated += 1;
-                    let finite = ev.h.is_finite();
+                    let finite = v.ev.h.is_finite();
                     let id = space.insert(
                         s,
                         Node {
                             parent: n,
                             action: a,
                             g: g2,
-                            h: ev.h,
+                            h: v.ev.h,
+                            lm: v.lm,
                         },
+                        v.reached,
                     );
                     if !finite {
                         continue;
                     }
-                    preferred_of.insert(id, ev.preferred);
+                    preferred_of.insert(id, v.ev.preferred);
                     id
                 }
             };
-            let h = space.nodes[id].h;
-            if h < best_h {
-                best_h = h;
+            let Node { h, lm, .. } = space.nodes[id];
+            if progress(h, lm) {
                 open.boost_preferred();
             }
             open.push(
                 OpenEntry {
-                    f: priority(config, g2, h),
-                    h,
+                    f: 0.0,
+                    h: 0.0,
                     order: 0,
                     node: id,
                     action: usize::MAX,
                     g: g2,
                 },
+                keys(g2, h, lm),
                 prefs.contains(&a),
             );
         }

@@ -102,10 +102,20 @@ fn reported_plan_costs_are_the_replayed_costs() {
     // for 148): the cost of every plan found must be what replaying it costs.
     let mut cases: Vec<(&str, &str, &str)> = Vec::new();
     for p in ["p01", "p02", "p03", "p04"] {
-        for c in ["ff-lazy-gbfs", "ff-lazy-wastar3", "ff-gbfs", "ff-wastar3"] {
+        for c in [
+            "ff-lazy-gbfs",
+            "ff-lazy-wastar3",
+            "ff-gbfs",
+            "ff-wastar3",
+            "lama-first",
+        ] {
             cases.push(("depot", p, c));
         }
     }
+    cases.push(("depot", "p05", "lama-first"));
+    cases.push(("assembly", "prob08", "lama-first"));
+    cases.push(("citycar-sat14-adl", "p3-2-2-0-1", "lama-first"));
+    cases.push(("settlers-sat18-adl", "p01", "lama-first"));
     cases.push(("depot", "p05", "ff-lazy-wastar3"));
     cases.push(("depot", "p05", "ff-gbfs"));
     cases.push(("assembly", "prob08", "ff-lazy-gbfs"));

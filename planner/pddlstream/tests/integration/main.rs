@@ -8,4 +8,5 @@ mod adaptive;
 mod adl;
 mod fluents;
 mod ipc;
+mod landmarks;
 mod symbolic;
