@@ -883,7 +883,11 @@ pub fn ground(domain: &NormalDomain, input: &TaskInput) -> Result<GroundTask, Gr
                 cost_term: cost_term.clone(),
             };
             action.set_effects(effects);
-            actions.push(action);
+            // Without effects (every conditional effect decided false at grounding) it can
+            // change no state: as Fast Downward's translator, leave it out.
+            if !(action.add.is_empty() && action.delete.is_empty() && action.effects.is_empty()) {
+                actions.push(action);
+            }
         });
         budget.check()?;
     }

@@ -1,7 +1,11 @@
 //! Delete-relaxation heuristics: h_max, h_add and FF with preferred operators.
 //!
-//! Actions and axioms become relaxed operators (axioms cost 0); negative conditions are
-//! dropped, which only relaxes further, so h_max stays admissible. Each conditional effect
+//! Actions and axioms become relaxed operators (axioms cost 0). A negative condition on a
+//! basic fact `d` becomes a node "d is false", true in states where `d` is false and reached
+//! by the operators that delete `d`, as Fast Downward's value "not d" of `d`'s variable: an
+//! action needing `(not (created ?f))` is unusable in the relaxation once `?f` is created
+//! (caldera). Any real plan that makes `d` false deletes it, so h_max stays admissible.
+//! Each conditional effect
 //! is an operator of its own, with the action's preconditions plus the effect's condition
 //! and the action's cost. Costs propagate from the state's true facts by a Dijkstra-like
 //! sweep. FF takes h_add's best supporters, extracts a relaxed plan from the goal backwards,
@@ -108,11 +112,12 @@ impl RelaxedHeuristic {
     pub fn with_costs(task: &GroundTask, kind: HeuristicKind, unit_costs: bool) -> Self {
         let cost_of = |a: &crate::ground::GroundAction| if unit_costs { 1.0 } else { a.cost };
         let mut ops = Vec::new();
-        // Each operator's negative conditions, in step with `ops`.
+        // Each operator's negative conditions and deletes, in step with `ops`.
         let mut neg_pre: Vec<Vec<usize>> = Vec::new();
+        let mut dels: Vec<Vec<usize>> = Vec::new();
         for (i, a) in task.actions.iter().enumerate() {
-            // An action with only conditional adds still counts through its effects.
-            if !a.add.is_empty() || a.effects.is_empty() {
+            // An action with only conditional effects still counts through its effects.
+            if !a.add.is_empty() || !a.delete.is_empty() || a.effects.is_empty() {
                 ops.push(RelaxedOp {
                     action: Some(i),
                     pre: a.pre.clone(),
@@ -120,8 +125,13 @@ impl RelaxedHeuristic {
                     cost: cost_of(a),
                 });
                 neg_pre.push(a.pre_neg.clone());
+                dels.push(a.delete.clone());
             }
-            for e in a.effects.iter().filter(|e| !e.add.is_empty()) {
+            for e in a
+                .effects
+                .iter()
+                .filter(|e| !e.add.is_empty() || !e.delete.is_empty())
+            {
                 let mut pre = a.pre.clone();
                 pre.extend(e.pre.iter().copied());
                 ops.push(RelaxedOp {
@@ -133,6 +143,7 @@ impl RelaxedHeuristic {
                 let mut neg = a.pre_neg.clone();
                 neg.extend(e.pre_neg.iter().copied());
                 neg_pre.push(neg);
+                dels.push(e.delete.clone());
             }
         }
         for ax in &task.axioms {
@@ -143,14 +154,17 @@ impl RelaxedHeuristic {
                 cost: 0.0,
             });
             neg_pre.push(ax.pre_neg.clone());
+            dels.push(Vec::new());
         }
-        // "Derived fact d is false" nodes (ids from num_facts on), with their clause nodes.
+        // "Fact d is false" nodes (ids from num_facts on) for the facts some condition needs
+        // false: a basic fact's is reached by the operators that delete it (Fast Downward's
+        // value "not d" of d's variable), a derived fact's by its rules' clause nodes.
         let n_facts = task.num_facts();
         let mut negated: Vec<(usize, usize)> = Vec::new();
         let mut node_of: rustc_hash::FxHashMap<usize, usize> = Default::default();
         let mut next = n_facts;
         for (op, negs) in ops.iter_mut().zip(&neg_pre) {
-            for &d in negs.iter().filter(|&&d| task.derived.contains(d)) {
+            for &d in negs {
                 let node = *node_of.entry(d).or_insert_with(|| {
                     negated.push((d, next));
                     next += 1;
@@ -159,11 +173,15 @@ impl RelaxedHeuristic {
                 op.pre.push(node);
             }
         }
+        for (op, del) in ops.iter_mut().zip(&dels) {
+            op.add
+                .extend(del.iter().filter_map(|d| node_of.get(d).copied()));
+        }
         let mut rules_of: Vec<Vec<usize>> = vec![Vec::new(); n_facts];
         for (i, ax) in task.axioms.iter().enumerate() {
             rules_of[ax.head].push(i);
         }
-        for &(d, node) in &negated {
+        for &(d, node) in negated.iter().filter(|&&(d, _)| task.derived.contains(d)) {
             let mut pre = Vec::new();
             for &r in &rules_of[d] {
                 let ax = &task.axioms[r];

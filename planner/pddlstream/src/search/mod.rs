@@ -467,7 +467,9 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
     let lazy = config.algorithm == SearchAlgorithm::Lazy;
     let limit_hit = |stats: &SearchStats| {
         config.max_expansions.is_some_and(|m| stats.expanded >= m)
-            || (stats.expanded & 63 == 0 && config.max_time.is_some_and(|t| start.elapsed() >= t))
+            // Every expansion: one evaluation can take milliseconds where there are
+            // 100,000 actions (caldera), and a clock read costs tens of nanoseconds.
+            || config.max_time.is_some_and(|t| start.elapsed() >= t)
     };
     // Expands `node`: pushes its successors unevaluated, with the parent's values.
     macro_rules! expand_lazy {

@@ -187,3 +187,33 @@ fn grounding_stops_at_its_deadline() {
     ));
     assert!(ground(&normal, &input(None)).is_ok());
 }
+
+#[test]
+fn negative_conditions_on_basic_facts_are_reached_by_deletes() {
+    // One token: making a or b needs it free. With the token taken, the relaxation must free
+    // it first (as Fast Downward's value "not used"); dropping the condition made both free.
+    // An action whose only effect is decided false at grounding changes nothing: left out.
+    let (_, _, t) = task(
+        "(define (domain tok) (:predicates (used) (a) (b) (never))
+           (:action mk-a :parameters () :precondition (not (used)) :effect (and (a) (used)))
+           (:action mk-b :parameters () :precondition (not (used)) :effect (and (b) (used)))
+           (:action free :parameters () :precondition (used) :effect (not (used)))
+           (:action idle :parameters () :effect (when (never) (a))))",
+        "(define (problem tok1) (:domain tok) (:init (used)) (:goal (and (a) (b))))",
+    );
+    assert!(t.actions.iter().all(|a| a.name != "idle"));
+    let mut eval = AxiomEvaluator::new(&t);
+    let s0 = t.initial_state(&mut eval);
+    let h = |kind| RelaxedHeuristic::new(&t, kind).evaluate(&t, &s0);
+    let ff = h(HeuristicKind::Ff);
+    assert_eq!(ff.h, 3.0, "free, mk-a, mk-b");
+    assert_eq!(ff.preferred, [action(&t, "free")]);
+    assert_eq!(h(HeuristicKind::Max).h, 2.0);
+    let free = t.successor(action(&t, "free"), &s0, &mut eval);
+    assert_eq!(
+        RelaxedHeuristic::new(&t, HeuristicKind::Ff)
+            .evaluate(&t, &free)
+            .h,
+        2.0
+    );
+}
