@@ -8,6 +8,9 @@
 //! - lazy: successors enter the open list with their parent's value and are evaluated only
 //!   when popped, which saves heuristic calls where branching is high.
 //!
+//! Greedy search (no weight) never reopens a state: its order ignores g, and reopening only
+//! re-expands what was expanded, as Fast Downward's greedy searches do by default.
+//!
 //! With preferred operators, a second open list holds only successors reached by them. With
 //! landmarks (LAMA), the landmark count orders two more lists of its own (all successors,
 //! preferred ones). The lists take turns, the one used least first (the first on ties), and
@@ -465,6 +468,9 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
         |g: f64, h: f64, lm: f64| [(priority(config, g, h), h), (priority(config, g, lm), lm)];
     let mut succ = Vec::new();
     let lazy = config.algorithm == SearchAlgorithm::Lazy;
+    // A state reached again more cheaply is reopened by (weighted) A*, not by greedy search,
+    // whose order ignores g (Fast Downward's defaults: reopen_closed only for A* variants).
+    let reopen = config.weight.is_some();
     let limit_hit = |stats: &SearchStats| {
         config.max_expansions.is_some_and(|m| stats.expanded >= m)
             // Every expansion: one evaluation can take milliseconds where there are
@@ -508,7 +514,7 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
             // more cheaply since.
             let g = space.nodes[e.node].g + step_cost(e.action);
             let id = match space.index.get(&s) {
-                Some(&m) if space.nodes[m].g <= g => continue,
+                Some(&m) if !reopen || space.nodes[m].g <= g => continue,
                 Some(&m) => {
                     space.nodes[m].parent = e.node;
                     space.nodes[m].action = e.action;
@@ -587,7 +593,7 @@ pub fn search(task: &GroundTask, config: &SearchConfig) -> SearchOutcome {
             let s = task.successor(a, &space.states[n], &mut axioms);
             stats.generated += 1;
             let id = match space.index.get(&s) {
-                Some(&m) if space.nodes[m].g <= g2 => continue,
+                Some(&m) if !reopen || space.nodes[m].g <= g2 => continue,
                 Some(&m) => {
                     space.nodes[m].parent = n;
                     space.nodes[m].action = a;

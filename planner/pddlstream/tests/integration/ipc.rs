@@ -106,9 +106,10 @@ fn replay(task: &GroundTask, plan: &[usize]) -> f64 {
 
 #[test]
 fn reported_plan_costs_are_the_replayed_costs() {
-    // Lazy search with these configurations reopens states (depot p04, assembly prob08
-    // with lazy GBFS reported 43 for a 37 plan and 69 for 61; eager GBFS on depot p05 156
-    // for 148): the cost of every plan found must be what replaying it costs.
+    // Searches reopen states (before greedy search stopped reopening, depot p04 and
+    // assembly prob08 with lazy GBFS reported 43 for a 37 plan and 69 for 61, eager GBFS on
+    // depot p05 156 for 148; weighted A* still reopens): the cost of every plan found must
+    // be what replaying it costs.
     let mut cases: Vec<(&str, &str, &str)> = Vec::new();
     for p in ["p01", "p02", "p03", "p04"] {
         for c in [
