@@ -3,7 +3,8 @@
 //!
 //! The data path: [`pddl`] parses domains, problems and stream files into syntax trees;
 //! [`ground`] normalises conditions and grounds a task by relaxed reachability; [`search`]
-//! finds plans with FF-guided (weighted) A* or greedy search; [`validate`] checks a plan on
+//! finds plans with FF-guided (weighted) A* or greedy search, or with LAMA's lazy greedy
+//! search over FF and landmarks (`lama-first`); [`validate`] checks a plan on
 //! the lifted domain; [`stream`] holds the sampler interface and the adaptive and incremental
 //! algorithms that interleave optimistic planning with calls to samplers and tests.
 //!

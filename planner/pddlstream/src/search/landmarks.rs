@@ -144,13 +144,17 @@ impl LandmarkGraph {
                 })
                 .collect();
             if !unit_costs {
-                cost[q] = first
-                    .iter()
-                    .map(|&o| ops[o].cost)
-                    .fold(f64::INFINITY, f64::min);
-                if !cost[q].is_finite() {
-                    cost[q] = 0.0; // true in the initial state: counts only if needed again
-                }
+                // The cheapest first achiever; for one true at the start (none needed), the
+                // cheapest achiever, for when it is needed again.
+                let cheapest = |os: &[usize]| {
+                    os.iter()
+                        .map(|&o| ops[o].cost)
+                        .fold(f64::INFINITY, f64::min)
+                };
+                cost[q] = Some(cheapest(&first))
+                    .filter(|c| c.is_finite())
+                    .or_else(|| Some(cheapest(&add_of[fq])).filter(|c| c.is_finite()))
+                    .unwrap_or(0.0);
             }
             if init.contains(fq) || first.is_empty() {
                 continue;

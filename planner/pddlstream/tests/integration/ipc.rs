@@ -122,7 +122,16 @@ fn reported_plan_costs_are_the_replayed_costs() {
             cases.push(("depot", p, c));
         }
     }
-    cases.push(("depot", "p05", "lama-first"));
+    // The rest of the searches offered, where they finish quickly.
+    for c in [
+        "ff-astar",
+        "hmax-astar",
+        "blind-astar",
+        "ff-lazy-wastar2",
+        "ff-wastar5",
+    ] {
+        cases.push(("depot", "p01", c));
+    }
     cases.push(("assembly", "prob08", "lama-first"));
     cases.push(("citycar-sat14-adl", "p3-2-2-0-1", "lama-first"));
     cases.push(("settlers-sat18-adl", "p01", "lama-first"));

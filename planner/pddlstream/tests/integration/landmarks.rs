@@ -131,3 +131,37 @@ fn lama_first_solves_visitall_quickly() {
     let cost = validate_plan(&d, &p, &t.plan_steps(&plan.actions)).unwrap();
     assert_eq!(cost, plan.cost);
 }
+
+#[test]
+fn a_goal_landmark_needed_again_counts_its_cheapest_achiever() {
+    // (at-a) holds at the start and is a goal: after go-b it is needed again. It has no first
+    // achiever (it was never to be reached), so with real costs it counts go-a's 5.
+    let d = parse_domain(
+        "(define (domain ab) (:requirements :action-costs)
+           (:predicates (at-a) (at-b) (seen-b)) (:functions (total-cost))
+           (:action go-b :parameters () :precondition (at-a)
+             :effect (and (at-b) (seen-b) (not (at-a)) (increase (total-cost) 2)))
+           (:action go-a :parameters () :precondition (at-b)
+             :effect (and (at-a) (not (at-b)) (increase (total-cost) 5))))",
+        "ab.pddl",
+    )
+    .unwrap();
+    let p = parse_problem(
+        "(define (problem ab1) (:domain ab) (:init (at-a) (= (total-cost) 0))
+           (:goal (and (at-a) (seen-b))) (:metric minimize (total-cost)))",
+        "ab1.pddl",
+    )
+    .unwrap();
+    let t = GroundTask::from_pddl(&d, &p).unwrap();
+    let go_b = (0..t.actions.len())
+        .find(|&a| t.actions[a].name == "go-b")
+        .unwrap();
+    let mut eval = AxiomEvaluator::new(&t);
+    let s0 = t.initial_state(&mut eval);
+    let s1 = t.successor(go_b, &s0, &mut eval);
+    for (unit, want) in [(false, 5.0), (true, 1.0)] {
+        let g = LandmarkGraph::new(&t, &RelaxedHeuristic::new(&t, HeuristicKind::Ff), unit);
+        let r1 = g.reached(Some(&g.reached(None, &s0)), &s1);
+        assert_eq!(g.count(&r1, &s1), want, "unit costs {unit}");
+    }
+}
