@@ -8,7 +8,8 @@
 //! checked against the replayed one; a plan that fails either counts as unsolved and is
 //! printed as `INVALID`. With `--fd`, Fast Downward (the `up-fast-downward` wheel's
 //! `fast-downward.py`, run by the given interpreter) solves the same problem under the same
-//! limit (`--overall-time-limit`), default alias `lama-first`.
+//! limit (`--overall-time-limit`, on CPU time; a plan it finds past the wall limit counts as
+//! unsolved), default alias `lama-first`.
 //!
 //! One line a problem (solved or why not, wall time for parse, grounding and search, expanded
 //! states, plan cost), then per domain and in all: problems solved and the median wall time,
@@ -122,13 +123,20 @@ fn fast_downward(fd: &[String], alias: &str, problem: &Path, limit: f64) -> Run 
     };
     let cost = last_number("Plan cost:").and_then(|c| c.parse().ok());
     let expanded = last_number("] Expanded ").and_then(|c| c.parse().ok());
-    let solved = text.contains("Solution found.") && cost.is_some();
+    let found = text.contains("Solution found.") && cost.is_some();
+    // Its limit is on CPU time: on a loaded machine it can find a plan past the wall limit
+    // that ours is held to, which counts as unsolved here too.
+    let late = found && seconds > limit;
     Run {
-        solved,
+        solved: found && !late,
         seconds,
         cost,
         expanded,
-        note: String::new(),
+        note: if late {
+            format!("fd past the limit ({seconds:.1} s wall)")
+        } else {
+            String::new()
+        },
     }
 }
 
@@ -240,7 +248,12 @@ fn main() {
         let fd_cell = theirs
             .as_ref()
             .map_or(String::new(), |t| format!(" | fd {}", cell(t)));
-        println!("{domain:<24} {file:<28} {}{fd_cell}  {}", cell(&r), r.note);
+        let fd_note = theirs.as_ref().map_or("", |t| t.note.as_str());
+        println!(
+            "{domain:<24} {file:<28} {}{fd_cell}  {} {fd_note}",
+            cell(&r),
+            r.note
+        );
         results.push((domain, r, theirs));
     }
     println!();
