@@ -1,7 +1,11 @@
 //! Delete-relaxation heuristics: h_max, h_add and FF with preferred operators.
 //!
-//! Actions and axioms become relaxed operators (axioms cost 0); negative conditions are
-//! dropped, which only relaxes further, so h_max stays admissible. Each conditional effect
+//! Actions and axioms become relaxed operators (axioms cost 0). A negative condition on a
+//! basic fact `d` becomes a node "d is false", true in states where `d` is false and reached
+//! by the operators that delete `d`, as Fast Downward's value "not d" of `d`'s variable: an
+//! action needing `(not (created ?f))` is unusable in the relaxation once `?f` is created
+//! (caldera). Any real plan that makes `d` false deletes it, so h_max stays admissible.
+//! Each conditional effect
 //! is an operator of its own, with the action's preconditions plus the effect's condition
 //! and the action's cost. Costs propagate from the state's true facts by a Dijkstra-like
 //! sweep. FF takes h_add's best supporters, extracts a relaxed plan from the goal backwards,
@@ -35,17 +39,20 @@ pub enum HeuristicKind {
     Ff,
 }
 
+/// An exploration queue entry: cost, push order, relaxed node. The cheapest pops first and,
+/// among equal costs, the one pushed last: Fast Downward's bucket queue (a stack per cost),
+/// whose order decides which of equally cheap achievers becomes a fact's best supporter.
 #[derive(Clone, Copy)]
-struct Entry(f64, usize);
+struct Entry(f64, u64, usize);
 impl PartialEq for Entry {
     fn eq(&self, o: &Self) -> bool {
-        self.0 == o.0 && self.1 == o.1
+        self.cmp(o) == Ordering::Equal
     }
 }
 impl Eq for Entry {}
 impl Ord for Entry {
     fn cmp(&self, o: &Self) -> Ordering {
-        o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+        o.0.total_cmp(&self.0).then(self.1.cmp(&o.1))
     }
 }
 impl PartialOrd for Entry {
@@ -55,11 +62,11 @@ impl PartialOrd for Entry {
 }
 
 /// A relaxed operator: an action (Some index) or an axiom.
-struct RelaxedOp {
-    action: Option<usize>,
-    pre: Vec<usize>,
-    add: Vec<usize>,
-    cost: f64,
+pub(super) struct RelaxedOp {
+    pub(super) action: Option<usize>,
+    pub(super) pre: Vec<usize>,
+    pub(super) add: Vec<usize>,
+    pub(super) cost: f64,
 }
 
 /// Heuristic evaluator for one task, with reusable buffers.
@@ -73,6 +80,12 @@ pub struct RelaxedHeuristic {
     unsat: Vec<u32>,
     op_cost: Vec<f64>,
     heap: BinaryHeap<Entry>,
+    pushes: u64,
+    /// Whether one operator alone reaches the goal: then the goal's cost is final as soon as
+    /// that operator is reached, and the exploration stops there (Fast Downward stops once
+    /// every goal fact is reached).
+    one_goal_rule: bool,
+    goal_reached: bool,
     marked_fact: FixedBitSet,
     marked_op: FixedBitSet,
     marked_action: FixedBitSet,
@@ -89,33 +102,48 @@ pub struct Evaluation {
 }
 
 impl RelaxedHeuristic {
+    /// The heuristic over the actions' costs.
     pub fn new(task: &GroundTask, kind: HeuristicKind) -> Self {
+        Self::with_costs(task, kind, false)
+    }
+
+    /// The heuristic with every action costing 1 where `unit_costs` (plan length, as Fast
+    /// Downward's `adapt_costs(one)`), else over the actions' costs.
+    pub fn with_costs(task: &GroundTask, kind: HeuristicKind, unit_costs: bool) -> Self {
+        let cost_of = |a: &crate::ground::GroundAction| if unit_costs { 1.0 } else { a.cost };
         let mut ops = Vec::new();
-        // Each operator's negative conditions, in step with `ops`.
+        // Each operator's negative conditions and deletes, in step with `ops`.
         let mut neg_pre: Vec<Vec<usize>> = Vec::new();
+        let mut dels: Vec<Vec<usize>> = Vec::new();
         for (i, a) in task.actions.iter().enumerate() {
-            // An action with only conditional adds still counts through its effects.
-            if !a.add.is_empty() || a.effects.is_empty() {
+            // An action with only conditional effects still counts through its effects.
+            if !a.add.is_empty() || !a.delete.is_empty() || a.effects.is_empty() {
                 ops.push(RelaxedOp {
                     action: Some(i),
                     pre: a.pre.clone(),
                     add: a.add.clone(),
-                    cost: a.cost,
+                    cost: cost_of(a),
                 });
                 neg_pre.push(a.pre_neg.clone());
+                dels.push(a.delete.clone());
             }
-            for e in a.effects.iter().filter(|e| !e.add.is_empty()) {
+            for e in a
+                .effects
+                .iter()
+                .filter(|e| !e.add.is_empty() || !e.delete.is_empty())
+            {
                 let mut pre = a.pre.clone();
                 pre.extend(e.pre.iter().copied());
                 ops.push(RelaxedOp {
                     action: Some(i),
                     pre,
                     add: e.add.clone(),
-                    cost: a.cost,
+                    cost: cost_of(a),
                 });
                 let mut neg = a.pre_neg.clone();
                 neg.extend(e.pre_neg.iter().copied());
                 neg_pre.push(neg);
+                dels.push(e.delete.clone());
             }
         }
         for ax in &task.axioms {
@@ -126,14 +154,17 @@ impl RelaxedHeuristic {
                 cost: 0.0,
             });
             neg_pre.push(ax.pre_neg.clone());
+            dels.push(Vec::new());
         }
-        // "Derived fact d is false" nodes (ids from num_facts on), with their clause nodes.
+        // "Fact d is false" nodes (ids from num_facts on) for the facts some condition needs
+        // false: a basic fact's is reached by the operators that delete it (Fast Downward's
+        // value "not d" of d's variable), a derived fact's by its rules' clause nodes.
         let n_facts = task.num_facts();
         let mut negated: Vec<(usize, usize)> = Vec::new();
         let mut node_of: rustc_hash::FxHashMap<usize, usize> = Default::default();
         let mut next = n_facts;
         for (op, negs) in ops.iter_mut().zip(&neg_pre) {
-            for &d in negs.iter().filter(|&&d| task.derived.contains(d)) {
+            for &d in negs {
                 let node = *node_of.entry(d).or_insert_with(|| {
                     negated.push((d, next));
                     next += 1;
@@ -142,11 +173,15 @@ impl RelaxedHeuristic {
                 op.pre.push(node);
             }
         }
+        for (op, del) in ops.iter_mut().zip(&dels) {
+            op.add
+                .extend(del.iter().filter_map(|d| node_of.get(d).copied()));
+        }
         let mut rules_of: Vec<Vec<usize>> = vec![Vec::new(); n_facts];
         for (i, ax) in task.axioms.iter().enumerate() {
             rules_of[ax.head].push(i);
         }
-        for &(d, node) in &negated {
+        for &(d, node) in negated.iter().filter(|&&(d, _)| task.derived.contains(d)) {
             let mut pre = Vec::new();
             for &r in &rules_of[d] {
                 let ax = &task.axioms[r];
@@ -192,6 +227,9 @@ impl RelaxedHeuristic {
             }
         }
         let m = ops.len();
+        let one_goal_rule = task
+            .goal
+            .is_some_and(|g| ops.iter().filter(|op| op.add.contains(&g)).count() == 1);
         Self {
             kind,
             ops,
@@ -202,6 +240,9 @@ impl RelaxedHeuristic {
             unsat: vec![0; m],
             op_cost: vec![0.0; m],
             heap: BinaryHeap::new(),
+            pushes: 0,
+            one_goal_rule,
+            goal_reached: false,
             marked_fact: FixedBitSet::with_capacity(n),
             marked_op: FixedBitSet::with_capacity(m),
             marked_action: FixedBitSet::with_capacity(task.actions.len()),
@@ -210,8 +251,19 @@ impl RelaxedHeuristic {
         }
     }
 
+    /// The relaxed operators: actions' and conditional effects', then axioms and the
+    /// rules of derived facts' negations.
+    pub(super) fn ops(&self) -> &[RelaxedOp] {
+        &self.ops
+    }
+
+    /// Relaxed nodes: the task's facts, then derived facts' negations and their clauses.
+    pub(super) fn num_nodes(&self) -> usize {
+        self.fact_cost.len()
+    }
+
     /// Whether relaxed node `f` holds in `state`: a fact, or a derived fact's negation.
-    fn holds(&self, f: usize, state: &FixedBitSet) -> bool {
+    pub(super) fn holds(&self, f: usize, state: &FixedBitSet) -> bool {
         if f < self.n_facts {
             return state.contains(f);
         }
@@ -224,35 +276,38 @@ impl RelaxedHeuristic {
         self.kind
     }
 
+    /// h_max or h_add costs from `state`, in Fast Downward's order: operators without
+    /// preconditions first, then the state's facts; the cheapest entry pops first, the last
+    /// pushed among equal costs, and a fact's supporter is the first operator that reaches
+    /// it at its final cost.
     fn propagate(&mut self, state: &FixedBitSet, goal: usize, use_max: bool) {
         self.fact_cost.iter_mut().for_each(|c| *c = f64::INFINITY);
         self.heap.clear();
+        self.pushes = 0;
+        self.goal_reached = false;
         for (i, op) in self.ops.iter().enumerate() {
             self.unsat[i] = op.pre.len() as u32;
             self.op_cost[i] = 0.0;
         }
-        for f in state.ones() {
-            self.fact_cost[f] = 0.0;
-            self.supporter[f] = usize::MAX;
-            self.heap.push(Entry(0.0, f));
-        }
-        for &(d, node) in &self.negated {
-            if !state.contains(d) {
-                self.fact_cost[node] = 0.0;
-                self.supporter[node] = usize::MAX;
-                self.heap.push(Entry(0.0, node));
-            }
-        }
         for k in 0..self.no_pre.len() {
             let o = self.no_pre[k];
-            self.enqueue_op_effects(o, 0.0);
+            self.enqueue_op_effects(o, 0.0, goal);
         }
-        while let Some(Entry(c, f)) = self.heap.pop() {
+        for f in state.ones() {
+            self.reach(f, 0.0, usize::MAX);
+        }
+        for k in 0..self.negated.len() {
+            let (d, node) = self.negated[k];
+            if !state.contains(d) {
+                self.reach(node, 0.0, usize::MAX);
+            }
+        }
+        while let Some(Entry(c, _, f)) = self.heap.pop() {
+            if self.goal_reached || f == goal {
+                break;
+            }
             if c > self.fact_cost[f] {
                 continue;
-            }
-            if f == goal {
-                break;
             }
             for k in 0..self.pre_of[f].len() {
                 let o = self.pre_of[f][k];
@@ -264,20 +319,29 @@ impl RelaxedHeuristic {
                 self.unsat[o] -= 1;
                 if self.unsat[o] == 0 {
                     let base = self.op_cost[o];
-                    self.enqueue_op_effects(o, base);
+                    self.enqueue_op_effects(o, base, goal);
                 }
             }
         }
     }
 
-    fn enqueue_op_effects(&mut self, o: usize, base: f64) {
+    /// Lowers `f`'s cost to `c` through `supporter` if that is cheaper than what it has.
+    fn reach(&mut self, f: usize, c: f64, supporter: usize) {
+        if c < self.fact_cost[f] {
+            self.fact_cost[f] = c;
+            self.supporter[f] = supporter;
+            self.pushes += 1;
+            self.heap.push(Entry(c, self.pushes, f));
+        }
+    }
+
+    fn enqueue_op_effects(&mut self, o: usize, base: f64, goal: usize) {
         let c = base + self.ops[o].cost;
         for k in 0..self.ops[o].add.len() {
             let a = self.ops[o].add[k];
-            if c < self.fact_cost[a] {
-                self.fact_cost[a] = c;
-                self.supporter[a] = o;
-                self.heap.push(Entry(c, a));
+            self.reach(a, c, o);
+            if a == goal && self.one_goal_rule {
+                self.goal_reached = true;
             }
         }
     }

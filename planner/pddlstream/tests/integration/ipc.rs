@@ -72,7 +72,16 @@ fn adl_domains_solve_and_validate() {
             task.actions.iter().any(|a| !a.effects.is_empty()),
             "{d}/{p} grounds with conditional effects"
         );
-        for config in ["ff-lazy-gbfs", "ff-gbfs", "ff-wastar3"] {
+        // CityCar with real costs: FF's relaxation needs a built road destroyed before its
+        // name is built again (`(not (in_place ?r))`), and greedy search with it wanders for
+        // longer than a test should take, as Fast Downward's lazy and eager GBFS with FF do
+        // (neither solves p3-2-2-0-1 in 10 s); counting actions 1, lama-first solves it.
+        let configs: &[&str] = if d == "citycar-sat14-adl" {
+            &["lama-first"]
+        } else {
+            &["ff-lazy-gbfs", "ff-gbfs", "ff-wastar3", "lama-first"]
+        };
+        for config in configs {
             assert!(solve(d, p, config) > 0.0, "{d}/{p} {config}");
         }
     }
@@ -97,20 +106,39 @@ fn replay(task: &GroundTask, plan: &[usize]) -> f64 {
 
 #[test]
 fn reported_plan_costs_are_the_replayed_costs() {
-    // Lazy search with these configurations reopens states (depot p04, assembly prob08
-    // with lazy GBFS reported 43 for a 37 plan and 69 for 61; eager GBFS on depot p05 156
-    // for 148): the cost of every plan found must be what replaying it costs.
+    // Searches reopen states (before greedy search stopped reopening, depot p04 and
+    // assembly prob08 with lazy GBFS reported 43 for a 37 plan and 69 for 61, eager GBFS on
+    // depot p05 156 for 148; weighted A* still reopens): the cost of every plan found must
+    // be what replaying it costs.
     let mut cases: Vec<(&str, &str, &str)> = Vec::new();
     for p in ["p01", "p02", "p03", "p04"] {
-        for c in ["ff-lazy-gbfs", "ff-lazy-wastar3", "ff-gbfs", "ff-wastar3"] {
+        for c in [
+            "ff-lazy-gbfs",
+            "ff-lazy-wastar3",
+            "ff-gbfs",
+            "ff-wastar3",
+            "lama-first",
+        ] {
             cases.push(("depot", p, c));
         }
     }
+    // The rest of the searches offered, where they finish quickly.
+    for c in [
+        "ff-astar",
+        "hmax-astar",
+        "blind-astar",
+        "ff-lazy-wastar2",
+        "ff-wastar5",
+    ] {
+        cases.push(("depot", "p01", c));
+    }
+    cases.push(("assembly", "prob08", "lama-first"));
+    cases.push(("citycar-sat14-adl", "p3-2-2-0-1", "lama-first"));
+    cases.push(("settlers-sat18-adl", "p01", "lama-first"));
     cases.push(("depot", "p05", "ff-lazy-wastar3"));
     cases.push(("depot", "p05", "ff-gbfs"));
     cases.push(("assembly", "prob08", "ff-lazy-gbfs"));
     cases.push(("assembly", "prob08", "ff-lazy-wastar3"));
-    cases.push(("citycar-sat14-adl", "p3-2-2-0-1", "ff-lazy-gbfs"));
     for (d, p, c) in cases {
         let (dom, prob) = load(d, p);
         let task = GroundTask::from_pddl(&dom, &prob).unwrap();
@@ -165,4 +193,22 @@ fn adl_first_problems_of_the_ipc_selection_solve_within_a_minute() {
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(cost, plan.cost, "{name}");
     }
+}
+
+#[test]
+fn ff_breaks_ties_among_achievers_as_fast_downward_does() {
+    // visitall: every cell at distance d+1 has several achievers at distance d. Taking the
+    // first to reach a fact in Fast Downward's exploration order (the last pushed among
+    // equal costs) solves problem12 with lazy GBFS in about 21,000 expansions (Fast
+    // Downward's own FF: 8,531); the lowest-numbered fact first left it unsolved after
+    // 250,000.
+    let (d, p) = load("visitall-sat11-strips", "problem12");
+    let task = GroundTask::from_pddl(&d, &p).unwrap();
+    let mut config = SearchConfig::from_name("ff-lazy-gbfs").unwrap();
+    config.max_expansions = Some(60_000);
+    let out = search(&task, &config);
+    assert_eq!(out.status, SearchStatus::Solved, "{:?}", out.stats);
+    let plan = out.plan.unwrap();
+    let cost = validate_plan(&d, &p, &task.plan_steps(&plan.actions)).unwrap();
+    assert_eq!(cost, plan.cost);
 }
