@@ -12,6 +12,7 @@ use crate::env::{EnvError, ExecutionMode};
 use crate::line_profile::LineProfile;
 use crate::reach::HandReach;
 use crate::tabletop_cell::TabletopCell;
+use orl_skills::retrieve::Sweep;
 
 /// How fast the effector moves along a line.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -276,18 +277,14 @@ impl Cell {
     /// are straight lines. Refused before anything moves when the set-down pose overlaps
     /// another object's footprint, or (the modes that respect the reach) when the hand could
     /// not follow the path, or (with the arm) when no configuration starts its lines.
-    #[allow(clippy::too_many_arguments)] // one motion of the skill, named by its parts
     pub fn set_down_and_turn(
         &mut self,
         scene: &SceneInstance,
         tool: &str,
-        grip: f64,
-        set_down: [f64; 2],
-        set_down_yaw: f64,
-        turn_to: f64,
+        sweep: &Sweep,
         speed: &EffectorSpeed,
     ) -> Result<(), ExecutionFailure> {
-        let plan = self.plan_sweep(scene, tool, grip, set_down, set_down_yaw, turn_to, speed)?;
+        let plan = self.plan_sweep(scene, tool, sweep, speed)?;
         let SweepPlan {
             start,
             down,
@@ -362,18 +359,14 @@ impl Cell {
     /// frame of the tool it grips (the tool's own or turned half a turn), its poses, and with
     /// the arm the grasp and the configuration above the tool the arm starts from. Refused
     /// as [`Cell::set_down_and_turn`] refuses.
-    #[allow(clippy::too_many_arguments)] // one motion of the skill, named by its parts
     pub fn plan_sweep(
         &mut self,
         scene: &SceneInstance,
         tool: &str,
-        grip: f64,
-        set_down: [f64; 2],
-        set_down_yaw: f64,
-        turn_to: f64,
+        sweep: &Sweep,
         speed: &EffectorSpeed,
     ) -> Result<SweepPlan, ExecutionFailure> {
-        let geometry = self.sweep_geometry(scene, tool, grip, set_down, set_down_yaw, turn_to)?;
+        let geometry = self.sweep_geometry(scene, tool, sweep)?;
         let ranked = self.sweep_grasps(&geometry)?;
         let SweepGeometry {
             body,
@@ -450,17 +443,13 @@ impl Cell {
     /// Whether the hand could follow the sweep [`Cell::set_down_and_turn`] describes, as far
     /// as the arm's reach tells without moving (always, in the mode without a reach): what a
     /// demonstrator asks before it proposes the sweep.
-    #[allow(clippy::too_many_arguments)] // one motion of the skill, named by its parts
     pub fn sweep_in_reach(
         &self,
         scene: &SceneInstance,
         tool: &str,
-        grip: f64,
-        set_down: [f64; 2],
-        set_down_yaw: f64,
-        turn_to: f64,
+        sweep: &Sweep,
     ) -> Result<(), ExecutionFailure> {
-        let geometry = self.sweep_geometry(scene, tool, grip, set_down, set_down_yaw, turn_to)?;
+        let geometry = self.sweep_geometry(scene, tool, sweep)?;
         self.sweep_grasps(&geometry).map(|_| ())
     }
 
@@ -470,11 +459,14 @@ impl Cell {
         &self,
         scene: &SceneInstance,
         tool: &str,
-        grip: f64,
-        set_down: [f64; 2],
-        set_down_yaw: f64,
-        turn_to: f64,
+        sweep: &Sweep,
     ) -> Result<SweepGeometry, ExecutionFailure> {
+        let Sweep {
+            grip,
+            set_down,
+            set_down_yaw,
+            turn_to,
+        } = *sweep;
         let values = [grip, set_down[0], set_down[1], set_down_yaw, turn_to];
         if !values.iter().all(|v| v.is_finite()) {
             return Err(format!("set-down and turn {values:?} is not finite"));

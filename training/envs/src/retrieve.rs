@@ -559,18 +559,8 @@ impl RetrieveEnv {
             ]
         };
         let in_reach = grid.iter().map(action).find(|a| {
-            self.sweep_of(a).is_ok_and(|s| {
-                e.cell
-                    .sweep_in_reach(
-                        &e.scene,
-                        &c.tool,
-                        s.grip,
-                        s.set_down,
-                        s.set_down_yaw,
-                        s.turn_to,
-                    )
-                    .is_ok()
-            })
+            self.sweep_of(a)
+                .is_ok_and(|s| e.cell.sweep_in_reach(&e.scene, &c.tool, &s).is_ok())
         });
         // None in reach: the nearest, which the step refuses with the reason.
         in_reach.or_else(|| grid.first().map(action))
@@ -654,15 +644,7 @@ impl RetrieveEnv {
             } => e
                 .cell
                 .slide_tool_gripped(&e.scene, &c.tool, g, target_xy, yaw, &c.speed),
-            BarMotion::Sweep(w) => e.cell.set_down_and_turn(
-                &e.scene,
-                &c.tool,
-                w.grip,
-                w.set_down,
-                w.set_down_yaw,
-                w.turn_to,
-                &c.speed,
-            ),
+            BarMotion::Sweep(w) => e.cell.set_down_and_turn(&e.scene, &c.tool, &w, &c.speed),
         }
         .err();
         e.cell.settle(&[&c.object, &c.tool], c.settle_time);
