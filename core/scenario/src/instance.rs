@@ -173,6 +173,19 @@ impl SceneInstance {
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
+    /// Lowest and highest table top above the robot base, m (the base frame's z, as
+    /// perception measures it); `None` without tables.
+    pub fn table_tops_above_base(&self) -> Option<[f64; 2]> {
+        let base = self.robot.base.translation.z;
+        self.tables
+            .iter()
+            .map(|t| t.top_z() - base)
+            .fold(None, |range, z| match range {
+                None => Some([z, z]),
+                Some([lo, hi]) => Some([lo.min(z), hi.max(z)]),
+            })
+    }
+
     pub fn table(&self, name: &str) -> Option<&Table> {
         self.tables.iter().find(|t| t.name == name)
     }

@@ -63,14 +63,25 @@ pub(crate) fn plane_threshold(config: &PerceptionConfig, z: f64, fx: f64) -> f64
 /// after the other (RANSAC on what the previous ones left, least-squares refit), and the one
 /// with the most support in the central half of the image wins. The camera is aimed at the
 /// table it works on; a floor or a second table seen past its edges may have more points
-/// overall but not under the view's centre. `Err((best inliers, voxels))` when no candidate
-/// reaches `plane_min_inliers`.
+/// overall but not under the view's centre. Planes outside `table_height_range` (the floor
+/// a small table stands on) are never the table. `Err((best inliers, voxels))` when no
+/// candidate reaches `plane_min_inliers`.
 pub(crate) fn fit_table_plane(
     voxels: &VoxelCloud,
     fx: f64,
     config: &PerceptionConfig,
     rng: &mut ChaCha8Rng,
 ) -> Result<PlaneFit, (usize, usize)> {
+    struct Extracted {
+        fit: PlaneFit,
+        /// Height of the plane under the base origin, m.
+        z: f64,
+        /// Within `table_height_range`.
+        eligible: bool,
+        area: f64,
+        /// Pixels of the central half of the image on the plane.
+        central: usize,
+    }
     let n = voxels.len();
     let thresholds: Vec<f64> = voxels
         .depths
@@ -78,7 +89,7 @@ pub(crate) fn fit_table_plane(
         .map(|&z| plane_threshold(config, z, fx))
         .collect();
     let mut free: Vec<usize> = (0..n).collect();
-    let mut candidates: Vec<(usize, PlaneFit)> = Vec::new();
+    let mut planes: Vec<Extracted> = Vec::new();
     let mut most_inliers = 0;
     for _ in 0..MAX_PLANE_CANDIDATES {
         let Some(fit) = ransac_plane(voxels, &thresholds, &free, config, rng) else {
@@ -89,20 +100,11 @@ pub(crate) fn fit_table_plane(
             break;
         }
         free.retain(|&i| fit.plane.height(&voxels.points[i]).abs() >= thresholds[i]);
-        if let Some([lo, hi]) = config.table_height_range {
-            let z = fit.plane.offset / fit.plane.normal.z;
-            if z < lo || z > hi {
-                continue;
-            }
-        }
-        // A plane no larger than an object is an object's top (a plate), not a table; unless it
-        // holds most of what the camera sees: close above a table (the hand just placed
-        // something) the visible patch of table is small, while an object's top fills the
-        // view only from a distance no observation pose takes.
+        let z = fit.plane.offset / fit.plane.normal.z;
+        let eligible = config
+            .table_height_range
+            .is_none_or(|[lo, hi]| (lo..=hi).contains(&z));
         let area = inlier_area(voxels, &thresholds, &fit.plane, config.voxel_size);
-        if area <= 0.5 * config.object_max_extent.powi(2) && 2 * fit.inliers < n {
-            continue;
-        }
         // Pixels, not voxels: a far floor has more voxels per pixel than a near table.
         let central: usize = (0..n)
             .filter(|&i| {
@@ -110,16 +112,45 @@ pub(crate) fn fit_table_plane(
             })
             .map(|i| voxels.counts[i] as usize)
             .sum();
-        candidates.push((central, fit));
+        eprintln!(
+            "DBG z={z} eligible={eligible} area={area} central={central} inl={}",
+            fit.inliers
+        );
+        planes.push(Extracted {
+            fit,
+            z,
+            eligible,
+            area,
+            central,
+        });
     }
-    let strongest = candidates.iter().map(|c| c.0).max().unwrap_or(0);
+    // A plane no larger than an object, standing less than an object's height above a larger
+    // plane that could be the table, is an object's top (a plate), not a table; unless it holds
+    // most of what the camera sees: close above a table (the hand just placed something) the
+    // visible patch of table is small, while an object's top fills the view only from a
+    // distance no observation pose takes. A small table alone on the floor has nothing
+    // eligible below it.
+    let object_top = |p: &Extracted| {
+        p.area <= 0.5 * config.object_max_extent.powi(2)
+            && 2 * p.fit.inliers < n
+            && planes.iter().any(|below| {
+                below.eligible
+                    && below.area > p.area
+                    && (0.0..=config.object_max_height).contains(&(p.z - below.z))
+            })
+    };
+    let candidates: Vec<&Extracted> = planes
+        .iter()
+        .filter(|p| p.eligible && !object_top(p))
+        .collect();
+    let strongest = candidates.iter().map(|c| c.central).max().unwrap_or(0);
     // A lower plane seen past a table's edge (the floor) never hides the table, so among
     // planes with comparable support under the view's centre the highest is the table.
     candidates
         .into_iter()
-        .filter(|(central, _)| *central > 0 && 2 * central >= strongest)
-        .max_by(|a, b| a.1.plane.offset.total_cmp(&b.1.plane.offset))
-        .map(|(_, fit)| fit)
+        .filter(|p| p.central > 0 && 2 * p.central >= strongest)
+        .max_by(|a, b| a.fit.plane.offset.total_cmp(&b.fit.plane.offset))
+        .map(|p| p.fit)
         .ok_or((most_inliers, n))
 }
 

@@ -530,3 +530,51 @@ fn short_table_edges_within_half_a_degree() {
         }
     }
 }
+
+/// The goal check of retrieve: the cup on the back table, a 0.2 x 0.4 m table standing alone,
+/// seen from 0.45 m above with the floor all around it. The floor has more points, and is
+/// not the table: the cell's table heights (orl-perception --scenario: its tops 5 cm either
+/// way) say so, and the back table, no larger than a plate's top, has no table under it.
+#[test]
+fn a_small_table_seen_with_the_floor_around_it_is_the_table() {
+    let mut world = common::world("retrieve", 0);
+    let back = world.scene().table("back_table").unwrap().clone();
+    let top = back.top_z();
+    let cup = nalgebra::Isometry3::new(
+        Vector3::new(-0.4215, -0.0264, top + 0.03),
+        Vector3::z() * -0.5,
+    );
+    world.set_body_pose("cup", &cup).unwrap();
+    for roll in [0.0, 1.0, 2.0] {
+        let pose = camera_looking_down(Point3::new(-0.4, 0.0095, top + 0.03), 0.45, roll, 0.0, 0.0);
+        let frame = common::render(&world, &pose, 3, false, None);
+        let [lo, hi] = world.scene().table_tops_above_base().unwrap();
+        let config = PerceptionConfig {
+            table_height_range: Some([lo - 0.05, hi + 0.05]),
+            ..PerceptionConfig::default()
+        };
+        let mut p = Perception::new(config).unwrap();
+        let est = p
+            .process(&frame.view(10, 1), 10)
+            .expect("a table is in view");
+        let z = est.plane.offset / est.plane.normal.z;
+        assert!(
+            (z - top).abs() < 0.005,
+            "roll {roll}: the table found at z = {z}, the back table's top is {top}"
+        );
+        let found = est.objects.iter().any(|o| {
+            (o.pose.translation.vector - cup.translation.vector)
+                .xy()
+                .norm()
+                < 0.02
+        });
+        assert!(
+            found,
+            "roll {roll}: the cup is not among {:?}",
+            est.objects
+                .iter()
+                .map(|o| o.pose.translation.vector)
+                .collect::<Vec<_>>()
+        );
+    }
+}

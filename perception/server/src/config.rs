@@ -115,7 +115,15 @@ pub struct Overrides {
     pub report_interval: Option<Duration>,
     pub debug_png: Option<PathBuf>,
     pub lockstep: bool,
+    /// Lowest and highest table top of the cell above the robot base, m (from its scenario):
+    /// where the file sets no `table_height_range`, planes further than
+    /// [`TABLE_TOP_MARGIN`] outside them are never the table.
+    pub table_tops: Option<[f64; 2]>,
 }
+
+/// How far a table top may be measured from the cell's stated heights, m. The floor under a
+/// table stands its whole height (at least 0.15 m in the paper's cells) lower.
+pub const TABLE_TOP_MARGIN: f64 = 0.05;
 
 /// Default frame-age limit: three frames at 30 fps.
 pub const DEFAULT_MAX_FRAME_AGE_MS: u64 = 100;
@@ -142,6 +150,11 @@ impl ServerConfig {
             ));
         }
         pipeline.max_frame_age_ns = age_ms.saturating_mul(1_000_000);
+        if pipeline.table_height_range.is_none()
+            && let Some([lo, hi]) = overrides.table_tops
+        {
+            pipeline.table_height_range = Some([lo - TABLE_TOP_MARGIN, hi + TABLE_TOP_MARGIN]);
+        }
         pipeline.validate().map_err(|e| invalid(e.to_string()))?;
         let tracker = file.tracker;
         if !(tracker.max_match_distance.is_finite() && tracker.max_match_distance > 0.0) {
@@ -173,6 +186,23 @@ mod tests {
 
     fn parse(text: &str) -> Result<ConfigFile, toml::de::Error> {
         toml::from_str(text)
+    }
+
+    #[test]
+    fn the_cells_table_tops_bound_the_table_unless_the_file_does() {
+        let tops = Overrides {
+            table_tops: Some([0.15, 0.4]),
+            ..Default::default()
+        };
+        let c = ServerConfig::resolve(ConfigFile::default(), "-", tops.clone()).unwrap();
+        let [lo, hi] = c.pipeline.table_height_range.unwrap();
+        assert!((lo - (0.15 - TABLE_TOP_MARGIN)).abs() < 1e-12);
+        assert!((hi - (0.4 + TABLE_TOP_MARGIN)).abs() < 1e-12);
+        let file = parse("[pipeline]\ntable_height_range = [0.7, 0.8]\n").unwrap();
+        let c = ServerConfig::resolve(file, "f.toml", tops).unwrap();
+        assert_eq!(c.pipeline.table_height_range, Some([0.7, 0.8]));
+        let c = ServerConfig::resolve(ConfigFile::default(), "-", Overrides::default()).unwrap();
+        assert_eq!(c.pipeline.table_height_range, None);
     }
 
     #[test]

@@ -7,6 +7,7 @@ use std::time::Duration;
 use clap::Parser;
 use orl_perception_server::{ConfigFile, Overrides, PerceptionServer, ServerConfig};
 use orl_process::{ProcessArgs, ProcessError, StopFlag, positive_seconds};
+use orl_scenario::Scenario;
 use tracing::info;
 
 /// Table plane, edges and objects from the in-hand depth camera, published for the planner
@@ -24,6 +25,11 @@ struct Cli {
     /// field) and `[tracker]` (`max_match_distance`, `max_missed_frames`).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Scenario file of the cell: its tables' heights bound where the table plane may lie
+    /// (the floor around a small table is not the table), unless the config file sets
+    /// `table_height_range`.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
     /// Seconds between throughput log lines.
     #[arg(long, default_value_t = 5.0, value_parser = positive_seconds)]
     report_interval_s: f64,
@@ -58,6 +64,13 @@ fn resolve_config(cli: &Cli) -> Result<ServerConfig, String> {
         report_interval: Some(Duration::from_secs_f64(cli.report_interval_s)),
         debug_png: cli.debug_png.clone(),
         lockstep: cli.lockstep,
+        table_tops: match &cli.scenario {
+            Some(path) => Scenario::load(path)
+                .map_err(|e| format!("--scenario {}: {e}", path.display()))?
+                .nominal()
+                .table_tops_above_base(),
+            None => None,
+        },
     };
     ServerConfig::resolve(file, &source, overrides).map_err(|e| e.to_string())
 }
