@@ -123,6 +123,8 @@ enum Then {
     SkillStep(SkillCall),
     /// Ask for the task again, from what is seen now.
     Replan,
+    /// Ask the request a survey answered again, from what is seen now.
+    Again(RequestKind, SkillCall),
 }
 
 /// Where the run stands.
@@ -450,6 +452,22 @@ fn supervise(
                         }
                     }
                 }
+                PlanOutcome::Survey => {
+                    tracing::info!(
+                        "{what}: an object of the scene is not seen yet; the camera looks for \
+                         it ({}), then the {what} is asked for again",
+                        plan.actions()
+                            .iter()
+                            .map(|a| a.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    );
+                    report.surveys += 1;
+                    after = Then::Again(current.kind, current.skill);
+                    if phase == Phase::Planning {
+                        phase = Phase::Planned;
+                    }
+                }
                 PlanOutcome::Done => {
                     tracing::info!(
                         "the skill {} reached its effect after {} step(s); refining what follows \
@@ -590,6 +608,11 @@ fn supervise(
             }
             Some((Then::Replan, rest)) => {
                 ask(ports, &mut current, RequestKind::Task, None, rest, measured).map_err(ipc)?;
+                phase = Phase::Planning;
+            }
+            Some((Then::Again(kind, call), rest)) => {
+                let skill = (kind == RequestKind::SkillStep).then_some(call);
+                ask(ports, &mut current, kind, skill, rest, measured).map_err(ipc)?;
                 phase = Phase::Planning;
             }
             Some((Then::SkillStep(call), rest)) => {

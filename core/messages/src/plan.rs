@@ -217,6 +217,9 @@ pub enum PlanOutcome {
     TimedOut = 3,
     /// A skill step found the skill's effect reached: nothing to execute.
     Done = 4,
+    /// The scene estimate lacks an object of the task: the actions move the camera to a
+    /// viewpoint of where it may be, after which the task is asked for again.
+    Survey = 5,
 }
 
 /// One grounded action with its slice of the waypoint pool.

@@ -161,7 +161,8 @@ pub fn prepare(
     config: &PlanConfig,
 ) -> Result<PreparedPlan, PlanError> {
     config.trajectory.validate().map_err(PlanError::Config)?;
-    if plan.outcome != PlanOutcome::Solved {
+    // A survey's camera motion runs as any plan's motion does.
+    if !matches!(plan.outcome, PlanOutcome::Solved | PlanOutcome::Survey) {
         return Err(PlanError::NotSolved {
             sequence: plan.sequence,
             outcome: plan.outcome,

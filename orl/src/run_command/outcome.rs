@@ -171,6 +171,10 @@ pub struct RunReport {
     /// Grasps that held nothing and were planned again from what perception saw next.
     #[serde(default)]
     pub grasp_replans: u32,
+    /// Views the camera was moved to before the task could be planned, to find an object
+    /// the first view did not show.
+    #[serde(default)]
+    pub surveys: u32,
 }
 
 impl RunReport {
@@ -191,6 +195,7 @@ impl RunReport {
             skill_steps: 0,
             refinements: 0,
             grasp_replans: 0,
+            surveys: 0,
         }
     }
 

@@ -112,10 +112,6 @@ pub(crate) fn fit_table_plane(
             })
             .map(|i| voxels.counts[i] as usize)
             .sum();
-        eprintln!(
-            "DBG z={z} eligible={eligible} area={area} central={central} inl={}",
-            fit.inliers
-        );
         planes.push(Extracted {
             fit,
             z,

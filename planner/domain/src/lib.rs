@@ -15,6 +15,7 @@ pub mod skill_actions;
 pub mod skill_step;
 pub mod solve;
 pub mod streams;
+pub mod survey;
 mod sweep_step;
 pub mod values;
 

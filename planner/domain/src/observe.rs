@@ -25,7 +25,7 @@ pub const VIEW_TILTS: [f64; 4] = [0.0, 0.35, 0.6, 0.85];
 const MAX_SEARCHES: usize = 4;
 
 /// Rolls about the line of sight tried for a reachable wrist, rad.
-const ROLLS: [f64; 8] = [
+pub(crate) const ROLLS: [f64; 8] = [
     0.0,
     0.5,
     -0.5,
@@ -38,7 +38,7 @@ const ROLLS: [f64; 8] = [
 
 /// Camera poses (optical z forward) looking at `target` from `distance`, the line of sight
 /// tilted by `tilt` from the vertical toward `toward` (the robot's base), rolled by `roll`.
-fn viewpoint(
+pub(crate) fn viewpoint(
     target: &Vector3<f64>,
     toward: &Vector3<f64>,
     distance: f64,

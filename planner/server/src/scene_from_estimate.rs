@@ -296,6 +296,20 @@ pub fn scene_from_estimate(
     scenario: &Scenario,
     estimate: &SceneEstimate,
 ) -> Result<SceneInstance, SceneEstimateError> {
+    let (scene, mut missing) = partial_scene(scenario, estimate)?;
+    match missing.is_empty() {
+        true => Ok(scene),
+        false => Err(missing.swap_remove(0)),
+    }
+}
+
+/// [`scene_from_estimate`] for what was seen: the scene holds the file's objects the estimate
+/// matched, and each one it did not is returned as its [`SceneEstimateError::MissingObject`]
+/// (the scene keeps the object's table from the file in `support` of the nominal scene).
+pub fn partial_scene(
+    scenario: &Scenario,
+    estimate: &SceneEstimate,
+) -> Result<(SceneInstance, Vec<SceneEstimateError>), SceneEstimateError> {
     let mut scene = scenario.nominal();
     fit_tables(&mut scene, estimate.edges());
     let mut seen = Vec::new();
@@ -323,6 +337,7 @@ pub fn scene_from_estimate(
             used[ei] = true;
         }
     }
+    let mut missing = Vec::new();
     for (oi, matched) in object_match.iter().enumerate() {
         let object = &scene.objects[oi];
         let Some(ei) = *matched else {
@@ -331,12 +346,13 @@ pub fn scene_from_estimate(
                 .into_iter()
                 .map(kind_name)
                 .collect();
-            return Err(SceneEstimateError::MissingObject {
+            missing.push(SceneEstimateError::MissingObject {
                 object: object.name.clone(),
                 shape: kinds.join(" or "),
                 sequence: estimate.sequence,
                 available: estimate.objects().len() - used.iter().filter(|u| **u).count(),
             });
+            continue;
         };
         let e = seen[ei];
         let bottom = e.position.z - e.shape.half_height();
@@ -362,8 +378,40 @@ pub fn scene_from_estimate(
         object.support = support;
         object.pose = pose;
     }
+    let seen: Vec<bool> = object_match.iter().map(Option::is_some).collect();
+    let mut index = 0;
+    scene.objects.retain(|_| {
+        index += 1;
+        seen[index - 1]
+    });
     scene.seed = None;
-    Ok(scene)
+    Ok((scene, missing))
+}
+
+/// Objects of two views this close (centres, m) are one object seen twice.
+pub const SAME_OBJECT: f64 = 0.05;
+
+/// What two views of a scene that did not change between them saw together: the objects and
+/// edges of `now`, and those of `before` that `now` did not see (no object of `now` within
+/// [`SAME_OBJECT`]), as far as the message holds them.
+pub fn merge_views(before: &SceneEstimate, now: &SceneEstimate) -> SceneEstimate {
+    let mut merged = now.clone();
+    for o in before.objects() {
+        let p = Vector3::from(o.pose.position);
+        let seen_now = now
+            .objects()
+            .iter()
+            .any(|n| (Vector3::from(n.pose.position) - p).norm() < SAME_OBJECT);
+        if !seen_now && merged.push_object(*o).is_err() {
+            break;
+        }
+    }
+    for e in before.edges() {
+        if merged.push_edge(*e).is_err() {
+            break;
+        }
+    }
+    merged
 }
 
 #[cfg(test)]
@@ -552,6 +600,34 @@ mod tests {
             }
         );
         assert!(err.to_string().contains("`plate`"), "{err}");
+    }
+
+    #[test]
+    fn two_views_that_each_miss_an_object_give_the_scene_together() {
+        let scenario = load("serving");
+        let scene = scenario.instantiate(3).unwrap();
+        let all = ground_truth(&scene);
+        let view = |keep: &[usize]| {
+            let mut e = orl_messages::boxed_default::<SceneEstimate>();
+            e.sequence = 7;
+            for &i in keep {
+                e.push_object(all.objects()[i]).unwrap();
+            }
+            e
+        };
+        // The estimate lists the file's objects (plate, bar, cup) in reverse.
+        let (first, second) = (view(&[1, 2]), view(&[0, 1]));
+        let (partial, missing) = partial_scene(&scenario, &first).unwrap();
+        assert_eq!(missing.len(), 1);
+        assert!(missing[0].to_string().contains("`cup`"), "{}", missing[0]);
+        assert_eq!(partial.objects.len(), 2);
+        assert!(partial.object("cup").is_none());
+        // The object both saw counts once; together they give the scene.
+        let merged = merge_views(&first, &second);
+        assert_eq!(merged.objects().len(), 3);
+        let together = scene_from_estimate(&scenario, &merged).unwrap();
+        assert_same_objects(&together, &scene, 1e-6);
+        assert!(scene_from_estimate(&scenario, &first).is_err());
     }
 
     #[test]

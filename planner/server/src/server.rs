@@ -17,6 +17,7 @@ use orl_domain::refine::{Observation, Refinement, after_observes, refine};
 use orl_domain::skill_actions::{PlanningSkill, open_skills};
 use orl_domain::skill_step::{SkillStep, SkillStepError, plan_skill_step};
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
+use orl_domain::survey::{camera_pose, survey_step};
 use orl_messages::services::{PLAN, PLAN_REQUEST, SCENE_ESTIMATE};
 use orl_messages::{Ipc, PlanOutcome, PlanRequest, RequestKind, SceneEstimate};
 use orl_pddlstream::stream::PlanStatus;
@@ -24,7 +25,9 @@ use orl_robot_model::Panda;
 use orl_scenario::{Fact, Scenario, ScenarioError, SceneInstance};
 
 use crate::plan_message::{PlanMessageError, write_plan, write_step};
-use crate::scene_from_estimate::{SceneEstimateError, check_estimate_age, scene_from_estimate};
+use crate::scene_from_estimate::{
+    SceneEstimateError, check_estimate_age, merge_views, partial_scene, scene_from_estimate,
+};
 
 /// Where the scene of a request comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -134,6 +137,12 @@ pub enum RequestError {
     Refine(#[from] orl_domain::refine::RefineError),
     #[error("the planner panicked: {0}")]
     Panicked(String),
+    #[error("{missing}; after {views} view(s) of {tables} no viewpoint shows more of it")]
+    NotFound {
+        missing: SceneEstimateError,
+        views: usize,
+        tables: String,
+    },
 }
 
 impl RequestError {
@@ -262,6 +271,15 @@ impl Planner {
 
     /// The scene a request is planned in, with the request's goal if it names one.
     pub fn scene(&self, job: &Job) -> Result<SceneInstance, RequestError> {
+        self.scene_seen(job, job.estimate.as_deref())
+    }
+
+    /// [`Planner::scene`] from `estimate` (the job's, or what a survey saw with it).
+    fn scene_seen(
+        &self,
+        job: &Job,
+        estimate: Option<&SceneEstimate>,
+    ) -> Result<SceneInstance, RequestError> {
         let request = &job.request;
         if request.scenario.as_str() != self.scenario.name {
             return Err(RequestError::WrongScenario {
@@ -272,8 +290,9 @@ impl Planner {
         let mut scene = match self.config.scene_source {
             SceneSource::Scenario => self.scenario.instantiate(request.seed)?,
             SceneSource::Perception => {
-                let estimate = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
-                check_estimate_age(estimate, job.received_ns, self.config.max_estimate_age_s)?;
+                let estimate = estimate.ok_or(RequestError::NoEstimate)?;
+                let latest = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
+                check_estimate_age(latest, job.received_ns, self.config.max_estimate_age_s)?;
                 let scene = scene_from_estimate(&self.scenario, estimate)?;
                 for t in &scene.tables {
                     let c = t.pose.translation.vector;
@@ -329,7 +348,10 @@ impl Planner {
 
     /// Plans one task request.
     pub fn plan(&self, job: &Job) -> Result<Plan, RequestError> {
-        let scene = self.scene(job)?;
+        self.plan_in(job, self.scene(job)?)
+    }
+
+    fn plan_in(&self, job: &Job, scene: SceneInstance) -> Result<Plan, RequestError> {
         let options = self.options(&job.request);
         let mut plan = plan_scene(&scene, &self.panda, &options)?;
         self.end_observed(&scene, &mut plan, &options);
@@ -347,31 +369,112 @@ impl Planner {
         }
     }
 
-    /// Answers one request of any kind. `pending` holds the last task plan that handed over
-    /// to a skill: a refinement grounds what followed that skill again.
-    pub fn answer(&self, job: &Job, pending: &mut Option<Plan>) -> Result<Reply, RequestError> {
+    /// The scene a request is planned in, from what this view and the survey's earlier ones
+    /// saw; or, while an object of the scenario is missing from them, a survey: the step to a
+    /// viewpoint of the part of its table no view has shown, after which the request is asked
+    /// again. The survey's views are merged only while nothing but the camera moves.
+    fn look(&self, job: &Job, session: &mut Session) -> Result<Seen, RequestError> {
+        if self.config.scene_source != SceneSource::Perception {
+            return self.scene(job).map(|s| Seen::Scene(Box::new(s)));
+        }
+        let now = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
+        let seen = match &session.survey {
+            Some(survey) => Box::new(merge_views(&survey.seen, now)),
+            None => Box::new(now.clone()),
+        };
+        let (partial, mut missing) = partial_scene(&self.scenario, &seen)?;
+        if missing.is_empty() {
+            if session.survey.take().is_some() {
+                tracing::info!(
+                    "request {}: every object of the task seen, with the survey's views",
+                    job.request.sequence
+                );
+            }
+            return self
+                .scene_seen(job, Some(&seen))
+                .map(|s| Seen::Scene(Box::new(s)));
+        }
+        let nominal = self.scenario.nominal();
+        let mut tables: Vec<&str> = Vec::new();
+        for m in &missing {
+            if let SceneEstimateError::MissingObject { object, .. } = m
+                && let Some(o) = nominal.object(object)
+                && !tables.contains(&o.support.as_str())
+            {
+                tables.push(&o.support);
+            }
+        }
+        let start = job.request.start().unwrap_or(nominal.robot.home);
+        let mut cameras = session.survey.take().map(|s| s.cameras).unwrap_or_default();
+        cameras.push(camera_pose(&partial, &self.panda, &start));
+        let not_found = |missing: SceneEstimateError, views| RequestError::NotFound {
+            missing,
+            views,
+            tables: tables.join(", "),
+        };
+        if cameras.len() > MAX_SURVEY_VIEWS {
+            return Err(not_found(missing.swap_remove(0), cameras.len()));
+        }
+        let options = self.options(&job.request);
+        let mut scene = partial;
+        scene.robot.home = start;
+        let Some(step) = survey_step(
+            &scene,
+            &self.panda,
+            &start,
+            &tables,
+            &cameras,
+            &options.streams.rrt,
+            options.streams.margin,
+        ) else {
+            return Err(not_found(missing.swap_remove(0), cameras.len()));
+        };
+        tracing::info!(
+            "request {}: {}; survey view {} of {}",
+            job.request.sequence,
+            missing[0],
+            cameras.len() + 1,
+            tables.join(", ")
+        );
+        session.survey = Some(Survey { seen, cameras });
+        Ok(Seen::Survey(Plan {
+            scenario: self.scenario.name.clone(),
+            seed: Some(job.request.seed),
+            steps: vec![step],
+            cost: 0.0,
+            stats: Default::default(),
+        }))
+    }
+
+    /// Answers one request of any kind, with what `session` remembers of the run's earlier
+    /// ones.
+    pub fn answer(&self, job: &Job, session: &mut Session) -> Result<Reply, RequestError> {
         let request = &job.request;
+        let scene = match self.look(job, session)? {
+            Seen::Scene(scene) => *scene,
+            Seen::Survey(plan) => return Ok(Reply::Survey(plan)),
+        };
         let plan = match request.kind {
-            RequestKind::SkillStep => return self.skill_step(job).map(Reply::Step),
-            RequestKind::Task => self.plan(job)?,
-            RequestKind::Refine => match pending.take() {
-                Some(previous) => self.refined(job, &previous)?,
+            RequestKind::SkillStep => return self.skill_step(job, scene).map(Reply::Step),
+            RequestKind::Task => self.plan_in(job, scene)?,
+            RequestKind::Refine => match session.pending.take() {
+                Some(previous) => self.refined(job, scene, &previous)?,
                 None => {
                     tracing::warn!(
                         "request {}: no plan to refine (none handed over to a skill); the task is \
                          planned from what is seen",
                         request.sequence
                     );
-                    self.plan(job)?
+                    self.plan_in(job, scene)?
                 }
             },
         };
-        *pending = hands_over(&plan).then(|| plan.clone());
+        session.pending = hands_over(&plan).then(|| plan.clone());
         Ok(Reply::Plan(plan))
     }
 
     /// The next step of the skill a [`RequestKind::SkillStep`] names, from the scene seen now.
-    fn skill_step(&self, job: &Job) -> Result<SkillStep, RequestError> {
+    fn skill_step(&self, job: &Job, scene: SceneInstance) -> Result<SkillStep, RequestError> {
         let request = &job.request;
         let call = &request.skill;
         let name = call.skill.as_str();
@@ -380,7 +483,6 @@ impl Planner {
             .iter()
             .find(|s| s.name().eq_ignore_ascii_case(name))
             .ok_or_else(|| RequestError::UnknownSkill(name.to_owned()))?;
-        let scene = self.scene(job)?;
         let objects: Vec<String> = call.objects().map(str::to_owned).collect();
         // The step starts where the arm is (the request's start, in the scene's
         // home) and ends at the scenario's home, where the camera sees the table.
@@ -418,8 +520,12 @@ impl Planner {
 
     /// After the skill `previous` handed over to, and its observe: the steps that followed
     /// it grounded again in the scene as seen now, from where the arm is (paper, III-E).
-    fn refined(&self, job: &Job, previous: &Plan) -> Result<Plan, RequestError> {
-        let scene = self.scene(job)?;
+    fn refined(
+        &self,
+        job: &Job,
+        scene: SceneInstance,
+        previous: &Plan,
+    ) -> Result<Plan, RequestError> {
         let options = self.options(&job.request);
         let skill = previous
             .steps
@@ -482,6 +588,36 @@ fn hands_over(plan: &Plan) -> bool {
 pub enum Reply {
     Plan(Plan),
     Step(SkillStep),
+    /// Camera motion to look for what the task needs (outcome `Survey`).
+    Survey(Plan),
+}
+
+/// A request's scene, or the survey that looks for what it lacks.
+enum Seen {
+    Scene(Box<SceneInstance>),
+    Survey(Plan),
+}
+
+/// Most views (the one a request came with included) taken to find the task's objects.
+pub const MAX_SURVEY_VIEWS: usize = 4;
+
+/// The views taken so far to find the task's objects, while one is still missing.
+#[derive(Debug, Clone)]
+pub struct Survey {
+    /// What they saw together.
+    pub seen: Box<SceneEstimate>,
+    /// Where the camera was for each.
+    pub cameras: Vec<nalgebra::Isometry3<f64>>,
+}
+
+/// What the planner remembers between the requests of one run.
+#[derive(Debug, Clone, Default)]
+pub struct Session {
+    /// The last task plan that handed over to a skill: a refinement grounds what followed
+    /// that skill again.
+    pub pending: Option<Plan>,
+    /// The survey under way (none once the task is planned).
+    pub survey: Option<Survey>,
 }
 
 /// The answer to one job.
@@ -507,12 +643,12 @@ fn spawn_worker(
     std::thread::Builder::new()
         .name("planning".into())
         .spawn(move || {
-            let mut pending = None;
+            let mut session = Session::default();
             for job in jobs {
                 let start = Instant::now();
                 // A bug in a sampler must cost one request, not the process.
                 let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    planner.answer(&job, &mut pending)
+                    planner.answer(&job, &mut session)
                 }))
                 .unwrap_or_else(|p| Err(RequestError::Panicked(panic_text(&*p))));
                 let answer = Answer {
@@ -655,6 +791,12 @@ fn publish(
         Reply::Plan(plan) => write_plan(&plan, msg)
             .map(|()| plan.stats.total_seconds)
             .map_err(RequestError::from),
+        Reply::Survey(plan) => write_plan(&plan, msg)
+            .map(|()| {
+                msg.outcome = PlanOutcome::Survey;
+                answer.seconds
+            })
+            .map_err(RequestError::from),
         Reply::Step(step) => write_step(&step, &request.skill, msg)
             .map(|()| answer.seconds)
             .map_err(RequestError::from),
@@ -757,6 +899,90 @@ mod tests {
         let err = Planner::new(config).unwrap_err();
         assert!(err.is_configuration());
         assert!(err.to_string().contains("--time-limit -1"), "{err}");
+    }
+
+    /// What a perfect perception reports of `names` in `scene`.
+    fn seen(scene: &SceneInstance, names: &[&str]) -> Box<SceneEstimate> {
+        let mut e = orl_messages::boxed_default::<SceneEstimate>();
+        for o in scene
+            .objects
+            .iter()
+            .filter(|o| names.contains(&o.name.as_str()))
+        {
+            let orl_scenario::Shape::Cuboid { half_extents } = o.shape else {
+                panic!("retrieve's objects are boxes")
+            };
+            let mut m = orl_messages::ObjectEstimate::default();
+            m.shape = orl_messages::ShapeClass::Box;
+            let q = o.pose.rotation.quaternion();
+            m.pose = orl_messages::Pose {
+                position: o.pose.translation.vector.into(),
+                orientation_xyzw: [q.i, q.j, q.k, q.w],
+            };
+            m.half_extents = half_extents.into();
+            m.confidence = 1.0;
+            e.push_object(m).unwrap();
+        }
+        e
+    }
+
+    #[test]
+    fn a_request_whose_estimate_lacks_an_object_is_answered_with_a_survey() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml");
+        let mut config = PlannerConfig::new(path);
+        config.scene_source = SceneSource::Perception;
+        let p = Planner::new(config).unwrap();
+        let scene = p.scenario().instantiate(1).unwrap();
+        let mut session = Session::default();
+        let mut j = Job {
+            request: PlanRequest::new("retrieve", 1, 30.0).unwrap(),
+            estimate: Some(seen(&scene, &["bar"])),
+            received_ns: 0,
+        };
+        let Reply::Survey(survey) = p.answer(&j, &mut session).unwrap() else {
+            panic!("the cup is not seen: a survey")
+        };
+        assert_eq!(survey.steps.len(), 1);
+        assert_eq!(survey.steps[0].action, "survey");
+        let end = *survey.steps[0]
+            .motion
+            .paths()
+            .last()
+            .unwrap()
+            .last()
+            .unwrap();
+        assert_eq!(session.survey.as_ref().unwrap().cameras.len(), 1);
+        // From the survey's viewpoint only the cup is seen: with the first view's bar the
+        // scene is whole, and the survey is over.
+        j.request.set_start(Some(end));
+        j.estimate = Some(seen(&scene, &["cup"]));
+        let reply = p.answer(&j, &mut session);
+        assert!(session.survey.is_none());
+        match reply {
+            Ok(Reply::Plan(_)) => {}
+            Err(RequestError::Planning(_)) => {} // no Retrieve loaded: the far cup is unplannable
+            other => panic!("planned from both views, got {other:?}"),
+        }
+        // A scene no view finds the cup in: after MAX_SURVEY_VIEWS the request fails, naming it.
+        let mut session = Session::default();
+        j.estimate = Some(seen(&scene, &["bar"]));
+        let mut last = None;
+        for _ in 0..=MAX_SURVEY_VIEWS {
+            match p.answer(&j, &mut session) {
+                Ok(Reply::Survey(plan)) => {
+                    let q = *plan.steps[0].motion.paths().last().unwrap().last().unwrap();
+                    j.request.set_start(Some(q));
+                }
+                Ok(other) => panic!("no cup seen, got {other:?}"),
+                Err(e) => {
+                    last = Some(e);
+                    break;
+                }
+            }
+        }
+        let err = last.expect("the survey ends");
+        assert!(matches!(err, RequestError::NotFound { .. }), "{err}");
+        assert!(err.to_string().contains("`cup`"), "{err}");
     }
 
     #[test]

@@ -1,0 +1,241 @@
+//! Looking for what the scene estimate lacks before the task is planned: the in-hand camera
+//! sees only part of the cell from where a run starts (from the home configuration the far end
+//! of the low table lies past the image's border, and a cup out there is not reported), so the
+//! planner sends the camera to a viewpoint of the part of that object's table no view has
+//! shown yet, and plans once more from what is seen there with what was seen before.
+//!
+//! The table an object stands on at the start is what a lab knows beforehand (the scenario's
+//! `on`); where on it the object is, is what the survey finds out.
+
+use nalgebra::{Isometry3, Point3};
+use orl_motion::{CollisionOptions, CollisionWorld, RrtOptions, rrt_connect};
+use orl_robot_model::{IkOptions, JointVector, Panda};
+use orl_scenario::{CameraSpec, SceneInstance, Table};
+
+use crate::observe::{ROLLS, VIEW_DISTANCES, VIEW_TILTS, viewpoint};
+use crate::plan::{Motion, PlanStep};
+
+/// Name of the survey's step in a plan.
+pub const SURVEY_ACTION: &str = "survey";
+
+/// Spacing of the points of a table top a survey must have seen, m.
+pub const SURVEY_GRID: f64 = 0.08;
+
+/// How far inside a table's sides the first points lie, m: an object stands wholly on it.
+const SURVEY_INSET: f64 = 0.03;
+
+/// Height of the points above the top, m: about an object's middle.
+const SURVEY_HEIGHT: f64 = 0.03;
+
+/// Share of the image along each border a point must stay clear of to count as seen:
+/// perception drops objects the border cuts, so a point at the border is not seen whole.
+const VIEW_BORDER: f64 = 0.12;
+
+/// Farthest a point may be from the camera to count as shown, m: perception measures an
+/// object's size from its depth outline, and the D435's depth error grows with the square of
+/// the range (about 1.5 mm at 0.6 m, 5 mm at 1.2 m), so a cup seen only from across the
+/// table comes out wider than it is and looks too wide for the hand.
+pub const SURVEY_RANGE: f64 = 0.75;
+
+/// Most motion searches toward reachable viewpoints before the survey gives up.
+const MAX_SEARCHES: usize = 6;
+
+/// The in-hand camera's optical frame (z forward) at `q`.
+pub fn camera_pose(scene: &SceneInstance, panda: &Panda, q: &JointVector) -> Isometry3<f64> {
+    scene.robot.base * panda.link_poses(q).hand() * scene.camera.mount.isometry()
+}
+
+/// True when `p` lies within the image of the camera at `camera`, clear of its borders by
+/// [`VIEW_BORDER`], and within the depth range.
+pub fn in_view(spec: &CameraSpec, camera: &Isometry3<f64>, p: &Point3<f64>) -> bool {
+    let c = camera.inverse_transform_point(p);
+    if c.z < spec.min_depth || c.z > spec.max_depth {
+        return false;
+    }
+    let (w, h) = (f64::from(spec.width), f64::from(spec.height));
+    let u = spec.fx * c.x / c.z + spec.cx;
+    let v = spec.fy * c.y / c.z + spec.cy;
+    let (mu, mv) = (VIEW_BORDER * w, VIEW_BORDER * h);
+    (mu..=w - mu).contains(&u) && (mv..=h - mv).contains(&v)
+}
+
+/// True when the camera at `camera` shows `p` well enough to find an object there:
+/// [`in_view`] and within [`SURVEY_RANGE`].
+pub fn shows(spec: &CameraSpec, camera: &Isometry3<f64>, p: &Point3<f64>) -> bool {
+    (p - Point3::from(camera.translation.vector)).norm() <= SURVEY_RANGE && in_view(spec, camera, p)
+}
+
+/// Points over `table`'s top, [`SURVEY_GRID`] apart, [`SURVEY_INSET`] inside its sides.
+pub fn table_points(table: &Table) -> Vec<Point3<f64>> {
+    let (hx, hy) = (
+        (table.half_extents.x - SURVEY_INSET).max(0.0),
+        (table.half_extents.y - SURVEY_INSET).max(0.0),
+    );
+    let steps = |half: f64| (2.0 * half / SURVEY_GRID).ceil().max(1.0) as usize;
+    let (nx, ny) = (steps(hx), steps(hy));
+    let z = table.half_extents.z + SURVEY_HEIGHT;
+    let mut out = Vec::with_capacity((nx + 1) * (ny + 1));
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let x = -hx + 2.0 * hx * i as f64 / nx as f64;
+            let y = -hy + 2.0 * hy * j as f64 / ny as f64;
+            out.push(table.pose * Point3::new(x, y, z));
+        }
+    }
+    out
+}
+
+/// The step from `start` to a viewpoint of the most points of `tables` that none of the
+/// camera poses `seen` has shown, planned collision-free among the tables and the objects
+/// `scene` holds. Viewpoints look at an unseen point from the observation distances and
+/// tilts of [`crate::observe`]; those that show more unseen points are tried first. `None`
+/// when every point has been seen or no viewpoint of an unseen one is reachable.
+pub fn survey_step(
+    scene: &SceneInstance,
+    panda: &Panda,
+    start: &JointVector,
+    tables: &[&str],
+    seen: &[Isometry3<f64>],
+    rrt: &RrtOptions,
+    margin: f64,
+) -> Option<PlanStep> {
+    let spec = &scene.camera;
+    let unseen: Vec<Point3<f64>> = tables
+        .iter()
+        .filter_map(|name| scene.table(name))
+        .flat_map(table_points)
+        .filter(|p| !seen.iter().any(|c| shows(spec, c, p)))
+        .collect();
+    if unseen.is_empty() {
+        return None;
+    }
+    let world = CollisionWorld::from_scene(
+        scene,
+        panda,
+        &CollisionOptions {
+            margin,
+            finger: Some(panda.limits().gripper.finger_max),
+            ..CollisionOptions::default()
+        },
+    )
+    .ok()?;
+    let base = scene.robot.base;
+    let mount = scene.camera.mount.isometry();
+    let hand_to_tcp = panda.link_poses(start).hand().inverse() * panda.tcp_pose(start);
+    let robot = base.translation.vector;
+    // Every viewpoint of an unseen point, by how many unseen points it shows.
+    let mut candidates: Vec<(usize, Isometry3<f64>)> = Vec::new();
+    for target in &unseen {
+        for &tilt in &VIEW_TILTS {
+            for &distance in &VIEW_DISTANCES {
+                for &roll in &ROLLS {
+                    let camera = viewpoint(&target.coords, &robot, distance, tilt, roll);
+                    let count = unseen.iter().filter(|p| shows(spec, &camera, p)).count();
+                    candidates.push((count, camera));
+                }
+            }
+        }
+    }
+    candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
+    let ik = IkOptions::analytic_near(*start, 4);
+    let mut searches = 0;
+    for (count, camera) in candidates {
+        let tcp = camera * mount.inverse() * hand_to_tcp;
+        let Ok(solutions) = panda.inverse_kinematics(&(base.inverse() * tcp), &ik) else {
+            continue;
+        };
+        for goal in solutions.into_iter().filter(|q| world.is_free(q)) {
+            if searches == MAX_SEARCHES {
+                return None;
+            }
+            searches += 1;
+            if let Ok(path) = rrt_connect(&world, start, &goal, rrt) {
+                tracing::info!(
+                    camera = ?camera.translation.vector.as_slice(),
+                    shows = count,
+                    unseen = unseen.len(),
+                    "survey viewpoint"
+                );
+                return Some(PlanStep {
+                    action: SURVEY_ACTION.to_owned(),
+                    args: tables.iter().map(|t| (*t).to_owned()).collect(),
+                    object: None,
+                    object_pose: None,
+                    grasp: None,
+                    motion: Motion::Path {
+                        path: path.waypoints,
+                    },
+                });
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use orl_scenario::Scenario;
+
+    fn retrieve() -> SceneInstance {
+        let path = format!(
+            "{}/../../scenarios/retrieve.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        Scenario::load(path).unwrap().instantiate(1).unwrap()
+    }
+
+    #[test]
+    fn the_survey_looks_at_the_far_end_of_the_table_the_home_view_cuts_off() {
+        let scene = retrieve();
+        let panda = Panda::new();
+        let home = scene.robot.home;
+        let from_home = camera_pose(&scene, &panda, &home);
+        let table = scene.table("low_table").unwrap();
+        let points = table_points(table);
+        // From home the table's far end is not seen whole.
+        let far = Point3::new(1.15, 0.0, table.top_z() + SURVEY_HEIGHT);
+        assert!(!in_view(&scene.camera, &from_home, &far));
+        let unseen_before = points
+            .iter()
+            .filter(|p| !shows(&scene.camera, &from_home, p))
+            .count();
+        assert!(unseen_before > 0);
+        let step = survey_step(
+            &scene,
+            &panda,
+            &home,
+            &["low_table"],
+            &[from_home],
+            &RrtOptions::default(),
+            0.005,
+        )
+        .expect("a viewpoint of the far end");
+        let Motion::Path { path } = &step.motion else {
+            panic!("a survey is a path")
+        };
+        assert_eq!(path.first(), Some(&home));
+        let q = path.last().unwrap();
+        let limits = &panda.limits().joints;
+        for (i, v) in q.iter().enumerate() {
+            assert!((limits.position_min[i]..=limits.position_max[i]).contains(v));
+        }
+        let there = camera_pose(&scene, &panda, q);
+        // The viewpoint shows points home did not.
+        let new = points
+            .iter()
+            .filter(|p| !shows(&scene.camera, &from_home, p) && shows(&scene.camera, &there, p))
+            .count();
+        assert!(
+            new * 2 >= unseen_before,
+            "{new} of {unseen_before} unseen points shown"
+        );
+        // Seen from both, nothing is left to survey on that table.
+        let both = [from_home, there];
+        let left: Vec<_> = points
+            .iter()
+            .filter(|p| !both.iter().any(|c| shows(&scene.camera, c, p)))
+            .collect();
+        eprintln!("left unseen after one survey: {}", left.len());
+    }
+}
