@@ -31,8 +31,8 @@ pub struct PlanArgs {
     #[arg(long)]
     json: Option<PathBuf>,
     /// Skill bundle folders whose actions join the domain (repeat for several; default the
-    /// committed Retrieve and EdgePush).
-    #[arg(long = "skill", default_values = ["models/retrieve", "models/edge-push"])]
+    /// committed Retrieve that the arm carries out, the sweep, and EdgePush).
+    #[arg(long = "skill", default_values = ["models/retrieve-sweep", "models/edge-push"])]
     skills: Vec<PathBuf>,
     /// Plan without any skill.
     #[arg(long, conflicts_with = "skills")]

@@ -157,6 +157,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         std::fs::write(path, text + "\n")
             .with_context(|| format!("{}: cannot write the run report", path.display()))?;
     }
+    println!("{}", report.summary_line());
     match &report.failure {
         None => Ok(()),
         Some(f) => bail!("{}", f.message),

@@ -171,13 +171,34 @@ pub struct RunReport {
     /// Grasps that held nothing and were planned again from what perception saw next.
     #[serde(default)]
     pub grasp_replans: u32,
-    /// Views the camera was moved to before the task could be planned, to find an object
-    /// the first view did not show.
+    /// Views the camera was moved to because an object the planner needed was not in the
+    /// scene estimate.
     #[serde(default)]
     pub surveys: u32,
 }
 
 impl RunReport {
+    /// The run in one line: what was planned and executed, and whether the goal was met.
+    pub fn summary_line(&self) -> String {
+        let secs = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |s| format!("{s:.2} s"));
+        let outcome = match &self.failure {
+            None => "goal met".to_owned(),
+            Some(f) => format!("goal not met ({}): {}", f.cause.name(), f.message),
+        };
+        format!(
+            "{} seed {}: planned in {}, executed in {}, {} skill step(s), {} refinement(s), \
+             {} survey view(s), {} grasp re-plan(s): {outcome}",
+            self.scenario,
+            self.seed,
+            secs(self.planning_time_s),
+            secs(self.execution_s),
+            self.skill_steps,
+            self.refinements,
+            self.surveys,
+            self.grasp_replans,
+        )
+    }
+
     pub fn new(scenario: &str, seed: u64, backend: &str) -> Self {
         Self {
             scenario: scenario.to_owned(),

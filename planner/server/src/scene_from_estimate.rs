@@ -3,8 +3,8 @@
 //!
 //! Each scenario object is matched to one estimated object of a compatible shape (the file's
 //! shape, or any shape its randomisation may draw), cheapest pair first, where the cost is the
-//! distance in the table plane from the object's place in the file plus the difference in size
-//! (so that a bar and a cup, both boxes, do not swap when they lie close). The matched object is
+//! distance in the table plane from the object's place in the file plus the difference in size,
+//! weighted (so that a bar and a cup, both boxes, do not swap when the run has moved them). The matched object is
 //! then set down upright on the table under it: the planner's support test wants objects
 //! resting exactly on a surface, and every object of a scenario rests on a table.
 
@@ -189,11 +189,16 @@ fn size_signature(shape: &Shape) -> [f64; 3] {
     }
 }
 
+/// Metres of distance one metre of size difference counts as in [`match_cost`]. Objects move
+/// during a run (a swept cup lands where the file has the bar) but keep their size, which
+/// perception measures to a few millimetres: a centimetre of size outweighs 10 cm of place.
+const SIZE_WEIGHT: f64 = 10.0;
+
 fn match_cost(file_pose: &Isometry3<f64>, file_shape: &Shape, estimate: &Upright) -> f64 {
     let t = file_pose.translation.vector;
     let dxy = (t.xy() - estimate.position.xy()).norm();
     let (a, b) = (size_signature(file_shape), size_signature(&estimate.shape));
-    dxy + a.iter().zip(&b).map(|(p, q)| (p - q).abs()).sum::<f64>()
+    dxy + SIZE_WEIGHT * a.iter().zip(&b).map(|(p, q)| (p - q).abs()).sum::<f64>()
 }
 
 /// Largest angle between a seen edge and the side of a table it is taken for, rad: above the
@@ -628,6 +633,25 @@ mod tests {
         let together = scene_from_estimate(&scenario, &merged).unwrap();
         assert_same_objects(&together, &scene, 1e-6);
         assert!(scene_from_estimate(&scenario, &first).is_err());
+    }
+
+    #[test]
+    fn a_bar_and_a_cup_that_swapped_places_keep_their_names() {
+        // After a sweep the cup may rest where the file has the bar, and the bar near the
+        // cup's place in the file: size, not place, tells them apart.
+        let scenario = load("retrieve");
+        let mut scene = scenario.nominal();
+        let (bar, cup) = (
+            scene.object("bar").unwrap().pose,
+            scene.object("cup").unwrap().pose,
+        );
+        for o in &mut scene.objects {
+            let other = if o.name == "bar" { cup } else { bar };
+            o.pose.translation.vector.x = other.translation.vector.x;
+            o.pose.translation.vector.y = other.translation.vector.y;
+        }
+        let got = scene_from_estimate(&scenario, &ground_truth(&scene)).unwrap();
+        assert_same_objects(&got, &scene, 1e-6);
     }
 
     #[test]
