@@ -44,6 +44,9 @@ pub struct PlanArgs {
     /// Plan this many seeds from --seed (default 1) and print the tally instead of a plan.
     #[arg(long)]
     seeds: Option<u64>,
+    /// Plan a goal of several facts whole, not one fact at a time first.
+    #[arg(long)]
+    whole_goal: bool,
 }
 
 pub fn run(args: PlanArgs) -> anyhow::Result<()> {
@@ -82,6 +85,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
             min_optimism: args.min_optimism,
             ..SkillSettings::default()
         },
+        goal_by_goal: !args.whole_goal,
         ..PlanningOptions::default()
     };
     if let Some(count) = args.seeds {

@@ -223,6 +223,10 @@ pub struct PlanningSpec {
     /// The observation the planner builds for π in execution: `observation`'s view unless
     /// the table names another (Retrieve: `pull_frame`); `None` when the planner builds none.
     pub policy_observation: Option<ObservationKind>,
+    /// The target objects the skill was trained on, by half their footprint's larger
+    /// horizontal extent (a cylinder's radius), m: `[smallest, largest]`. The planner offers
+    /// the skill no other object (Θ and π never saw one); `None`: any.
+    pub target_size: Option<[f64; 2]>,
 }
 
 /// An observation the planner can render from the poses it believes.
@@ -394,6 +398,8 @@ struct RawPlanning {
     observation: Option<Spanned<ObservationKind>>,
     #[serde(default)]
     policy_observation: Option<Spanned<ObservationKind>>,
+    #[serde(default)]
+    target_size: Option<Spanned<[f64; 2]>>,
 }
 
 #[derive(Deserialize)]
@@ -1075,6 +1081,20 @@ fn planning_spec(
         Some(o) => Some(*o.get_ref()),
         None => observation.as_ref().map(|o| o.0),
     };
+    let target_size = match &raw.target_size {
+        Some(size) => {
+            let [lo, hi] = *size.get_ref();
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+                return Err(at.error(
+                    size.span(),
+                    "planning.target_size",
+                    format!("[{lo}, {hi}] must be sizes in m, 0 < smallest <= largest"),
+                ));
+            }
+            Some([lo, hi])
+        }
+        None => None,
+    };
     Ok(PlanningSpec {
         state: names[0].clone(),
         objects,
@@ -1086,6 +1106,7 @@ fn planning_spec(
         steered: raw.steered,
         observation: observation.map(|o| o.0),
         policy_observation,
+        target_size,
     })
 }
 

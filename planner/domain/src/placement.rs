@@ -54,6 +54,36 @@ impl Surface {
             && local.translation.y.abs() + ey <= self.half_size[1] + 1e-9
     }
 
+    /// True when an object of `shape` at `pose` stands upright on this surface with its centre
+    /// over it: how an object held by its rim is put down, overhanging a side.
+    pub fn bears(&self, shape: &Shape, pose: &Isometry3<f64>) -> bool {
+        let local = self.frame.inverse() * pose;
+        let up = local.rotation * Vector3::z();
+        up.z > 1.0 - 1e-9
+            && (local.translation.z - shape.half_height()).abs() < 1e-6
+            && local.translation.x.abs() < self.half_size[0]
+            && local.translation.y.abs() < self.half_size[1]
+    }
+
+    /// How far the footprint of an object of `shape` at `pose` reaches past this table's
+    /// furthest side, m (negative: that far inside all of them); `None` unless it stands at
+    /// the top's height, within `height_tolerance`, on a table (a region has no side).
+    pub fn overhang(
+        &self,
+        shape: &Shape,
+        pose: &Isometry3<f64>,
+        height_tolerance: f64,
+    ) -> Option<f64> {
+        let local = self.frame.inverse() * pose;
+        if !self.is_table || (local.translation.z - shape.half_height()).abs() > height_tolerance {
+            return None;
+        }
+        let [ex, ey] = footprint_half_extents(shape, local.rotation.euler_angles().2);
+        let past_x = local.translation.x.abs() + ex - self.half_size[0];
+        let past_y = local.translation.y.abs() + ey - self.half_size[1];
+        Some(past_x.max(past_y))
+    }
+
     /// A uniformly drawn placement (yaw first, then the position among those that keep the
     /// footprint inside), or `None` if the object does not fit at the drawn yaw.
     pub fn sample(&self, shape: &Shape, rng: &mut impl Rng) -> Option<Isometry3<f64>> {

@@ -3,8 +3,10 @@
 
 use std::fmt;
 
+use nalgebra::Isometry3;
 use orl_pddlstream::stream::{PlannerStats, Solution, Value};
 use orl_robot_model::JointVector;
+use orl_scenario::SceneInstance;
 use serde::{Deserialize, Serialize};
 
 use crate::skill_actions::{SkillEffect, SkillState};
@@ -298,6 +300,62 @@ impl Plan {
         })
     }
 
+    /// `scene` as this plan, run from it, leaves it: each object where the last place or
+    /// observe put it, the arm where the last motion ends (as the scene's start
+    /// configuration). An error names what the plan leaves unknown: an object in the hand,
+    /// or one a skill moved and no observe saw.
+    pub fn scene_after(&self, scene: &SceneInstance) -> Result<SceneInstance, String> {
+        let mut after = scene.clone();
+        let mut unknown: Vec<String> = Vec::new();
+        let mut set = |after: &mut SceneInstance, name: &str, pose: Option<Isometry3<f64>>| {
+            unknown.retain(|n| n != name);
+            match pose {
+                Some(pose) => {
+                    if let Some(o) = after.objects.iter_mut().find(|o| o.name == name) {
+                        o.pose = pose;
+                    }
+                }
+                None => unknown.push(name.to_string()),
+            }
+        };
+        for step in &self.steps {
+            let object = step.object.as_deref().unwrap_or_default();
+            match &step.motion {
+                Motion::Path { path } => {
+                    if let Some(q) = path.last() {
+                        after.robot.home = *q;
+                    }
+                }
+                // The approach starts and ends at its first waypoint.
+                Motion::Approach { path, hand } => {
+                    if let Some(q) = path.first() {
+                        after.robot.home = *q;
+                    }
+                    let pose = match hand {
+                        HandAction::Grasp { .. } => None,
+                        HandAction::Release { .. } => step.object_isometry(),
+                    };
+                    set(&mut after, object, pose);
+                }
+                Motion::Skill(call) => {
+                    for o in &call.objects {
+                        set(&mut after, o, None);
+                    }
+                }
+                Motion::Observe => set(&mut after, object, step.object_isometry()),
+            }
+        }
+        if unknown.is_empty() {
+            Ok(after)
+        } else {
+            Err(format!(
+                "the plan leaves {} where it does not know them (held, or moved by a skill \
+                 and not observed)",
+                unknown.join(", ")
+            ))
+        }
+    }
+
     /// Number of joint waypoints over all motions.
     pub fn waypoint_count(&self) -> usize {
         self.steps
@@ -346,5 +404,69 @@ impl fmt::Display for Plan {
             )?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(action: &str, object: &str, motion: Motion) -> PlanStep {
+        PlanStep {
+            action: action.into(),
+            args: Vec::new(),
+            object: Some(object.into()),
+            object_pose: Some(([0.5, 0.2, 0.43], [0.0, 0.0, 0.0, 1.0])),
+            grasp: None,
+            motion,
+        }
+    }
+
+    fn plan(steps: Vec<PlanStep>) -> Plan {
+        Plan {
+            scenario: "retrieve".into(),
+            seed: None,
+            steps,
+            cost: 0.0,
+            stats: PlannerStats::default(),
+        }
+    }
+
+    #[test]
+    fn the_scene_after_a_plan_is_unknown_where_a_skill_moved_an_object_no_observe_saw() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml");
+        let scene = orl_scenario::Scenario::load(path).unwrap().nominal();
+        let skill = Motion::Skill(SkillCall {
+            skill: "retrieve".into(),
+            objects: vec!["cup".into(), "bar".into()],
+            initial_state: Vec::new(),
+            sub_goal: Vec::new(),
+            expected_effect: Vec::new(),
+            optimism: 1.0,
+        });
+        let swept = plan(vec![
+            step("Retrieve", "cup", skill.clone()),
+            step("observe", "cup", Motion::Observe),
+        ]);
+        let e = swept.scene_after(&scene).unwrap_err();
+        assert!(e.contains("bar") && !e.contains("cup"), "{e}");
+
+        let q = [0.1, 0.0, 0.0, -1.6, 0.0, 1.6, 0.7];
+        let seen = plan(vec![
+            step("Retrieve", "cup", skill),
+            step("observe", "cup", Motion::Observe),
+            step("observe", "bar", Motion::Observe),
+            step(
+                "move_free",
+                "bar",
+                Motion::Path {
+                    path: vec![scene.robot.home, q],
+                },
+            ),
+        ]);
+        let after = seen.scene_after(&scene).unwrap();
+        assert_eq!(after.robot.home, q);
+        let cup = after.object("cup").unwrap().pose.translation.vector;
+        assert_eq!([cup.x, cup.y, cup.z], [0.5, 0.2, 0.43]);
     }
 }

@@ -28,6 +28,18 @@ pub enum ProblemError {
 
 impl ManipulationProblem {
     pub fn from_scene(scene: &SceneInstance, hand: &HandGeometry) -> Result<Self, ProblemError> {
+        Self::moving(scene, hand, None)
+    }
+
+    /// The problem in which only the objects named in `movable` (all when `None`) may be
+    /// picked and placed; the others stay where they are, obstacles the plan goes around
+    /// (a tool is still a skill's tool): no grasp, placement, IK or motion holding them is
+    /// ever sampled.
+    pub fn moving(
+        scene: &SceneInstance,
+        hand: &HandGeometry,
+        movable: Option<&[String]>,
+    ) -> Result<Self, ProblemError> {
         let problem = StreamProblem::parse(
             crate::DOMAIN_PDDL,
             "manipulation/pddl/domain.pddl",
@@ -49,7 +61,8 @@ impl ManipulationProblem {
         for o in &scene.objects {
             let name = Value::name(&o.name);
             let all = grasps(&o.shape, hand);
-            if !all.is_empty() {
+            let moves = movable.is_none_or(|names| names.contains(&o.name));
+            if !all.is_empty() && moves {
                 init.push(Fact::new("Graspable", [name.clone()]));
             }
             if o.role == ObjectRole::Tool {
@@ -57,14 +70,22 @@ impl ManipulationProblem {
             }
             let p0 = Value::custom(ObjectPose(o.pose));
             init.push(Fact::new("Pose", [name.clone(), p0.clone()]));
-            init.push(Fact::new("AnyGrasp", [name.clone(), p0.clone()]));
-            init.push(Fact::new("AtPose", [name.clone(), p0.clone()]));
-            init.push(Fact::new("Resting", [name.clone(), p0.clone()]));
             // An object held only by its rim stands with it over a table's side (the
             // `sample-edge-pose` stream), so on tables only.
             let by_rim = !all.is_empty() && all.iter().all(|g| g.kind == GraspKind::Edge);
+            // Such an object lying with no rim past a side has no grasp where it lies (the
+            // lower finger would meet the table): no inverse kinematics is tried there, and
+            // no plan picks it there (which would sample placement after placement for a
+            // pick that cannot be).
+            if !(by_rim && rim_on_the_table(&surfaces, &o.shape, &o.pose, hand)) {
+                init.push(Fact::new("AnyGrasp", [name.clone(), p0.clone()]));
+            }
+            init.push(Fact::new("AtPose", [name.clone(), p0.clone()]));
+            init.push(Fact::new("Resting", [name.clone(), p0.clone()]));
             for s in &surfaces {
-                if !by_rim {
+                if !moves {
+                    // Stays where it is: no placement for it.
+                } else if !by_rim {
                     init.push(Fact::new("Stackable", [name.clone(), Value::name(&s.name)]));
                 } else if s.is_table {
                     init.push(Fact::new(
@@ -72,7 +93,13 @@ impl ManipulationProblem {
                         [name.clone(), Value::name(&s.name)],
                     ));
                 }
-                if s.supports(&o.shape, &o.pose) {
+                // One put down by its rim stands on a table with its centre over the top.
+                let stands = if by_rim && s.is_table {
+                    s.bears(&o.shape, &o.pose)
+                } else {
+                    s.supports(&o.shape, &o.pose)
+                };
+                if stands {
                     init.push(Fact::new(
                         "Supported",
                         [name.clone(), p0.clone(), Value::name(&s.name)],
@@ -117,6 +144,25 @@ impl ManipulationProblem {
             surfaces,
         })
     }
+}
+
+/// Height within which an object stands on a table's top, m: a scene from perception puts
+/// it within millimetres of it.
+const ON_TOP_TOLERANCE: f64 = 0.01;
+
+/// True when an object of `shape` at `pose` stands on a table with no part of its rim past a
+/// side far enough for an edge grasp's lower finger (the grasp's depth and the finger's room).
+fn rim_on_the_table(
+    surfaces: &[Surface],
+    shape: &Shape,
+    pose: &nalgebra::Isometry3<f64>,
+    hand: &HandGeometry,
+) -> bool {
+    let needed = hand.edge_grasp_depth + crate::streams::RIM_FINGER_ROOM;
+    surfaces
+        .iter()
+        .filter_map(|s| s.overhang(shape, pose, ON_TOP_TOLERANCE))
+        .any(|past| past < needed)
 }
 
 /// An object's footprint as people read it.

@@ -31,8 +31,8 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use orl_depth_camera::scene_shapes;
 use orl_depth_camera::top_down::TopDownDepth;
 use orl_pddlstream::pddl::{Formula, PredicateDecl, TypedName, parse_domain, parse_stream_file};
-use orl_pddlstream::stream::{StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
-use orl_scenario::SceneInstance;
+use orl_pddlstream::stream::{Fact, StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
+use orl_scenario::{SceneInstance, Shape};
 use orl_skills::{
     Discriminator, DiscriminatorInput, ObjectState, ObservationKind, PlanningSpec, Policy,
     SkillBundle, SkillError, SkillManifest, SubGoalGenerator,
@@ -586,6 +586,12 @@ pub fn add_skills(
                 format!("`{}` must take variables only", spec.state),
             ));
         }
+        if spec.target_size.is_some() {
+            declared.push(PredicateDecl {
+                name: target_predicate(skill),
+                params: params(1),
+            });
+        }
         problem.domain.predicates = declared;
         let fluents = fluents(problem);
         // Scene facts the operator asks of each state object restrict where x_0 is built.
@@ -600,6 +606,13 @@ pub fn add_skills(
                     domain.push(format!("({} ?o{i})", a.predicate));
                 }
             }
+        }
+        if spec.target_size.is_some() {
+            domain.push(format!(
+                "({} ?o{})",
+                target_predicate(skill),
+                spec.target_index
+            ));
         }
         let inputs: Vec<String> = (0..n).map(|i| format!("?o{i} ?p{i}")).collect();
         let inputs = inputs.join(" ");
@@ -653,6 +666,36 @@ fn name_of(v: &Value) -> &str {
 fn custom<T: 'static>(v: &Value) -> &T {
     v.downcast_ref::<T>()
         .expect("stream inputs are certified by the domain")
+}
+
+/// The static predicate naming the objects a skill with a `target_size` may take as its
+/// target (see [`skill_target_facts`]).
+fn target_predicate(skill: &PlanningSkill) -> String {
+    format!("{}-target", skill.manifest.name.to_lowercase())
+}
+
+/// The facts saying which objects of `scene` each skill may take as its target: those whose
+/// size lies in the skill's `target_size` (half the footprint's larger extent), so that no
+/// state, Θ query or sub-goal is ever made for an object the skill was not trained on
+/// (EdgePush offered a 4 cm cup, Retrieve a 16 cm plate).
+pub fn skill_target_facts(scene: &SceneInstance, skills: &[Arc<PlanningSkill>]) -> Vec<Fact> {
+    let mut facts = Vec::new();
+    for skill in skills {
+        let Some([lo, hi]) = skill.spec.target_size else {
+            continue;
+        };
+        for o in &scene.objects {
+            let size = match o.shape {
+                Shape::Cuboid { half_extents } => half_extents.x.max(half_extents.y),
+                Shape::Cylinder { radius, .. } => radius,
+            };
+            // A millimetre's grace: a size perception estimates lies that close to the file's.
+            if (lo - 1e-3..=hi + 1e-3).contains(&size) {
+                facts.push(Fact::new(&target_predicate(skill), [Value::name(&o.name)]));
+            }
+        }
+    }
+    facts
 }
 
 /// The implementations of each skill's streams over one scene, added to `map`.

@@ -58,7 +58,7 @@ impl Default for StreamSettings {
 
 /// Beyond the edge grasp's depth, how far a rim must overhang for the lower finger to pass
 /// under it clear of the table, m.
-const RIM_FINGER_ROOM: f64 = 0.02;
+pub(crate) const RIM_FINGER_ROOM: f64 = 0.02;
 /// How far inside the table's side the centre of an overhanging object stays, m: its weight
 /// stays on the table with 20 times perception's p95 position error to spare (0.6 mm,
 /// docs/figures.md), and the smallest plate the edge-push scenario draws (6 cm half extent)

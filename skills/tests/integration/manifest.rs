@@ -331,3 +331,18 @@ fn a_push_turns_the_hand_at_most_an_eighth_of_a_turn_from_home() {
         assert!((k - k.round()).abs() < 1e-9, "{yaw}: {h}");
     }
 }
+
+#[test]
+fn a_skills_target_size_is_read_and_a_range_that_is_no_range_is_refused() {
+    let m = SkillManifest::load(&retrieve_copy("target-size-ok", str::to_string)).unwrap();
+    let p = m.planning.expect("the committed bundle plans");
+    assert_eq!(p.target_size, Some([0.02, 0.05]));
+    for (test, to) in [
+        ("target-size-reversed", "target_size = [0.05, 0.02]"),
+        ("target-size-zero", "target_size = [0.0, 0.05]"),
+    ] {
+        let (field, message) = refused("retrieve", test, "target_size = [0.02, 0.05]", to);
+        assert_eq!(field, "planning.target_size", "{test}");
+        assert!(message.contains("smallest <= largest"), "{test}: {message}");
+    }
+}

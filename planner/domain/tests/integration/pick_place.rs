@@ -52,3 +52,86 @@ fn pick_place_plans_for_ten_seeds() {
         );
     }
 }
+
+/// A goal of two facts is planned one fact at a time: the cup's pick-place from the scene,
+/// then the mug's from where that plan leaves the arm and the cup, and the parts join into
+/// one plan whose motions chain and which leaves both on the high table.
+#[test]
+fn two_goal_facts_are_planned_one_after_the_other_and_join_into_one_plan() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/pick-place.toml"
+    );
+    let text = std::fs::read_to_string(path).unwrap().replace(
+        r#"goal = ["on cup high_table"]"#,
+        r#"goal = ["on cup high_table", "on mug high_table"]"#,
+    ) + r#"
+[[objects]]
+name = "mug"
+shape = { type = "box", half_extents = [0.02, 0.02, 0.03] }
+mass = 0.1
+friction = 0.5
+on = "low_table"
+xy = [0.45, -0.12]
+"#;
+    let scene = Scenario::parse(&text, path).unwrap().nominal();
+    assert_eq!(scene.goal.len(), 2);
+    let panda = Panda::new();
+    let plan = plan_scene(&scene, &panda, &PlanningOptions::default()).unwrap();
+    let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
+    assert_eq!(
+        actions,
+        [
+            "move_free",
+            "pick",
+            "move_holding",
+            "place",
+            "move_free",
+            "pick",
+            "move_holding",
+            "place"
+        ],
+        "{plan}"
+    );
+    let objects: Vec<_> = plan
+        .steps
+        .iter()
+        .filter_map(|s| s.object.as_deref())
+        .collect();
+    assert_eq!(
+        objects,
+        ["cup", "cup", "cup", "mug", "mug", "mug"],
+        "{plan}"
+    );
+    let mut at = scene.robot.home;
+    for step in &plan.steps {
+        let paths = step.motion.paths();
+        let gap = (0..7)
+            .map(|i| (paths[0][0][i] - at[i]).abs())
+            .fold(0.0, f64::max);
+        assert!(gap < 1e-9, "{} starts {gap} rad away", step.action);
+        at = *paths.last().unwrap().last().unwrap();
+    }
+    // Both end on the high table, the mug's placement clear of the cup's.
+    let placed: Vec<[f64; 3]> = plan
+        .steps
+        .iter()
+        .filter(|s| s.action == "place")
+        .map(|s| s.object_pose.unwrap().0)
+        .collect();
+    for p in &placed {
+        assert!(
+            (p[2] - 0.43).abs() < 1e-9 && (0.25..=0.75).contains(&p[0]),
+            "{p:?}"
+        );
+    }
+    let apart = (placed[0][0] - placed[1][0]).hypot(placed[0][1] - placed[1][1]);
+    assert!(apart > 0.04, "placed {apart} m apart");
+    // The scene the joined plan leaves holds the goal.
+    let after = plan.scene_after(&scene).unwrap();
+    for name in ["cup", "mug"] {
+        let o = after.object(name).unwrap();
+        assert!((o.pose.translation.z - 0.43).abs() < 1e-9, "{name}");
+    }
+    assert_eq!(after.robot.home, at);
+}

@@ -7,7 +7,9 @@ use std::sync::Arc;
 
 use orl_domain::plan::Motion;
 use orl_domain::problem::ManipulationProblem;
-use orl_domain::skill_actions::{PlanningSkill, SkillLoadError, add_skills, open_skills};
+use orl_domain::skill_actions::{
+    PlanningSkill, SkillLoadError, add_skills, open_skills, skill_target_facts,
+};
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
 use orl_grasps::HandGeometry;
 use orl_robot_model::Panda;
@@ -784,4 +786,42 @@ fn an_edge_push_step_is_the_policys_push_carried_out_by_the_arm_and_done_once_th
     let err =
         plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 20, 3).unwrap_err();
     assert!(err.to_string().contains("20 steps"), "{err}");
+}
+
+/// Each skill is offered only the objects of the sizes it was trained on: in the serving
+/// scene, EdgePush the 8 cm plate (not the 2 cm cup, which it would push towards the edge),
+/// Retrieve the cup (not the plate, nor the bar).
+#[test]
+fn a_skill_is_offered_only_targets_of_the_sizes_it_was_trained_on() {
+    assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
+    let skills = open_skills(&[bundle_dir("edge-push"), bundle_dir("retrieve-sweep")]).unwrap();
+    let scene = Scenario::load(orl_test_support::scenario("serving"))
+        .unwrap()
+        .nominal();
+    let facts: Vec<String> = skill_target_facts(&scene, &skills)
+        .iter()
+        .map(|f| format!("{} {}", f.predicate, f.args[0].as_name().unwrap()))
+        .collect();
+    assert_eq!(facts, ["edgepush-target plate", "retrieve-target cup"]);
+    // Planned, the cup is fetched with the bar and the plate pushed over the edge.
+    let plan = plan_scene(
+        &scene,
+        &Panda::new(),
+        &PlanningOptions {
+            skills,
+            ..PlanningOptions::default()
+        },
+    )
+    .unwrap();
+    let skill_steps: Vec<(&str, &str)> = plan
+        .steps
+        .iter()
+        .filter(|s| matches!(s.motion, Motion::Skill(_)))
+        .map(|s| (s.action.as_str(), s.object.as_deref().unwrap()))
+        .collect();
+    assert_eq!(
+        skill_steps,
+        [("edgepush", "plate"), ("retrieve", "cup")],
+        "{plan}"
+    );
 }

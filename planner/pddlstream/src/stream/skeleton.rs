@@ -196,6 +196,39 @@ impl SkeletonQueue {
         })
     }
 
+    /// True when a later step of `b` whose inputs `b` already binds failed for good: its
+    /// instance on those inputs is exhausted and produced nothing, so no binding grown from
+    /// `b` can complete. Dropping `b` then stops the loop in which each retry samples one
+    /// more placement for a pick whose inverse kinematics (inputs bound before the
+    /// placement's) never had a solution, each new placement's binding dying at that pick.
+    fn dead_ahead(sk: &Skeleton, b: &Binding, store: &Store) -> bool {
+        sk.steps[b.index + 1..].iter().any(|step| {
+            let Step::Stream {
+                stream,
+                inputs,
+                fluents,
+                ..
+            } = step
+            else {
+                return false;
+            };
+            if !fluents.is_empty() {
+                return false;
+            }
+            let Some(ids) = inputs
+                .iter()
+                .map(|&o| Self::real(b, o))
+                .collect::<Option<Vec<_>>>()
+            else {
+                return false;
+            };
+            store
+                .instances
+                .get(&(*stream, ids, 0))
+                .is_some_and(|inst| inst.exhausted && inst.outputs.is_empty())
+        })
+    }
+
     /// Processes the best binding.
     pub fn process_one(&mut self, store: &mut Store, map: &mut StreamMap) -> Processed {
         let Some(Queued { binding: mut b, .. }) = self.heap.pop() else {
@@ -207,6 +240,9 @@ impl SkeletonQueue {
         let sk = &self.skeletons[b.skeleton];
         if b.index == sk.steps.len() {
             return Processed::Complete(b);
+        }
+        if Self::dead_ahead(sk, &b, store) {
+            return Processed::Progress;
         }
         match sk.steps[b.index].clone() {
             Step::Function { function, inputs } => {

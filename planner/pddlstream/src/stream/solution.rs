@@ -57,6 +57,28 @@ pub struct PlannerStats {
     pub unreached_goals: Vec<String>,
 }
 
+impl PlannerStats {
+    /// Adds the counters of a later run on the same task (a plan made in parts): times,
+    /// searches and stream calls add up, the complexity is the highest reached, and the
+    /// unreached goals are the later run's.
+    pub fn add(&mut self, later: &PlannerStats) {
+        self.total_seconds += later.total_seconds;
+        self.search_seconds += later.search_seconds;
+        self.sample_seconds += later.sample_seconds;
+        self.searches += later.searches;
+        self.skeletons += later.skeletons;
+        self.final_complexity = self.final_complexity.max(later.final_complexity);
+        for (name, s) in &later.streams {
+            let mine = self.streams.entry(name.clone()).or_default();
+            mine.calls += s.calls;
+            mine.successes += s.successes;
+            mine.outputs += s.outputs;
+            mine.seconds += s.seconds;
+        }
+        self.unreached_goals = later.unreached_goals.clone();
+    }
+}
+
 /// Status, solution (when solved) and statistics.
 #[derive(Debug, Clone)]
 pub struct PlanOutcome {
