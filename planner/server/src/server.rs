@@ -399,9 +399,15 @@ impl Planner {
         for m in &missing {
             if let SceneEstimateError::MissingObject { object, .. } = m
                 && let Some(o) = nominal.object(object)
-                && !tables.contains(&o.support.as_str())
             {
-                tables.push(&o.support);
+                // The table a plan of this run put it on, else the one it starts on.
+                let table = session
+                    .placed(object)
+                    .and_then(|pose| nominal.table_under(&pose.translation.vector, &o.shape))
+                    .map_or(o.support.as_str(), |(t, _)| t.name.as_str());
+                if !tables.contains(&table) {
+                    tables.push(table);
+                }
             }
         }
         let start = job.request.start().unwrap_or(nominal.robot.home);
@@ -470,6 +476,7 @@ impl Planner {
             },
         };
         session.pending = hands_over(&plan).then(|| plan.clone());
+        session.note_places(&plan);
         Ok(Reply::Plan(plan))
     }
 
@@ -618,6 +625,36 @@ pub struct Session {
     pub pending: Option<Plan>,
     /// The survey under way (none once the task is planned).
     pub survey: Option<Survey>,
+    /// Where this run's plans have put objects down (the places before each hand-over to a
+    /// skill, which the executive carries out before the next request): a survey looks for
+    /// such an object on the table it was put on, not on the one the scenario starts it on.
+    pub placed: Vec<(String, nalgebra::Isometry3<f64>)>,
+}
+
+impl Session {
+    /// Notes the places of `plan` that run before its first skill.
+    fn note_places(&mut self, plan: &Plan) {
+        for step in plan
+            .steps
+            .iter()
+            .take_while(|s| !matches!(s.motion, Motion::Skill(_)))
+        {
+            if step.action == "place"
+                && let (Some(object), Some(pose)) = (&step.object, step.object_isometry())
+            {
+                self.placed.retain(|(o, _)| o != object);
+                self.placed.push((object.clone(), pose));
+            }
+        }
+    }
+
+    /// Where a plan of this run last put `object` down, if one did.
+    fn placed(&self, object: &str) -> Option<&nalgebra::Isometry3<f64>> {
+        self.placed
+            .iter()
+            .find(|(o, _)| o == object)
+            .map(|(_, pose)| pose)
+    }
 }
 
 /// The answer to one job.
@@ -983,6 +1020,53 @@ mod tests {
         let err = last.expect("the survey ends");
         assert!(matches!(err, RequestError::NotFound { .. }), "{err}");
         assert!(err.to_string().contains("`cup`"), "{err}");
+    }
+
+    /// An object this run's plan put on the high table and that no view shows is looked
+    /// for there, not on the low table the scenario starts it on.
+    #[test]
+    fn a_survey_looks_for_an_object_where_the_run_put_it() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml");
+        let mut config = PlannerConfig::new(path);
+        config.scene_source = SceneSource::Perception;
+        let p = Planner::new(config).unwrap();
+        let scene = p.scenario().instantiate(1).unwrap();
+        let survey_tables = |session: &mut Session| {
+            let mut j = Job {
+                request: PlanRequest::new("retrieve", 1, 30.0).unwrap(),
+                estimate: Some(seen(&scene, &["bar"])),
+                received_ns: 0,
+            };
+            for _ in 0..=MAX_SURVEY_VIEWS {
+                match p.answer(&j, session) {
+                    Ok(Reply::Survey(plan)) => {
+                        let q = *plan.steps[0].motion.paths().last().unwrap().last().unwrap();
+                        j.request.set_start(Some(q));
+                    }
+                    Ok(other) => panic!("no cup seen, got {other:?}"),
+                    Err(RequestError::NotFound { tables, .. }) => return tables,
+                    Err(e) => panic!("{e}"),
+                }
+            }
+            panic!("the survey does not end")
+        };
+        assert_eq!(survey_tables(&mut Session::default()), "low_table");
+        let on_back_table = nalgebra::Isometry3::translation(-0.4, 0.0, 0.18);
+        let back = scene
+            .table_under(
+                &on_back_table.translation.vector,
+                &scene.object("cup").unwrap().shape,
+            )
+            .unwrap()
+            .0
+            .name
+            .clone();
+        assert_ne!(back, "low_table");
+        let mut session = Session {
+            placed: vec![("cup".into(), on_back_table)],
+            ..Session::default()
+        };
+        assert_eq!(survey_tables(&mut session), back);
     }
 
     #[test]
