@@ -98,6 +98,44 @@ pub fn edge_push_motion_table(m: &orl_skills::EdgePushMotion) -> String {
     )
 }
 
+/// Scenes of the training scenario a skill's target size is read from.
+const SIZE_DRAWS: u64 = 200;
+
+/// The `[planning]` table's `target_size` line: the sizes (half the footprint's larger
+/// extent, a radius) of `object` as `scenario`, the one the skill is trained on, draws it:
+/// the randomisation's `half_extent_xy` range where it sets one, else the sizes of
+/// [`SIZE_DRAWS`] drawn scenes. The planner offers the skill no other object.
+pub fn target_size_line(
+    scenario: &orl_scenario::Scenario,
+    object: &str,
+) -> Result<String, TrainError> {
+    let size = |shape: &orl_scenario::Shape| match *shape {
+        orl_scenario::Shape::Cuboid { half_extents } => half_extents.x.max(half_extents.y),
+        orl_scenario::Shape::Cylinder { radius, .. } => radius,
+    };
+    let mut range = [f64::INFINITY, f64::NEG_INFINITY];
+    for seed in 0..SIZE_DRAWS {
+        let scene = scenario
+            .instantiate(seed)
+            .map_err(orl_skill_envs::EnvError::from)?;
+        let o = scene.object(object).ok_or_else(|| {
+            TrainError::Data(format!(
+                "{}: no object `{object}` to take the skill's target size from",
+                scenario.path.display()
+            ))
+        })?;
+        range = [range[0].min(size(&o.shape)), range[1].max(size(&o.shape))];
+    }
+    for r in &scenario.randomize {
+        if r.object.as_deref() == Some(object)
+            && let Some([lo, hi]) = r.half_extent_xy
+        {
+            range = [range[0].min(lo), range[1].max(hi)];
+        }
+    }
+    Ok(format!("target_size = [{}, {}]", range[0], range[1]))
+}
+
 /// Retrieve's `[motion]` table for a sweep the environment trained with (`space`, the hand's
 /// `speed`, and `max_steps` sweeps a call).
 pub fn sweep_motion_table(
@@ -232,4 +270,34 @@ pub fn write_bundle(dir: &Path, spec: &BundleSpec) -> Result<orl_skills::SkillBu
     let file = dir.join("skill.toml");
     std::fs::write(&file, text).map_err(|e| TrainError::io(&file, e))?;
     orl_skills::SkillBundle::open(dir).map_err(skill_error)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(name: &str) -> orl_scenario::Scenario {
+        let path = format!("{}/../../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        orl_scenario::Scenario::load(path).unwrap()
+    }
+
+    #[test]
+    fn a_skills_target_size_is_the_range_its_training_scenario_draws() {
+        // Retrieve's cups: half_extent_xy in [0.02, 0.035]; EdgePush's plates in [0.06, 0.10].
+        assert_eq!(
+            target_size_line(&scenario("retrieve"), "cup").unwrap(),
+            "target_size = [0.02, 0.035]"
+        );
+        assert_eq!(
+            target_size_line(&scenario("edge-push"), "plate").unwrap(),
+            "target_size = [0.06, 0.1]"
+        );
+        // A size the file does not draw is the one it has.
+        assert_eq!(
+            target_size_line(&scenario("pick-place"), "cup").unwrap(),
+            "target_size = [0.02, 0.02]"
+        );
+        let e = target_size_line(&scenario("pick-place"), "plate").unwrap_err();
+        assert!(e.to_string().contains("`plate`"), "{e}");
+    }
 }

@@ -527,7 +527,10 @@ pub fn run_retrieve(
         action: action.clone(),
         threshold: f64::from(recipe.discriminator.threshold),
         discriminator_input: orl_skills::DiscriminatorInput::State,
-        planning: Some(RETRIEVE_PLANNING.into()),
+        planning: Some(format!(
+            "{RETRIEVE_PLANNING}\n{}",
+            crate::bundle_writer::target_size_line(&scenario, &env_config.object)?
+        )),
         // The stack carries out the sweep (the slides lie beyond the arm's reach).
         motion: (env_config.action == orl_skill_envs::RetrieveAction::Sweep).then(|| {
             crate::bundle_writer::sweep_motion_table(

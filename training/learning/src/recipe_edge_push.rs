@@ -287,7 +287,10 @@ pub fn run_edge_push(
         action: action.clone(),
         threshold: f64::from(recipe.discriminator.threshold),
         discriminator_input: orl_skills::DiscriminatorInput::Observation,
-        planning: Some(EDGE_PUSH_PLANNING.into()),
+        planning: Some(format!(
+            "{EDGE_PUSH_PLANNING}\n{}",
+            crate::bundle_writer::target_size_line(&scenario, &env_config.object)?
+        )),
         motion: Some(crate::bundle_writer::edge_push_motion_table(
             &probe.motion(),
         )),
