@@ -139,41 +139,6 @@ fn table_share(
 /// Name of the step in a plan.
 pub const OBSERVE_ACTION: &str = "observe";
 
-/// Where each object is once `plan` has run, on which table: the scene's poses, then each
-/// place's.
-fn final_scene(scene: &SceneInstance, plan: &Plan) -> SceneInstance {
-    let mut after = scene.clone();
-    for step in &plan.steps {
-        if step.action != "place" {
-            continue;
-        }
-        let (Some(name), Some(pose)) = (&step.object, step.object_isometry()) else {
-            continue;
-        };
-        let Some(shape) = after.object(name).map(|o| o.shape) else {
-            continue;
-        };
-        // The table it now stands on.
-        let support = after
-            .table_under(&pose.translation.vector, &shape)
-            .map(|(t, _)| t.name.clone());
-        if let Some(o) = after.objects.iter_mut().find(|o| &o.name == name) {
-            o.pose = pose;
-            if let Some(support) = support {
-                o.support = support;
-            }
-        }
-    }
-    after
-}
-
-/// The configuration the plan leaves the arm in.
-fn last_configuration(plan: &Plan) -> Option<JointVector> {
-    plan.steps
-        .last()
-        .and_then(|s| s.motion.paths().last().and_then(|p| p.last().copied()))
-}
-
 /// The step from the end of `plan` to a viewpoint above the last object it placed, planned
 /// collision-free among the tables and the objects where the plan leaves them. `None` when
 /// the plan places nothing or no viewpoint is reachable (the plan is then run without it).
@@ -187,24 +152,11 @@ pub fn observation_step(
     let placed = plan.steps.iter().rev().find(|s| s.action == "place")?;
     let object = placed.object.clone()?;
     let (position, _) = placed.object_pose?;
-    let start = last_configuration(plan)?;
-    let after = final_scene(scene, plan);
+    let after = plan.scene_after(scene).ok()?;
+    let start = after.robot.home;
     let position = Vector3::from(position);
-    let world = CollisionWorld::from_scene(
-        &after,
-        panda,
-        &CollisionOptions {
-            margin,
-            finger: Some(panda.limits().gripper.finger_max),
-            ..CollisionOptions::default()
-        },
-    )
-    .ok()?;
-    let base = scene.robot.base;
-    let mount = scene.camera.mount.isometry();
-    let hand_to_tcp = panda.link_poses(&start).hand().inverse() * panda.tcp_pose(&start);
-    let robot = base.translation.vector;
-    let ik = IkOptions::analytic_near(start, 4);
+    let mut reach = CameraReach::new(&after, panda, start, margin, MAX_SEARCHES)?;
+    let robot = reach.robot();
     // Viewpoints whose view's middle is mostly the object's table first (perception takes the
     // plane with most support there for the table); any view of the object after them.
     let candidates = [true, false].into_iter().flat_map(|mostly_table| {
@@ -218,9 +170,6 @@ pub fn observation_step(
     let footprint = after
         .object(&object)
         .map_or(0.0, |o| o.shape.footprint_radius());
-    // A free viewpoint whose motion the RRT cannot find in its time is rare; a few such
-    // searches bound the whole step's time.
-    let mut searches = 0;
     for (mostly_table, tilt, distance, roll) in candidates {
         let target = view_target(&after, &object, position, distance);
         let camera = viewpoint(&target, &robot, distance, tilt, roll);
@@ -230,16 +179,8 @@ pub fn observation_step(
         if mostly_table != (share >= MIN_TABLE_SHARE) {
             continue;
         }
-        let tcp = camera * mount.inverse() * hand_to_tcp;
-        let Ok(solutions) = panda.inverse_kinematics(&(base.inverse() * tcp), &ik) else {
-            continue;
-        };
-        for goal in solutions.into_iter().filter(|q| world.is_free(q)) {
-            if searches == MAX_SEARCHES {
-                return None;
-            }
-            searches += 1;
-            if let Ok(path) = rrt_connect(&world, &start, &goal, rrt) {
+        match reach.path_to(&camera, rrt) {
+            Ok(path) => {
                 tracing::debug!(
                     %object,
                     target = ?target.as_slice(),
@@ -255,14 +196,99 @@ pub fn observation_step(
                     object: Some(object),
                     object_pose: None,
                     grasp: None,
-                    motion: Motion::Path {
-                        path: path.waypoints,
-                    },
+                    motion: Motion::Path { path },
                 });
             }
+            Err(Unreached::SearchesSpent) => return None,
+            Err(Unreached::Viewpoint) => {}
         }
     }
     None
+}
+
+/// Moves the in-hand camera from `start` to viewpoints, collision-free among the tables and
+/// objects of a scene (the observation after a plan, the survey before one), within a budget
+/// of motion searches: a free viewpoint the RRT cannot reach in its time is rare, and a few
+/// such searches bound a step's time.
+pub(crate) struct CameraReach<'a> {
+    panda: &'a Panda,
+    world: CollisionWorld,
+    start: JointVector,
+    base: Isometry3<f64>,
+    /// From the camera's optical frame to the TCP.
+    camera_to_tcp: Isometry3<f64>,
+    ik: IkOptions,
+    searches_left: usize,
+}
+
+/// Why [`CameraReach::path_to`] gave no path.
+pub(crate) enum Unreached {
+    /// No free configuration puts the camera there, or none the RRT joined to the start.
+    Viewpoint,
+    /// The budget of motion searches is spent: give up on every viewpoint.
+    SearchesSpent,
+}
+
+impl<'a> CameraReach<'a> {
+    /// `None` when the scene's collision world cannot be built.
+    pub(crate) fn new(
+        scene: &SceneInstance,
+        panda: &'a Panda,
+        start: JointVector,
+        margin: f64,
+        max_searches: usize,
+    ) -> Option<Self> {
+        let world = CollisionWorld::from_scene(
+            scene,
+            panda,
+            &CollisionOptions {
+                margin,
+                finger: Some(panda.limits().gripper.finger_max),
+                ..CollisionOptions::default()
+            },
+        )
+        .ok()?;
+        let hand_to_tcp = panda.link_poses(&start).hand().inverse() * panda.tcp_pose(&start);
+        Some(Self {
+            panda,
+            world,
+            start,
+            base: scene.robot.base,
+            camera_to_tcp: scene.camera.mount.isometry().inverse() * hand_to_tcp,
+            ik: IkOptions::analytic_near(start, 4),
+            searches_left: max_searches,
+        })
+    }
+
+    /// Where the robot's base stands: viewpoints look at their target from its side.
+    pub(crate) fn robot(&self) -> Vector3<f64> {
+        self.base.translation.vector
+    }
+
+    /// A path from the start to a configuration that puts the camera at `camera`.
+    pub(crate) fn path_to(
+        &mut self,
+        camera: &Isometry3<f64>,
+        rrt: &RrtOptions,
+    ) -> Result<Vec<JointVector>, Unreached> {
+        let tcp = camera * self.camera_to_tcp;
+        let Ok(solutions) = self
+            .panda
+            .inverse_kinematics(&(self.base.inverse() * tcp), &self.ik)
+        else {
+            return Err(Unreached::Viewpoint);
+        };
+        for goal in solutions.into_iter().filter(|q| self.world.is_free(q)) {
+            if self.searches_left == 0 {
+                return Err(Unreached::SearchesSpent);
+            }
+            self.searches_left -= 1;
+            if let Ok(path) = rrt_connect(&self.world, &self.start, &goal, rrt) {
+                return Ok(path.waypoints);
+            }
+        }
+        Err(Unreached::Viewpoint)
+    }
 }
 
 /// Appends [`observation_step`] to `plan` with the streams' motion settings: what `orl plan`
@@ -304,7 +330,8 @@ mod tests {
             let Motion::Path { path } = &step.motion else {
                 panic!("an observation is a path")
             };
-            assert_eq!(path.first(), last_configuration(&plan).as_ref());
+            let after = plan.scene_after(&scene).unwrap();
+            assert_eq!(path.first(), Some(&after.robot.home));
             // The camera ends looking at the cup where the plan put it (moved toward the
             // middle of its table by at most VIEW_TOWARD_TABLE), from above it.
             let q = path.last().unwrap();
@@ -318,7 +345,6 @@ mod tests {
                 .unwrap();
             let cup = Vector3::from(placed.object_pose.unwrap().0);
             // The distance the viewpoint was taken from: the one whose aim it is that far from.
-            let after = final_scene(&scene, &plan);
             let aim = VIEW_DISTANCES
                 .iter()
                 .map(|&d| (d, view_target(&after, "cup", cup, d)))

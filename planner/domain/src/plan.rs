@@ -301,21 +301,29 @@ impl Plan {
     }
 
     /// `scene` as this plan, run from it, leaves it: each object where the last place or
-    /// observe put it, the arm where the last motion ends (as the scene's start
-    /// configuration). An error names what the plan leaves unknown: an object in the hand,
-    /// or one a skill moved and no observe saw.
+    /// observe put it (on the table under it there), the arm where the last motion ends (as
+    /// the scene's start configuration). An error names what the plan leaves unknown: an
+    /// object in the hand, or one a skill moved and no observe saw.
     pub fn scene_after(&self, scene: &SceneInstance) -> Result<SceneInstance, String> {
         let mut after = scene.clone();
         let mut unknown: Vec<String> = Vec::new();
         let mut set = |after: &mut SceneInstance, name: &str, pose: Option<Isometry3<f64>>| {
             unknown.retain(|n| n != name);
-            match pose {
-                Some(pose) => {
-                    if let Some(o) = after.objects.iter_mut().find(|o| o.name == name) {
-                        o.pose = pose;
-                    }
+            let Some(pose) = pose else {
+                unknown.push(name.to_string());
+                return;
+            };
+            let Some(shape) = after.object(name).map(|o| o.shape) else {
+                return;
+            };
+            let support = after
+                .table_under(&pose.translation.vector, &shape)
+                .map(|(t, _)| t.name.clone());
+            if let Some(o) = after.objects.iter_mut().find(|o| o.name == name) {
+                o.pose = pose;
+                if let Some(support) = support {
+                    o.support = support;
                 }
-                None => unknown.push(name.to_string()),
             }
         };
         for step in &self.steps {

@@ -158,7 +158,7 @@ fn rim_on_the_table(
     pose: &nalgebra::Isometry3<f64>,
     hand: &HandGeometry,
 ) -> bool {
-    let needed = hand.edge_grasp_depth + crate::streams::RIM_FINGER_ROOM;
+    let needed = crate::streams::rim_overhang_needed(hand);
     surfaces
         .iter()
         .filter_map(|s| s.overhang(shape, pose, ON_TOP_TOLERANCE))

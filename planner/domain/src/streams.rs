@@ -58,7 +58,13 @@ impl Default for StreamSettings {
 
 /// Beyond the edge grasp's depth, how far a rim must overhang for the lower finger to pass
 /// under it clear of the table, m.
-pub(crate) const RIM_FINGER_ROOM: f64 = 0.02;
+const RIM_FINGER_ROOM: f64 = 0.02;
+
+/// How far a rim must reach past a table's side for `hand`'s edge grasp: the grasp's depth and
+/// the lower finger's room under it.
+pub(crate) fn rim_overhang_needed(hand: &HandGeometry) -> f64 {
+    hand.edge_grasp_depth + RIM_FINGER_ROOM
+}
 /// How far inside the table's side the centre of an overhanging object stays, m: its weight
 /// stays on the table with 20 times perception's p95 position error to spare (0.6 mm,
 /// docs/figures.md), and the smallest plate the edge-push scenario draws (6 cm half extent)
@@ -336,7 +342,7 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                 let approach = grasp.object_to_tcp.rotation * Vector3::z();
                 let held = -Vector2::new(approach.x, approach.y);
                 let overhang = Overhang {
-                    min: g8.settings.hand.edge_grasp_depth + RIM_FINGER_ROOM,
+                    min: rim_overhang_needed(&g8.settings.hand),
                     centre_inside: CENTRE_ON_TABLE,
                 };
                 // Too small to reach that far past a side with its centre on the table, it

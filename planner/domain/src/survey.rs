@@ -8,11 +8,11 @@
 //! `on`); where on it the object is, is what the survey finds out.
 
 use nalgebra::{Isometry3, Point3};
-use orl_motion::{CollisionOptions, CollisionWorld, RrtOptions, rrt_connect};
-use orl_robot_model::{IkOptions, JointVector, Panda};
+use orl_motion::RrtOptions;
+use orl_robot_model::{JointVector, Panda};
 use orl_scenario::{CameraSpec, SceneInstance, Table};
 
-use crate::observe::{ROLLS, VIEW_DISTANCES, VIEW_TILTS, viewpoint};
+use crate::observe::{CameraReach, ROLLS, Unreached, VIEW_DISTANCES, VIEW_TILTS, viewpoint};
 use crate::plan::{Motion, PlanStep};
 
 /// Name of the survey's step in a plan.
@@ -109,20 +109,8 @@ pub fn survey_step(
     if unseen.is_empty() {
         return None;
     }
-    let world = CollisionWorld::from_scene(
-        scene,
-        panda,
-        &CollisionOptions {
-            margin,
-            finger: Some(panda.limits().gripper.finger_max),
-            ..CollisionOptions::default()
-        },
-    )
-    .ok()?;
-    let base = scene.robot.base;
-    let mount = scene.camera.mount.isometry();
-    let hand_to_tcp = panda.link_poses(start).hand().inverse() * panda.tcp_pose(start);
-    let robot = base.translation.vector;
+    let mut reach = CameraReach::new(scene, panda, *start, margin, MAX_SEARCHES)?;
+    let robot = reach.robot();
     // Every viewpoint of an unseen point, by how many unseen points it shows.
     let mut candidates: Vec<(usize, Isometry3<f64>)> = Vec::new();
     for target in &unseen {
@@ -137,19 +125,9 @@ pub fn survey_step(
         }
     }
     candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
-    let ik = IkOptions::analytic_near(*start, 4);
-    let mut searches = 0;
     for (count, camera) in candidates {
-        let tcp = camera * mount.inverse() * hand_to_tcp;
-        let Ok(solutions) = panda.inverse_kinematics(&(base.inverse() * tcp), &ik) else {
-            continue;
-        };
-        for goal in solutions.into_iter().filter(|q| world.is_free(q)) {
-            if searches == MAX_SEARCHES {
-                return None;
-            }
-            searches += 1;
-            if let Ok(path) = rrt_connect(&world, start, &goal, rrt) {
+        match reach.path_to(&camera, rrt) {
+            Ok(path) => {
                 tracing::info!(
                     camera = ?camera.translation.vector.as_slice(),
                     shows = count,
@@ -162,11 +140,11 @@ pub fn survey_step(
                     object: None,
                     object_pose: None,
                     grasp: None,
-                    motion: Motion::Path {
-                        path: path.waypoints,
-                    },
+                    motion: Motion::Path { path },
                 });
             }
+            Err(Unreached::SearchesSpent) => return None,
+            Err(Unreached::Viewpoint) => {}
         }
     }
     None

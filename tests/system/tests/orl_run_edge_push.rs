@@ -8,7 +8,7 @@ mod support;
 
 use std::time::{Duration, Instant};
 
-use support::{ArmMonitor, OrlRun, exclusive, namespace, wait_gone};
+use support::{ArmMonitor, OrlRun, exclusive, namespace, take_report, wait_gone};
 
 #[test]
 fn orl_run_edge_push_pushes_the_plate_over_the_side_then_picks_and_places_it() {
@@ -20,9 +20,7 @@ fn orl_run_edge_push_pushes_the_plate_over_the_side_then_picks_and_places_it() {
     let ns = namespace("run_edge_push");
     let monitor = ArmMonitor::start(&ns);
     let start = Instant::now();
-    let report = std::env::temp_dir().join(format!("{ns}-report.json"));
-    let report_arg = report.display().to_string();
-    let mut run = OrlRun::start(
+    let (mut run, report) = OrlRun::start_with_report(
         &ns,
         &[
             "scenarios/edge-push.toml",
@@ -30,8 +28,6 @@ fn orl_run_edge_push_pushes_the_plate_over_the_side_then_picks_and_places_it() {
             "3",
             "--skill",
             "models/edge-push",
-            "--report",
-            &report_arg,
         ],
     );
     let status = run.wait(Duration::from_secs(400));
@@ -40,9 +36,7 @@ fn orl_run_edge_push_pushes_the_plate_over_the_side_then_picks_and_places_it() {
     assert!(log.contains("then the skill edgepush"), "{log}");
     assert!(log.contains("reached its effect"), "{log}");
     assert!(log.contains("goal (on plate high_table): reached"), "{log}");
-    let text = std::fs::read_to_string(&report).unwrap();
-    let _ = std::fs::remove_file(&report);
-    let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let (text, r) = take_report(&report);
     let steps = r["skill_steps"].as_u64().unwrap();
     assert!((1..=20).contains(&steps), "{text}");
     assert_eq!(r["refinements"].as_u64(), Some(1), "{text}");

@@ -9,7 +9,7 @@ mod support;
 
 use std::time::{Duration, Instant};
 
-use support::{ArmMonitor, OrlRun, exclusive, namespace, wait_gone};
+use support::{ArmMonitor, OrlRun, exclusive, namespace, take_report, wait_gone};
 
 #[test]
 fn orl_run_retrieve_surveys_sweeps_the_cup_within_reach_then_picks_and_places_it() {
@@ -21,9 +21,7 @@ fn orl_run_retrieve_surveys_sweeps_the_cup_within_reach_then_picks_and_places_it
     let ns = namespace("run_retrieve");
     let monitor = ArmMonitor::start(&ns);
     let start = Instant::now();
-    let report = std::env::temp_dir().join(format!("{ns}-report.json"));
-    let report_arg = report.display().to_string();
-    let mut run = OrlRun::start(
+    let (mut run, report) = OrlRun::start_with_report(
         &ns,
         &[
             "scenarios/retrieve.toml",
@@ -31,8 +29,6 @@ fn orl_run_retrieve_surveys_sweeps_the_cup_within_reach_then_picks_and_places_it
             "1",
             "--skill",
             "models/retrieve-sweep",
-            "--report",
-            &report_arg,
         ],
     );
     let status = run.wait(Duration::from_secs(500));
@@ -42,9 +38,7 @@ fn orl_run_retrieve_surveys_sweeps_the_cup_within_reach_then_picks_and_places_it
     assert!(log.contains("then the skill retrieve"), "{log}");
     assert!(log.contains("reached its effect"), "{log}");
     assert!(log.contains("goal (on cup goal_region): reached"), "{log}");
-    let text = std::fs::read_to_string(&report).unwrap();
-    let _ = std::fs::remove_file(&report);
-    let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let (text, r) = take_report(&report);
     let steps = r["skill_steps"].as_u64().unwrap();
     assert!((1..=10).contains(&steps), "{text}");
     assert!(r["surveys"].as_u64().unwrap() >= 1, "{text}");

@@ -53,6 +53,16 @@ impl OrlRun {
         Self::start_built(namespace, args)
     }
 
+    /// [`Self::start`] with `--report` to a scratch file, whose path comes back for
+    /// [`take_report`].
+    pub fn start_with_report(namespace: &str, args: &[&str]) -> (Self, PathBuf) {
+        let report = std::env::temp_dir().join(format!("{namespace}-report.json"));
+        let report_arg = report.display().to_string();
+        let mut args = args.to_vec();
+        args.extend(["--report", &report_arg]);
+        (Self::start(namespace, &args), report)
+    }
+
     /// Starts `orl run <args>` when the binaries its graph needs are built.
     pub fn start_built(namespace: &str, args: &[&str]) -> Self {
         let bin = binaries(&[("orl", "orl")]).join("orl");
@@ -305,4 +315,14 @@ impl Drop for ArmMonitor {
             let _ = t.join();
         }
     }
+}
+
+/// The report a run wrote to `path` (removed), as text and parsed.
+pub fn take_report(path: &Path) -> (String, serde_json::Value) {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("reading the run report {}: {e}", path.display()));
+    let _ = std::fs::remove_file(path);
+    let value = serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("the run report {}: {e}\n{text}", path.display()));
+    (text, value)
 }
