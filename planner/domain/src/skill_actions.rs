@@ -293,8 +293,12 @@ impl PlanningSkill {
     }
 
     /// σ(x) ranked by η under `predicate`: candidates with η >= `min_optimism`, best first,
-    /// at most `limit`. For a policy not steered by x_g, one candidate: the nearest
-    /// substitution, with η the neighbourhood's share of useful outcomes.
+    /// at most `limit`. For a policy not steered by x_g, one candidate: η is the
+    /// neighbourhood's share of useful outcomes, and the effect assumed is the medoid of those
+    /// useful outcomes over the whole neighbourhood (π is run the same way from each of its
+    /// initial states, so every one of them says what π does near x). Taking the nearest
+    /// state's outcomes alone had left EdgePush without a sub-goal on 10 of 50 serving seeds
+    /// whose other neighbours' pushes left the plate graspable.
     pub fn rank_sub_goals(
         &self,
         state: &[f64],
@@ -312,19 +316,26 @@ impl PlanningSkill {
             else {
                 return Ok(ranked);
             };
-            if let Some(s) = neighbourhood.substitutions.first()
-                && share >= min_optimism
-            {
-                let good: Vec<&[f64]> = s.effect_states().filter(|x| predicate(x)).collect();
-                if let Some(effect) = medoid(&good) {
-                    ranked.push(RankedSubGoal {
-                        sub_goal: s.sub_goal().to_vec(),
-                        effect: effect.to_vec(),
-                        optimism: share,
-                        success_rate: s.success_rate(),
-                        distance: s.distance,
-                    });
-                }
+            if share < min_optimism || limit == 0 {
+                return Ok(ranked);
+            }
+            let good: Vec<(&[f64], usize)> = neighbourhood
+                .substitutions
+                .iter()
+                .enumerate()
+                .flat_map(|(i, s)| s.effect_states().map(move |x| (x, i)))
+                .filter(|(x, _)| predicate(x))
+                .collect();
+            let effects: Vec<&[f64]> = good.iter().map(|(x, _)| *x).collect();
+            if let Some(m) = medoid_index(&effects) {
+                let s = &neighbourhood.substitutions[good[m].1];
+                ranked.push(RankedSubGoal {
+                    sub_goal: s.sub_goal().to_vec(),
+                    effect: effects[m].to_vec(),
+                    optimism: share,
+                    success_rate: s.success_rate(),
+                    distance: s.distance,
+                });
             }
             return Ok(ranked);
         }
@@ -434,6 +445,11 @@ pub(crate) fn yaw_of(p: &Isometry3<f64>) -> f64 {
 
 /// The element of `states` with the smallest summed distance to the others.
 fn medoid<'a>(states: &[&'a [f64]]) -> Option<&'a [f64]> {
+    medoid_index(states).map(|i| states[i])
+}
+
+/// The index of [`medoid`]'s element.
+fn medoid_index(states: &[&[f64]]) -> Option<usize> {
     let distance = |a: &[f64], b: &[f64]| {
         a.iter()
             .zip(b)
@@ -441,11 +457,13 @@ fn medoid<'a>(states: &[&'a [f64]]) -> Option<&'a [f64]> {
             .sum::<f64>()
             .sqrt()
     };
-    states
-        .iter()
-        .map(|&s| (s, states.iter().map(|o| distance(s, o)).sum::<f64>()))
+    (0..states.len())
+        .map(|i| {
+            let s = states[i];
+            (i, states.iter().map(|o| distance(s, o)).sum::<f64>())
+        })
         .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(s, _)| s)
+        .map(|(i, _)| i)
 }
 
 /// Predicates some action adds or deletes: the others are facts of the scene.

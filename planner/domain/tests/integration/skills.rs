@@ -274,6 +274,108 @@ fn theta_is_the_discriminator_and_sigma_is_the_k_nearest_neighbours_ranked_by_op
 }
 
 #[test]
+fn an_unsteered_skills_sub_goal_assumes_the_medoid_of_the_neighbourhoods_useful_outcomes() {
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    // EdgePush's π ignores x_g: every episode of the k nearest initial states says what it
+    // does near x, so η is their share of useful outcomes and the effect assumed is the one
+    // nearest the other useful ones, whichever neighbour it came from.
+    let skill = PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!skill.spec.steered);
+    let data = SubGoalDataset::read(&skill.manifest.dataset).unwrap();
+    let space = &skill.manifest.spaces.state;
+    let (low, high) = (space.low().to_vec(), space.high().to_vec());
+    let k = skill.manifest.k;
+    let n = data.shape().effects_per_pair;
+    let norm = |x: &[f64]| -> Vec<f64> {
+        x.iter()
+            .zip(low.iter().zip(&high))
+            .map(|(v, (l, h))| (v - l) / (h - l))
+            .collect()
+    };
+    let distance = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut some, mut none) = (0, 0);
+    for case in 0..30 {
+        // Starts where the training scenario draws the plate, the push's outcome judged by
+        // how far towards the table's far edge it went.
+        let state = [
+            rng.random_range(0.5..0.7),
+            rng.random_range(-0.05..0.1),
+            rng.random_range(-3.1..3.1),
+        ];
+        let reach = rng.random_range(0.9..1.3);
+        let predicate = |x: &[f64]| x[0] > reach;
+        let q = norm(&state);
+        let mut starts: Vec<(f64, Vec<f64>)> = Vec::new();
+        for pair in 0..data.pairs() {
+            let x0 = data.initial_state(pair).to_vec();
+            if !starts.iter().any(|(_, s)| *s == x0) {
+                starts.push((distance(&norm(&x0), &q), x0));
+            }
+        }
+        starts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        starts.truncate(k);
+        let (mut episodes, mut good) = (0, Vec::new());
+        for pair in 0..data.pairs() {
+            if !starts.iter().any(|(_, s)| s == data.initial_state(pair)) {
+                continue;
+            }
+            episodes += n;
+            good.extend(
+                (0..n)
+                    .filter(|&e| data.success(pair, e) && predicate(data.effect_state(pair, e)))
+                    .map(|e| data.effect_state(pair, e).to_vec()),
+            );
+        }
+        let ranked = skill.rank_sub_goals(&state, 0.0, 3, predicate).unwrap();
+        if good.is_empty() {
+            assert!(
+                ranked.is_empty(),
+                "case {case}: no useful outcome, no sub-goal"
+            );
+            none += 1;
+            continue;
+        }
+        some += 1;
+        assert_eq!(ranked.len(), 1, "case {case}");
+        let r = &ranked[0];
+        assert!(
+            (r.optimism - good.len() as f64 / episodes as f64).abs() < 1e-12,
+            "case {case}"
+        );
+        assert!(
+            good.contains(&r.effect),
+            "case {case}: the effect is a useful outcome"
+        );
+        let spread = |x: &[f64]| good.iter().map(|o| distance(x, o)).sum::<f64>();
+        let best = good.iter().map(|g| spread(g)).fold(f64::INFINITY, f64::min);
+        assert!(
+            (spread(&r.effect) - best).abs() < 1e-9,
+            "case {case}: not the medoid"
+        );
+        // A threshold above η leaves none.
+        assert!(
+            skill
+                .rank_sub_goals(&state, r.optimism + 1e-6, 3, predicate)
+                .unwrap()
+                .is_empty()
+        );
+    }
+    assert!(
+        some > 0 && none > 0,
+        "{some} with a sub-goal, {none} without: the sample says nothing"
+    );
+}
+
+#[test]
 fn the_retrieve_scenario_is_planned_through_the_skill_then_observed_then_picked() {
     let Some(skill) = retrieve() else { return };
     let scenario = Scenario::load(orl_test_support::scenario("retrieve")).unwrap();

@@ -3,11 +3,9 @@
 //! launcher must name the process that died (or restart it per processes/sim.toml), and the
 //! next `orl run` in the same namespace must work without any manual clean-up.
 
-mod support;
-
 use std::time::{Duration, Instant};
 
-use support::{ArmMonitor, ArmRecord, OrlRun, clean_up, exclusive, namespace, wait_gone};
+use crate::support::{ArmMonitor, ArmRecord, OrlRun, clean_up, exclusive, namespace, wait_gone};
 
 const SCENARIO: [&str; 3] = ["scenarios/pick-place.toml", "--seed", "1"];
 /// Faster than this the arm is in a motion of the plan, rad/s.
@@ -61,24 +59,35 @@ fn fatal_death(ns: &str, victim: &str) -> ArmRecord {
     monitor.record()
 }
 
-/// A restartable process: the launcher restarts it and the run still reaches its goal.
-fn survived_death(ns: &str, victim: &str) {
+/// The restartable processes, each killed in turn while the arm moves: the launcher restarts
+/// each and the run still reaches its goal. One run for all of them (a run each had cost CI
+/// two more minutes of pick-place): each kill waits for the restart before the next, and for
+/// the arm to move again, so every death falls in a motion.
+fn survived_deaths(ns: &str, victims: &[&str]) {
     let (mut run, monitor) = run_until_moving(ns);
-    let pid = run.child_pid(victim).expect("the launcher logged the pid");
-    kill_9(pid);
+    for victim in victims {
+        assert!(
+            monitor.wait_moving(MOVING, Duration::from_secs(60)),
+            "{victim}: the arm no longer moved:\n{}",
+            run.log()
+        );
+        let pid = run.child_pid(victim).expect("the launcher logged the pid");
+        kill_9(pid);
+        run.wait_for_log(
+            &format!("{victim} died (killed by SIGKILL); restart 1 of"),
+            Duration::from_secs(30),
+        );
+        eprintln!("kill -9 {victim}: restarted");
+    }
     let status = run.wait(Duration::from_secs(300));
     let log = run.log();
     assert!(
-        log.contains(&format!("{victim} died (killed by SIGKILL); restart 1 of")),
-        "{victim}: no restart logged:\n{log}"
-    );
-    assert!(
         status.success(),
-        "{victim}: the run did not recover ({status}):\n{log}"
+        "{victims:?}: the run did not recover ({status}):\n{log}"
     );
-    assert_within_limits(victim, &monitor.record(), false);
+    assert_within_limits("restarted processes", &monitor.record(), false);
     let left = wait_gone(ns, Duration::from_secs(15));
-    assert!(left.is_empty(), "{victim}: left running: {left:?}");
+    assert!(left.is_empty(), "left running: {left:?}");
 }
 
 #[test]
@@ -118,11 +127,6 @@ fn kill_9_of_any_process_during_motion_stops_the_arm_and_the_next_run_works() {
         assert!(wait_gone(&ns, Duration::from_secs(15)).is_empty());
     }
 
-    // The restartable ones: the run goes on.
-    for victim in ["orl-camera", "orl-perception", "orl-planner"] {
-        survived_death(&ns, victim);
-    }
-
     // The launcher itself: every child is told to stop (SIGTERM on the launcher's death), the
     // executive brings the arm to rest, nothing of the run is left behind.
     {
@@ -134,15 +138,9 @@ fn kill_9_of_any_process_during_motion_stops_the_arm_and_the_next_run_works() {
         drop(run);
     }
 
-    // And after all of that, a whole run in the same namespace reaches its goal.
-    let mut run = OrlRun::start(&ns, &SCENARIO);
-    let status = run.wait(Duration::from_secs(300));
-    assert!(
-        status.success(),
-        "the run after the faults failed:\n{}",
-        run.log()
-    );
-    drop(run);
+    // And after all of that, in the same namespace, a whole run reaches its goal although
+    // each restartable process dies during its motions: the launcher restarts them.
+    survived_deaths(&ns, &["orl-camera", "orl-perception", "orl-planner"]);
     clean_up(&ns);
 }
 
@@ -159,7 +157,7 @@ fn a_hung_launcher_lets_the_executive_stop_the_arm() {
     let arm = monitor.record();
     run.signal(libc::SIGCONT);
     assert!(
-        arm.last_speed <= support::REST_SPEED,
+        arm.last_speed <= crate::support::REST_SPEED,
         "the arm moved on: {arm:?}"
     );
     assert!(

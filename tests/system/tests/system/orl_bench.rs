@@ -2,13 +2,11 @@
 //! an `orl run` of its own that reaches the goal, its report and log written, the tally in
 //! summary.json with orl-sim's lost ticks, and a second call that runs nothing again.
 
-mod support;
-
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use support::{exclusive, namespace, stack_binaries, wait_gone, workspace_root};
+use crate::support::{exclusive, namespace, stack_binaries, wait_gone, workspace_root};
 
 /// First seed and count: 2, 3 and 4, three the stack once failed on (no estimate after the
 /// motion, twice; a grasp that held nothing).

@@ -6,12 +6,10 @@
 //! the recovery: the executive backs out along the approach, the run plans again from what
 //! perception sees, and the second grasp holds.
 
-mod support;
-
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use support::{ArmMonitor, OrlRun, exclusive, namespace, wait_gone, workspace_root};
+use crate::support::{ArmMonitor, OrlRun, exclusive, namespace, wait_gone, workspace_root};
 
 /// processes/sim.toml with orl-sim knocking the first grasp, written to `dir`.
 fn knocking_graph(dir: &Path) -> String {

@@ -5,11 +5,9 @@
 //! from what is seen after it, and reaches the goal on the back table, checked on perception's
 //! final estimate; the arm never leaves its limits.
 
-mod support;
-
 use std::time::{Duration, Instant};
 
-use support::{ArmMonitor, OrlRun, exclusive, namespace, take_report, wait_gone};
+use crate::support::{ArmMonitor, OrlRun, exclusive, namespace, take_report, wait_gone};
 
 #[test]
 fn orl_run_retrieve_surveys_sweeps_the_cup_within_reach_then_picks_and_places_it() {

@@ -27,7 +27,7 @@ pub const STACK: [(&str, &str); 6] = [
     ("orl-planner-server", "orl-planner"),
 ];
 
-/// Whole runs use most of the machine: one at a time per test binary.
+/// Whole runs use most of the machine: the tests of this binary run one at a time.
 pub fn exclusive() -> MutexGuard<'static, ()> {
     static LOCK: Mutex<()> = Mutex::new(());
     LOCK.lock().unwrap_or_else(|e| e.into_inner())

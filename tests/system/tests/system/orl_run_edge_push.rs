@@ -4,11 +4,9 @@
 //! is seen after it, and reaches the goal, checked on perception's final estimate; the arm
 //! never leaves its limits.
 
-mod support;
-
 use std::time::{Duration, Instant};
 
-use support::{ArmMonitor, OrlRun, exclusive, namespace, take_report, wait_gone};
+use crate::support::{ArmMonitor, OrlRun, exclusive, namespace, take_report, wait_gone};
 
 #[test]
 fn orl_run_edge_push_pushes_the_plate_over_the_side_then_picks_and_places_it() {

@@ -1,0 +1,14 @@
+//! Tests across crates, in one binary (one link instead of seven: CI builds from an empty
+//! cache on two cores): plans replayed in the simulator, and whole runs of `orl run` through
+//! every process. Each test takes [`support::exclusive`], so they run one at a time, as whole
+//! runs need most of the machine.
+
+mod support;
+
+mod orl_bench;
+mod orl_run_cli;
+mod orl_run_edge_push;
+mod orl_run_faults;
+mod orl_run_pick_place;
+mod orl_run_retrieve;
+mod pick_place_replay;
