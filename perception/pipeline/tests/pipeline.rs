@@ -578,3 +578,55 @@ fn a_small_table_seen_with_the_floor_around_it_is_the_table() {
         );
     }
 }
+
+#[test]
+fn a_plate_set_down_on_the_high_table_is_found_there() {
+    // Serving seed 5 through the stack: the plate carried to the high table, every survey
+    // view of that table then reported no object on it.
+    let mut world = common::world("serving", 5);
+    let high = world.scene().table("high_table").unwrap().clone();
+    let top = high.top_z();
+    let plate = nalgebra::Isometry3::new(
+        Vector3::new(0.5166, -0.4922, top + 0.015),
+        Vector3::z() * 0.25,
+    );
+    world.set_body_pose("plate", &plate).unwrap();
+    let [lo, hi] = world.scene().table_tops_above_base().unwrap();
+    let config = PerceptionConfig {
+        table_height_range: Some([lo - 0.05, hi + 0.05]),
+        ..PerceptionConfig::default()
+    };
+    let mut failures = Vec::new();
+    for (dx, dy) in [(0.0, 0.0), (-0.1, 0.05), (0.1, -0.1), (-0.15, -0.1)] {
+        for height in [0.35, 0.45] {
+            let target = Point3::new(0.5166 + dx, -0.4922 + dy, top + 0.03);
+            let pose = camera_looking_down(target, height, 0.5, 0.0, 0.0);
+            let frame = common::render(&world, &pose, 3, false, None);
+            let mut p = Perception::new(config.clone()).unwrap();
+            let est = match p.process(&frame.view(10, 1), 10) {
+                Ok(e) => e,
+                Err(e) => {
+                    failures.push(format!("({dx}, {dy}) at {height}: {e}"));
+                    continue;
+                }
+            };
+            let z = est.plane.offset / est.plane.normal.z;
+            let found = est.objects.iter().find(|o| {
+                (o.pose.translation.vector - plate.translation.vector)
+                    .xy()
+                    .norm()
+                    < 0.02
+            });
+            if found.is_none() {
+                failures.push(format!(
+                    "({dx}, {dy}) at {height}: plane z {z:.3}, objects {:?}",
+                    est.objects
+                        .iter()
+                        .map(|o| (o.pose.translation.vector, o.class, o.half_extents))
+                        .collect::<Vec<_>>()
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

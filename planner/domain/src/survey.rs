@@ -7,7 +7,7 @@
 //! The table an object stands on at the start is what a lab knows beforehand (the scenario's
 //! `on`); where on it the object is, is what the survey finds out.
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use orl_motion::RrtOptions;
 use orl_robot_model::{JointVector, Panda};
 use orl_scenario::{CameraSpec, SceneInstance, Table};
@@ -65,6 +65,43 @@ pub fn shows(spec: &CameraSpec, camera: &Isometry3<f64>, p: &Point3<f64>) -> boo
     (p - Point3::from(camera.translation.vector)).norm() <= SURVEY_RANGE && in_view(spec, camera, p)
 }
 
+/// The table the camera at `camera` aims at: the first top its line of sight meets within the
+/// table's sides. Perception takes the plane with the most support in the middle of the view
+/// for the table and reports only what stands on it, so a view aimed at the low table finds
+/// nothing on the high table beside it, however much of that table it shows.
+pub fn table_in_sight<'s>(scene: &'s SceneInstance, camera: &Isometry3<f64>) -> Option<&'s Table> {
+    let origin = camera.translation.vector;
+    let sight = camera.rotation * Vector3::z();
+    if sight.z >= -1e-9 {
+        return None;
+    }
+    scene
+        .tables
+        .iter()
+        .filter_map(|t| {
+            let along = (t.top_z() - origin.z) / sight.z;
+            let hit = t
+                .pose
+                .inverse_transform_point(&Point3::from(origin + sight * along));
+            (along > 0.0 && hit.x.abs() <= t.half_extents.x && hit.y.abs() <= t.half_extents.y)
+                .then_some((along, t))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, t)| t)
+}
+
+/// True when the camera at `camera` shows `p` on `table` as perception would report an object
+/// there: [`shows`], with `table` the one [`table_in_sight`].
+pub fn shows_on(
+    scene: &SceneInstance,
+    table: &str,
+    camera: &Isometry3<f64>,
+    p: &Point3<f64>,
+) -> bool {
+    shows(&scene.camera, camera, p)
+        && table_in_sight(scene, camera).is_some_and(|t| t.name == table)
+}
+
 /// Points over `table`'s top, [`SURVEY_GRID`] apart, [`SURVEY_INSET`] inside its sides.
 pub fn table_points(table: &Table) -> Vec<Point3<f64>> {
     let (hx, hy) = (
@@ -86,7 +123,8 @@ pub fn table_points(table: &Table) -> Vec<Point3<f64>> {
 }
 
 /// The step from `start` to a viewpoint of the most points of `tables` that none of the
-/// camera poses `seen` has shown, planned collision-free among the tables and the objects
+/// camera poses `seen` has shown (a point counts as shown only by a view aimed at its table,
+/// [`shows_on`]), planned collision-free among the tables and the objects
 /// `scene` holds. Viewpoints look at an unseen point from the observation distances and
 /// tilts of [`crate::observe`]; those that show more unseen points are tried first. `None`
 /// when every point has been seen or no viewpoint of an unseen one is reachable.
@@ -99,12 +137,11 @@ pub fn survey_step(
     rrt: &RrtOptions,
     margin: f64,
 ) -> Option<PlanStep> {
-    let spec = &scene.camera;
-    let unseen: Vec<Point3<f64>> = tables
+    let unseen: Vec<(&str, Point3<f64>)> = tables
         .iter()
         .filter_map(|name| scene.table(name))
-        .flat_map(table_points)
-        .filter(|p| !seen.iter().any(|c| shows(spec, c, p)))
+        .flat_map(|t| table_points(t).into_iter().map(|p| (t.name.as_str(), p)))
+        .filter(|(t, p)| !seen.iter().any(|c| shows_on(scene, t, c, p)))
         .collect();
     if unseen.is_empty() {
         return None;
@@ -113,12 +150,15 @@ pub fn survey_step(
     let robot = reach.robot();
     // Every viewpoint of an unseen point, by how many unseen points it shows.
     let mut candidates: Vec<(usize, Isometry3<f64>)> = Vec::new();
-    for target in &unseen {
+    for (_, target) in &unseen {
         for &tilt in &VIEW_TILTS {
             for &distance in &VIEW_DISTANCES {
                 for &roll in &ROLLS {
                     let camera = viewpoint(&target.coords, &robot, distance, tilt, roll);
-                    let count = unseen.iter().filter(|p| shows(spec, &camera, p)).count();
+                    let count = unseen
+                        .iter()
+                        .filter(|(t, p)| shows_on(scene, t, &camera, p))
+                        .count();
                     candidates.push((count, camera));
                 }
             }
@@ -215,5 +255,66 @@ mod tests {
             .filter(|p| !both.iter().any(|c| shows(&scene.camera, c, p)))
             .collect();
         eprintln!("left unseen after one survey: {}", left.len());
+    }
+
+    #[test]
+    fn a_view_aimed_at_the_low_table_shows_nothing_on_the_high_table() {
+        // Serving seed 5: views from over the low table had counted the high table's points
+        // as seen, and the plate set down there was never looked for again.
+        let path = format!(
+            "{}/../../scenarios/serving.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let scene = Scenario::load(path).unwrap().nominal();
+        let low = scene.table("low_table").unwrap();
+        let high = scene.table("high_table").unwrap();
+        let robot = Vector3::zeros();
+        let points = table_points(high);
+        // Views of the low table's near side, as the survey takes them, that show some of the
+        // high table's points in the image.
+        let mut showing = 0;
+        for y in [-0.22, -0.18, -0.12] {
+            for &distance in &VIEW_DISTANCES {
+                for &tilt in &VIEW_TILTS {
+                    for &roll in &ROLLS {
+                        let target = Vector3::new(0.5, y, low.top_z() + SURVEY_HEIGHT);
+                        let camera = viewpoint(&target, &robot, distance, tilt, roll);
+                        if !points.iter().any(|p| shows(&scene.camera, &camera, p)) {
+                            continue;
+                        }
+                        showing += 1;
+                        assert_eq!(
+                            table_in_sight(&scene, &camera).map(|t| t.name.as_str()),
+                            Some("low_table")
+                        );
+                        assert!(
+                            !points
+                                .iter()
+                                .any(|p| shows_on(&scene, "high_table", &camera, p))
+                        );
+                    }
+                }
+            }
+        }
+        assert!(showing > 0, "no view of the low table shows the high table");
+        let at_high = viewpoint(
+            &Vector3::new(0.5, -0.5, high.top_z()),
+            &robot,
+            0.4,
+            0.0,
+            0.0,
+        );
+        assert_eq!(
+            table_in_sight(&scene, &at_high).map(|t| t.name.as_str()),
+            Some("high_table")
+        );
+        assert!(
+            points
+                .iter()
+                .any(|p| shows_on(&scene, "high_table", &at_high, p))
+        );
+        // A camera looking up (optical z along the world's z) aims at no table.
+        let up = Isometry3::from_parts(at_high.translation, nalgebra::UnitQuaternion::identity());
+        assert!(table_in_sight(&scene, &up).is_none());
     }
 }

@@ -2,7 +2,7 @@
 //! roles and goal there are; the estimate says where each object is and how big it is.
 //!
 //! Each scenario object is matched to one estimated object of a compatible shape (the file's
-//! shape, or any shape its randomisation may draw), cheapest pair first, where the cost is the
+//! shape, or any shape its randomisation may draw, of a size it may have), cheapest pair first, where the cost is the
 //! distance in the table plane from the object's place in the file plus the difference in size,
 //! weighted (so that a bar and a cup, both boxes, do not swap when the run has moved them). The matched object is
 //! then set down upright on the table under it: the planner's support test wants objects
@@ -22,13 +22,16 @@ pub const SUPPORT_TOLERANCE: f64 = 0.03;
 pub enum SceneEstimateError {
     #[error(
         "scenario object `{object}` ({shape}) is not in the scene estimate (sequence {sequence}): \
-         none of its {available} unmatched objects has a compatible shape"
+         none of its {available} unmatched objects has a compatible shape{unmatched}"
     )]
     MissingObject {
         object: String,
+        /// The shapes and sizes the file allows it, as people read them.
         shape: String,
         sequence: u64,
         available: usize,
+        /// What those unmatched objects are (": a box ... at (...); ..."), empty when none.
+        unmatched: String,
     },
     #[error("scene estimate object {index}: {reason}")]
     InvalidObject { index: usize, reason: String },
@@ -102,6 +105,84 @@ fn compatible_kinds(scenario: &Scenario, name: &str, spec: &ShapeSpec) -> Vec<Sh
         }
     }
     kinds
+}
+
+/// Sizes object `name` may have in a scene of `scenario`: each sorted footprint half extent
+/// (smaller, larger) and the half height lie in these ranges, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SizeRange {
+    footprint: [f64; 2],
+    half_height: f64,
+}
+
+impl SizeRange {
+    fn of(scenario: &Scenario, name: &str, shape: &Shape) -> Self {
+        let [a, b, h] = size_signature(shape);
+        let mut footprint = [a, b];
+        let mut widen = |v: f64| {
+            footprint[0] = footprint[0].min(v);
+            footprint[1] = footprint[1].max(v);
+        };
+        for r in scenario
+            .randomize
+            .iter()
+            .filter(|r| r.object.as_deref() == Some(name))
+        {
+            if r.shape.is_some() {
+                // A drawn kind keeps the footprint radius (a box's half extents r / sqrt 2).
+                let planar = shape.footprint_radius();
+                widen(planar);
+                widen(planar / 2f64.sqrt());
+            }
+            if let Some([lo, hi]) = r.half_extent_xy {
+                widen(lo);
+                widen(hi);
+            }
+        }
+        Self {
+            footprint,
+            half_height: h,
+        }
+    }
+
+    /// True when `shape` is of a size this range allows, within [`SIZE_TOLERANCE`]: a piece
+    /// of another object (a bar's end seen apart) is not taken for a plate 3 times wider.
+    fn admits(&self, shape: &Shape) -> bool {
+        let [a, b, h] = size_signature(shape);
+        let within = |v: f64, lo: f64, hi: f64| {
+            v >= lo * (1.0 - SIZE_TOLERANCE.0) - SIZE_TOLERANCE.1
+                && v <= hi * (1.0 + SIZE_TOLERANCE.0) + SIZE_TOLERANCE.1
+        };
+        let [lo, hi] = self.footprint;
+        within(a, lo, hi) && within(b, lo, hi) && within(h, self.half_height, self.half_height)
+    }
+}
+
+/// How far an estimated size may stray from the sizes the file allows: a share and an absolute
+/// margin, m. Perception measures a fully seen object to a few millimetres (docs/figures.md);
+/// the share leaves room for an object seen in part at the border of a view.
+const SIZE_TOLERANCE: (f64, f64) = (0.25, 0.005);
+
+/// An estimated object as people read it: "a box 0.300 x 0.040 x 0.040 m at (x, y, z)".
+fn describe(u: &Upright) -> String {
+    let size = match u.shape {
+        Shape::Cuboid { half_extents: h } => format!(
+            "a box {:.3} x {:.3} x {:.3} m",
+            2.0 * h.x,
+            2.0 * h.y,
+            2.0 * h.z
+        ),
+        Shape::Cylinder {
+            radius,
+            half_height,
+        } => format!(
+            "a cylinder {:.3} m across, {:.3} m high",
+            2.0 * radius,
+            2.0 * half_height
+        ),
+    };
+    let p = u.position;
+    format!("{size} at ({:.3}, {:.3}, {:.3})", p.x, p.y, p.z)
 }
 
 /// An estimated object in the planner's terms: upright frame, shape in that frame.
@@ -327,8 +408,9 @@ pub fn partial_scene(
     let mut pairs = Vec::new();
     for (oi, (object, spec)) in scene.objects.iter().zip(&scenario.objects).enumerate() {
         let kinds = compatible_kinds(scenario, &spec.name, &spec.shape);
+        let sizes = SizeRange::of(scenario, &spec.name, &object.shape);
         for (ei, e) in seen.iter().enumerate() {
-            if kinds.contains(&kind_of_shape(&e.shape)) {
+            if kinds.contains(&kind_of_shape(&e.shape)) && sizes.admits(&e.shape) {
                 pairs.push((match_cost(&object.pose, &object.shape, e), oi, ei));
             }
         }
@@ -351,11 +433,28 @@ pub fn partial_scene(
                 .into_iter()
                 .map(kind_name)
                 .collect();
+            let sizes = SizeRange::of(scenario, &spec.name, &object.shape);
+            let unmatched: Vec<String> = seen
+                .iter()
+                .zip(&used)
+                .filter(|(_, u)| !**u)
+                .map(|(e, _)| describe(e))
+                .collect();
             missing.push(SceneEstimateError::MissingObject {
                 object: object.name.clone(),
-                shape: kinds.join(" or "),
+                shape: format!(
+                    "{}, half extents {:.3}-{:.3} m, {:.3} m high",
+                    kinds.join(" or "),
+                    sizes.footprint[0],
+                    sizes.footprint[1],
+                    2.0 * sizes.half_height
+                ),
                 sequence: estimate.sequence,
                 available: estimate.objects().len() - used.iter().filter(|u| **u).count(),
+                unmatched: match unmatched.is_empty() {
+                    true => String::new(),
+                    false => format!(": {}", unmatched.join("; ")),
+                },
             });
             continue;
         };
@@ -599,12 +698,70 @@ mod tests {
             err,
             SceneEstimateError::MissingObject {
                 object: "plate".into(),
-                shape: "cylinder".into(),
+                shape: "cylinder, half extents 0.080-0.080 m, 0.030 m high".into(),
                 sequence: 42,
                 available: 1,
+                unmatched: String::new(),
             }
         );
         assert!(err.to_string().contains("`plate`"), "{err}");
+    }
+
+    #[test]
+    fn a_small_cylinder_is_not_taken_for_the_plate_and_is_described() {
+        // Seen during serving's EdgePush: the bar's end apart from the bar, 2.3 cm in radius,
+        // had been matched to the 8 cm plate, which was out of view.
+        let scenario = load("serving");
+        let scene = scenario.nominal();
+        let mut estimate = ground_truth(&scene);
+        let mut objects: Vec<ObjectEstimate> = estimate.objects()[..2].to_vec();
+        let mut piece = ObjectEstimate::default();
+        piece.shape = ShapeClass::Cylinder;
+        piece.pose.position = [0.579, -0.123, 0.17];
+        piece.pose.orientation_xyzw = [0.0, 0.0, 0.0, 1.0];
+        piece.half_extents = [0.023, 0.023, 0.02];
+        objects.push(piece);
+        estimate.clear();
+        for o in objects {
+            estimate.push_object(o).unwrap();
+        }
+        let err = scene_from_estimate(&scenario, &estimate).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("`plate`"), "{text}");
+        assert!(
+            text.contains("a cylinder 0.046 m across, 0.040 m high at (0.579, -0.123, 0.170)"),
+            "{text}"
+        );
+        // The plate itself, seen a little small at the border of a view, still matches.
+        piece.pose.position = [0.55, 0.1, 0.165];
+        piece.half_extents = [0.065, 0.065, 0.015];
+        let mut objects: Vec<ObjectEstimate> = estimate.objects()[..2].to_vec();
+        objects.push(piece);
+        estimate.clear();
+        for o in objects {
+            estimate.push_object(o).unwrap();
+        }
+        let back = scene_from_estimate(&scenario, &estimate).unwrap();
+        assert!(back.object("plate").is_some());
+    }
+
+    #[test]
+    fn a_randomised_size_widens_what_an_object_may_measure() {
+        // The edge-push plate: a cylinder or a box, 6 to 10 cm half extent.
+        let scenario = load("edge-push");
+        let plate = scenario.nominal();
+        let plate = plate.object("plate").unwrap();
+        let range = SizeRange::of(&scenario, "plate", &plate.shape);
+        let box_of = |x: f64, y: f64| Shape::Cuboid {
+            half_extents: Vector3::new(x, y, 0.015),
+        };
+        assert!(range.admits(&box_of(0.06, 0.10)));
+        assert!(range.admits(&box_of(0.1, 0.1)));
+        assert!(!range.admits(&box_of(0.02, 0.02)), "{range:?}");
+        assert!(!range.admits(&box_of(0.2, 0.1)), "{range:?}");
+        assert!(!range.admits(&Shape::Cuboid {
+            half_extents: Vector3::new(0.08, 0.08, 0.05)
+        }));
     }
 
     #[test]
