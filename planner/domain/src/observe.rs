@@ -139,6 +139,36 @@ fn table_share(
 /// Name of the step in a plan.
 pub const OBSERVE_ACTION: &str = "observe";
 
+/// The objects the goal of `scene` puts on `table` (its `on` facts), where `scene` has them
+/// when they stand there.
+fn goal_objects_on<'s>(scene: &'s SceneInstance, table: &str) -> Vec<&'s orl_scenario::Object> {
+    scene
+        .goal
+        .iter()
+        .filter(|f| f.predicate == "on" && f.args.get(1).is_some_and(|t| t == table))
+        .filter_map(|f| f.args.first().and_then(|o| scene.object(o)))
+        .filter(|o| o.support == table)
+        .collect()
+}
+
+/// True when the camera at `camera` shows object `o` whole: its centre and the rim of its
+/// top clear of the image's border ([`crate::survey::in_view`]) and within the survey's range.
+fn shows_whole(
+    spec: &orl_scenario::CameraSpec,
+    camera: &Isometry3<f64>,
+    o: &orl_scenario::Object,
+) -> bool {
+    let r = o.shape.footprint_radius();
+    let top = o.shape.half_height();
+    let centre = nalgebra::Point3::from(o.pose.translation.vector);
+    std::iter::once(centre)
+        .chain((0..8).map(|k| {
+            let a = k as f64 * std::f64::consts::FRAC_PI_4;
+            centre + Vector3::new(r * a.cos(), r * a.sin(), top)
+        }))
+        .all(|p| crate::survey::shows(spec, camera, &p))
+}
+
 /// The step from the end of `plan` to a viewpoint above the last object it placed, planned
 /// collision-free among the tables and the objects where the plan leaves them. `None` when
 /// the plan places nothing or no viewpoint is reachable (the plan is then run without it).
@@ -157,26 +187,64 @@ pub fn observation_step(
     let position = Vector3::from(position);
     let mut reach = CameraReach::new(&after, panda, start, margin, MAX_SEARCHES)?;
     let robot = reach.robot();
-    // Viewpoints whose view's middle is mostly the object's table first (perception takes the
-    // plane with most support there for the table); any view of the object after them.
-    let candidates = [true, false].into_iter().flat_map(|mostly_table| {
-        VIEW_TILTS.iter().flat_map(move |&tilt| {
-            VIEW_DISTANCES
-                .iter()
-                .flat_map(move |&d| ROLLS.iter().map(move |&roll| (mostly_table, tilt, d, roll)))
-        })
-    });
     let table = after.object(&object).and_then(|o| after.table(&o.support));
+    // The goal's other objects on the same table: the goal is checked on the estimate taken
+    // from this viewpoint, and serving's plate, placed by an earlier part of the run, had
+    // been left out of the view of the cup placed beside it.
+    let also: Vec<&orl_scenario::Object> = table
+        .map(|t| goal_objects_on(&after, &t.name))
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|o| o.name != object)
+        .collect();
+    let aim_all = (!also.is_empty()).then(|| {
+        let sum = also
+            .iter()
+            .fold(position, |acc, o| acc + o.pose.translation.vector);
+        sum / (also.len() + 1) as f64
+    });
+    // Viewpoints that show the goal's other objects on this table whole come first (aimed
+    // between them and the object), then those whose view's middle is mostly the object's
+    // table (perception takes the plane with most support there for the table), then any
+    // view of the object.
+    let candidates = [(true, true), (false, true), (false, false)]
+        .into_iter()
+        .filter(|(all, _)| !all || aim_all.is_some())
+        .flat_map(|(all, mostly_table)| {
+            VIEW_TILTS.iter().flat_map(move |&tilt| {
+                VIEW_DISTANCES.iter().flat_map(move |&d| {
+                    ROLLS
+                        .iter()
+                        .map(move |&roll| (all, mostly_table, tilt, d, roll))
+                })
+            })
+        });
     let footprint = after
         .object(&object)
         .map_or(0.0, |o| o.shape.footprint_radius());
-    for (mostly_table, tilt, distance, roll) in candidates {
-        let target = view_target(&after, &object, position, distance);
+    for (all, mostly_table, tilt, distance, roll) in candidates {
+        let target = match (all, aim_all) {
+            (true, Some(aim)) => aim,
+            _ => view_target(&after, &object, position, distance),
+        };
         let camera = viewpoint(&target, &robot, distance, tilt, roll);
+        if all {
+            let placed_one = after.object(&object);
+            let whole = placed_one
+                .into_iter()
+                .chain(also.iter().copied())
+                .all(|o| shows_whole(&scene.camera, &camera, o));
+            let on_table = crate::survey::table_in_sight(&after, &camera)
+                .zip(table)
+                .is_some_and(|(seen, t)| seen.name == t.name);
+            if !(whole && on_table) {
+                continue;
+            }
+        }
         let share = table.map_or(1.0, |t| {
             table_share(t, &camera, &scene.camera, &position, footprint)
         });
-        if mostly_table != (share >= MIN_TABLE_SHARE) {
+        if !all && mostly_table != (share >= MIN_TABLE_SHARE) {
             continue;
         }
         match reach.path_to(&camera, rrt) {
@@ -377,5 +445,52 @@ mod tests {
                 assert!(tilt == 0.0 || c < t, "{tilt}: camera {c} target {t}");
             }
         }
+    }
+
+    #[test]
+    fn the_view_after_the_last_place_shows_the_goals_other_object_on_that_table() {
+        // Serving: the plate already on the high table (an earlier part of the run), the cup
+        // carried there last; the goal is checked on the estimate from this view.
+        let path = format!(
+            "{}/../../scenarios/serving.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let scenario = Scenario::load(path).unwrap();
+        let panda = Panda::new();
+        let mut scene = scenario.nominal();
+        let top = scene.table("high_table").unwrap().top_z();
+        let low = scene.table("low_table").unwrap().top_z();
+        {
+            let plate = scene
+                .objects
+                .iter_mut()
+                .find(|o| o.name == "plate")
+                .unwrap();
+            plate.pose = Isometry3::translation(0.27, -0.53, top + 0.015);
+            plate.support = "high_table".into();
+            let cup = scene.objects.iter_mut().find(|o| o.name == "cup").unwrap();
+            cup.pose = Isometry3::translation(0.6, 0.05, low + 0.03);
+        }
+        let plan = plan_scene(&scene, &panda, &PlanningOptions::default()).unwrap();
+        let step = observation_step(&scene, &panda, &plan, &RrtOptions::default(), 0.005)
+            .expect("a viewpoint");
+        let Motion::Path { path } = &step.motion else {
+            panic!("an observation is a path")
+        };
+        let q = path.last().unwrap();
+        let camera = scene.robot.base * panda.link_poses(q).hand() * scene.camera.mount.isometry();
+        let after = plan.scene_after(&scene).unwrap();
+        for name in ["plate", "cup"] {
+            let o = after.object(name).unwrap();
+            assert_eq!(o.support, "high_table", "{name}");
+            assert!(
+                shows_whole(&scene.camera, &camera, o),
+                "{name} not shown whole"
+            );
+        }
+        assert_eq!(
+            crate::survey::table_in_sight(&after, &camera).map(|t| t.name.as_str()),
+            Some("high_table")
+        );
     }
 }
