@@ -630,3 +630,85 @@ fn a_plate_set_down_on_the_high_table_is_found_there() {
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+#[test]
+fn a_bar_turned_back_off_the_swept_cup_is_found_beside_it() {
+    // Serving seed 1 through the stack: the sweep left the bar's far end against the cup it
+    // had brought in (cup at (0.332, 0.060), bar at (0.4995, 0.1252) turned 0.168 rad), and
+    // perception, seeing the two as one object that fits neither, reported neither. The
+    // sweep step now turns the bar back about the hand before letting go (sweep_step.rs,
+    // BACK_OFF = 0.2 rad): seen like that, both are found.
+    let mut world = common::world("serving", 1);
+    let top = world.scene().table("low_table").unwrap().top_z();
+    let cup =
+        nalgebra::Isometry3::new(Vector3::new(0.332, 0.060, top + 0.03), Vector3::z() * 1.369);
+    let touching = nalgebra::Isometry3::new(
+        Vector3::new(0.4995, 0.1252, top + 0.02),
+        Vector3::z() * 0.168,
+    );
+    // The hand holds the bar 0.12 m from its centre, at the end away from the cup.
+    let grip = touching * Point3::new(0.12, 0.0, 0.0);
+    let about_grip = |angle: f64| {
+        let turn = nalgebra::Isometry3::rotation_wrt_point(
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle),
+            grip,
+        );
+        turn * touching
+    };
+    let gap = |bar: &nalgebra::Isometry3<f64>| {
+        (bar * Point3::new(-0.15, 0.0, 0.0) - cup * Point3::origin())
+            .xy()
+            .norm()
+    };
+    let bar = [about_grip(0.2), about_grip(-0.2)]
+        .into_iter()
+        .max_by(|a, b| gap(a).total_cmp(&gap(b)))
+        .unwrap();
+    world.set_body_pose("cup", &cup).unwrap();
+    world.set_body_pose("bar", &bar).unwrap();
+    let away = nalgebra::Isometry3::new(Vector3::new(0.27, -0.53, 0.415), Vector3::zeros());
+    world.set_body_pose("plate", &away).unwrap();
+    let [lo, hi] = world.scene().table_tops_above_base().unwrap();
+    let config = PerceptionConfig {
+        table_height_range: Some([lo - 0.05, hi + 0.05]),
+        ..PerceptionConfig::default()
+    };
+    let mut failures = Vec::new();
+    for (x, y, height) in [
+        (0.5, 0.1, 0.45),
+        (0.45, 0.0, 0.4),
+        (0.6, 0.05, 0.45),
+        (0.4, 0.1, 0.35),
+    ] {
+        let pose = camera_looking_down(Point3::new(x, y, top + 0.03), height, 0.3, 0.0, 0.0);
+        let frame = common::render(&world, &pose, 3, false, None);
+        let mut p = Perception::new(config.clone()).unwrap();
+        let est = match p.process(&frame.view(10, 1), 10) {
+            Ok(e) => e,
+            Err(e) => {
+                failures.push(format!("({x}, {y}) at {height}: {e}"));
+                continue;
+            }
+        };
+        let near = |t: &nalgebra::Isometry3<f64>| {
+            est.objects.iter().any(|o| {
+                (o.pose.translation.vector - t.translation.vector)
+                    .xy()
+                    .norm()
+                    < 0.02
+            })
+        };
+        if !near(&bar) || !near(&cup) {
+            failures.push(format!(
+                "({x}, {y}) at {height}: bar {}, cup {}: {:?}",
+                near(&bar),
+                near(&cup),
+                est.objects
+                    .iter()
+                    .map(|o| (o.pose.translation.vector, o.class, o.half_extents))
+                    .collect::<Vec<_>>()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
