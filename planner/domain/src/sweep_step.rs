@@ -27,11 +27,6 @@ const IK_SOLUTIONS: usize = 4;
 const SPREAD_Q7: [f64; 5] = [-2.4, -1.2, 0.0, 1.2, 2.4];
 /// The hand's full opening, m.
 const HAND_OPEN: f64 = 0.08;
-/// How far the bar turns back about the hand after its turn, before it is let go, rad (at
-/// most half the turn): the turn leaves the bar against the cup it carried, and perception
-/// sees two touching objects as one that fits neither (serving seed 1 through the stack: no
-/// view found the bar after the sweep). The cup stays where the turn left it.
-const BACK_OFF: f64 = 0.2;
 
 /// The motions of the sweep `action` asks of `tool` for `target` (towards `goal`), with the
 /// arm at `start`; `home` is where the step ends.
@@ -79,16 +74,9 @@ pub(crate) fn plan_sweep(
     let held_at = Translation3::new(sweep.grip, 0.0, 0.0);
     let down = yawed(Vector2::from(sweep.set_down), sweep.set_down_yaw);
     let grip_xy = (down * held_at).translation.vector.xy();
-    let about_grip = |yaw: f64| {
-        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
-        yawed(grip_xy - (r * held_at.vector).xy(), yaw)
-    };
-    let turned = about_grip(sweep.turn_to);
-    let backed = {
-        let turn = (sweep.turn_to - sweep.set_down_yaw + std::f64::consts::PI)
-            .rem_euclid(std::f64::consts::TAU)
-            - std::f64::consts::PI;
-        about_grip(sweep.turn_to - turn.signum() * BACK_OFF.min(0.5 * turn.abs()))
+    let turned = {
+        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), sweep.turn_to);
+        yawed(grip_xy - (r * held_at.vector).xy(), sweep.turn_to)
     };
     let unreachable = |reason: String| SkillStepError::Unreachable {
         start: sweep.set_down,
@@ -206,7 +194,6 @@ pub(crate) fn plan_sweep(
                 grasp: g,
                 down: &down,
                 turned: &turned,
-                backed: &backed,
                 q_up,
                 tool,
                 target,
@@ -242,7 +229,7 @@ pub(crate) fn plan_sweep(
                             min_duration_s: timed(SweepMotion::CARRY_LIFT, 0.0),
                         },
                     ];
-                    motions.extend(rest.into_motions(&timed, &down, &turned, &backed, &held_at));
+                    motions.extend(rest.into_motions(&timed, &down, &turned, &held_at));
                     return Ok(SkillStep::Motion {
                         action,
                         push: (sweep.set_down, [turned.translation.x, turned.translation.y]),
@@ -268,8 +255,6 @@ struct CarryCall<'a, F> {
     grasp: &'a Grasp,
     down: &'a Isometry3<f64>,
     turned: &'a Isometry3<f64>,
-    /// Where the bar is let go: turned back off the cup by [`BACK_OFF`].
-    backed: &'a Isometry3<f64>,
     /// Where the lift ended.
     q_up: JointVector,
     tool: &'a str,
@@ -286,7 +271,6 @@ struct CarryPlan {
     carry_end: f64,
     set_down: JointPath,
     turn: JointPath,
-    back_off: JointPath,
     lower: JointPath,
     retreat: JointPath,
     to_home: Vec<JointVector>,
@@ -298,13 +282,11 @@ impl CarryPlan {
         timed: &impl Fn(f64, f64) -> f64,
         down: &Isometry3<f64>,
         turned: &Isometry3<f64>,
-        backed: &Isometry3<f64>,
         held_at: &Translation3<f64>,
     ) -> Vec<StepMotion> {
         let moved =
             ((turned * held_at).translation.vector - (down * held_at).translation.vector).norm();
         let turn = down.rotation.angle_to(&turned.rotation);
-        let back = turned.rotation.angle_to(&backed.rotation);
         let step = |name, path: JointPath, fingers, min_duration_s| StepMotion {
             name,
             path: path.waypoints,
@@ -325,7 +307,6 @@ impl CarryPlan {
                 timed(self.carry_end - SweepMotion::TURN_LIFT, 0.0),
             ),
             step("skill_turn", self.turn, None, timed(moved, turn)),
-            step("skill_back_off", self.back_off, None, timed(0.0, back)),
             step(
                 "skill_lower",
                 self.lower,
@@ -372,15 +353,12 @@ where
                 let turn = line(&at, &tcp(c.turned, SweepMotion::TURN_LIFT))
                     .map_err(|e| format!("turn: {e}"))?;
                 let at = *turn.end().unwrap_or(&at);
-                let back_off = line(&at, &tcp(c.backed, SweepMotion::TURN_LIFT))
-                    .map_err(|e| format!("back-off: {e}"))?;
-                let at = *back_off.end().unwrap_or(&at);
-                let lower = line(&at, &tcp(c.backed, 0.0))?;
+                let lower = line(&at, &tcp(c.turned, 0.0))?;
                 let at = *lower.end().unwrap_or(&at);
-                let retreat = line(&at, &tcp(c.backed, SweepMotion::CLEARANCE))?;
-                Ok::<_, String>((set_down, turn, back_off, lower, retreat))
+                let retreat = line(&at, &tcp(c.turned, SweepMotion::CLEARANCE))?;
+                Ok::<_, String>((set_down, turn, lower, retreat))
             })();
-            let (set_down, turn, back_off, lower, retreat) = match lines {
+            let (set_down, turn, lower, retreat) = match lines {
                 Ok(l) => l,
                 Err(e) => {
                     failure = e;
@@ -413,7 +391,6 @@ where
                 carry_end,
                 set_down,
                 turn,
-                back_off,
                 lower,
                 retreat,
                 to_home,
@@ -500,7 +477,6 @@ mod tests {
                 "skill_carry",
                 "skill_set_down",
                 "skill_turn",
-                "skill_back_off",
                 "skill_lower",
                 "skill_retreat",
                 "skill_home"
@@ -509,7 +485,7 @@ mod tests {
         assert!(
             matches!(motions[2].fingers, Some(Fingers::Grasp { width }) if (width - 0.04).abs() < 1e-9)
         );
-        assert_eq!(motions[8].fingers, Some(Fingers::Move(HAND_OPEN)));
+        assert_eq!(motions[7].fingers, Some(Fingers::Move(HAND_OPEN)));
         let limits = &panda.limits().joints;
         for m in &motions {
             for q in &m.path {
@@ -550,18 +526,5 @@ mod tests {
         // The grip kept its place while the bar turned: the TCP did not travel.
         let start = scene.robot.base * panda.tcp_pose(motions[6].path.first().unwrap());
         assert!((start.translation.vector - tcp.translation.vector).norm() < 1e-3);
-        // Then it turns back off the cup about the same grip, by BACK_OFF, before letting go.
-        let turned = scene.robot.base * panda.tcp_pose(motions[6].path.last().unwrap());
-        let backed = scene.robot.base * panda.tcp_pose(motions[7].path.last().unwrap());
-        assert!((backed.translation.vector - turned.translation.vector).norm() < 1e-3);
-        let back = turned.rotation.angle_to(&backed.rotation);
-        assert!((back - BACK_OFF).abs() < 1e-3, "turned back {back} rad");
-        let set_down = scene.robot.base * panda.tcp_pose(motions[6].path.first().unwrap());
-        let turn = set_down.rotation.angle_to(&turned.rotation);
-        let from_start = set_down.rotation.angle_to(&backed.rotation);
-        assert!(
-            (from_start - (turn - BACK_OFF)).abs() < 1e-3,
-            "back towards the set-down"
-        );
     }
 }
