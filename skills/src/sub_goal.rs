@@ -342,18 +342,26 @@ impl SubGoalGenerator {
         mut predicate: impl FnMut(&[f64]) -> bool,
     ) -> Result<Option<f64>, SkillError> {
         let neighbourhood = self.query(state, k)?;
-        let episodes: usize = neighbourhood
-            .initial_states
-            .iter()
-            .map(|s| s.pairs.len())
-            .sum::<usize>()
-            * self.data.shape().effects_per_pair;
+        let episodes = self.episodes_in(&neighbourhood);
         let satisfied: usize = neighbourhood
             .substitutions
             .iter()
             .map(|s| s.effect_states().filter(|x| predicate(x)).count())
             .sum();
         Ok((episodes > 0).then(|| satisfied as f64 / episodes as f64))
+    }
+}
+
+impl SubGoalGenerator {
+    /// Every episode of `neighbourhood`'s initial states, failed pairs and failed episodes
+    /// included: the denominator of [`SubGoalGenerator::neighbourhood_share`].
+    pub fn episodes_in(&self, neighbourhood: &Neighbourhood<'_>) -> usize {
+        neighbourhood
+            .initial_states
+            .iter()
+            .map(|s| s.pairs.len())
+            .sum::<usize>()
+            * self.data.shape().effects_per_pair
     }
 }
 

@@ -197,6 +197,12 @@ pub fn observation_step(
         .into_iter()
         .filter(|o| o.name != object)
         .collect();
+    // What a view of the first kind must show whole: the placed object and those.
+    let shown: Vec<&orl_scenario::Object> = after
+        .object(&object)
+        .into_iter()
+        .chain(also.iter().copied())
+        .collect();
     let aim_all = (!also.is_empty()).then(|| {
         let sum = also
             .iter()
@@ -229,11 +235,7 @@ pub fn observation_step(
         };
         let camera = viewpoint(&target, &robot, distance, tilt, roll);
         if all {
-            let placed_one = after.object(&object);
-            let whole = placed_one
-                .into_iter()
-                .chain(also.iter().copied())
-                .all(|o| shows_whole(&scene.camera, &camera, o));
+            let whole = shown.iter().all(|o| shows_whole(&scene.camera, &camera, o));
             let on_table = crate::survey::table_in_sight(&after, &camera)
                 .zip(table)
                 .is_some_and(|(seen, t)| seen.name == t.name);

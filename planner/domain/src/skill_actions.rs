@@ -310,13 +310,11 @@ impl PlanningSkill {
         let neighbourhood = self.sub_goals.query(state, k)?;
         let mut ranked = Vec::new();
         if !self.spec.steered {
-            let Some(share) = self
-                .sub_goals
-                .neighbourhood_share(state, k, &mut predicate)?
-            else {
-                return Ok(ranked);
-            };
-            if share < min_optimism || limit == 0 {
+            // η is the neighbourhood share (`SubGoalGenerator::neighbourhood_share`), counted
+            // here on the same useful outcomes the effect is chosen from: the predicate (IK and
+            // approach checks) runs once per outcome.
+            let episodes = self.sub_goals.episodes_in(&neighbourhood);
+            if episodes == 0 || limit == 0 {
                 return Ok(ranked);
             }
             let good: Vec<(&[f64], usize)> = neighbourhood
@@ -326,6 +324,10 @@ impl PlanningSkill {
                 .flat_map(|(i, s)| s.effect_states().map(move |x| (x, i)))
                 .filter(|(x, _)| predicate(x))
                 .collect();
+            let share = good.len() as f64 / episodes as f64;
+            if share < min_optimism {
+                return Ok(ranked);
+            }
             let effects: Vec<&[f64]> = good.iter().map(|(x, _)| *x).collect();
             if let Some(m) = medoid_index(&effects) {
                 let s = &neighbourhood.substitutions[good[m].1];

@@ -90,18 +90,6 @@ pub fn table_in_sight<'s>(scene: &'s SceneInstance, camera: &Isometry3<f64>) -> 
         .map(|(_, t)| t)
 }
 
-/// True when the camera at `camera` shows `p` on `table` as perception would report an object
-/// there: [`shows`], with `table` the one [`table_in_sight`].
-pub fn shows_on(
-    scene: &SceneInstance,
-    table: &str,
-    camera: &Isometry3<f64>,
-    p: &Point3<f64>,
-) -> bool {
-    shows(&scene.camera, camera, p)
-        && table_in_sight(scene, camera).is_some_and(|t| t.name == table)
-}
-
 /// Points over `table`'s top, [`SURVEY_GRID`] apart, [`SURVEY_INSET`] inside its sides.
 pub fn table_points(table: &Table) -> Vec<Point3<f64>> {
     let (hx, hy) = (
@@ -124,7 +112,7 @@ pub fn table_points(table: &Table) -> Vec<Point3<f64>> {
 
 /// The step from `start` to a viewpoint of the most points of `tables` that none of the
 /// camera poses `seen` has shown (a point counts as shown only by a view aimed at its table,
-/// [`shows_on`]), planned collision-free among the tables and the objects
+/// [`table_in_sight`]), planned collision-free among the tables and the objects
 /// `scene` holds. Viewpoints look at an unseen point from the observation distances and
 /// tilts of [`crate::observe`]; those that show more unseen points are tried first. `None`
 /// when every point has been seen or no viewpoint of an unseen one is reachable.
@@ -137,11 +125,19 @@ pub fn survey_step(
     rrt: &RrtOptions,
     margin: f64,
 ) -> Option<PlanStep> {
+    let spec = &scene.camera;
+    // The table each view aims at, found once per view: a point is shown only on it.
+    let sight = |c: &Isometry3<f64>| table_in_sight(scene, c).map(|t| t.name.as_str());
+    let seen: Vec<(&Isometry3<f64>, Option<&str>)> = seen.iter().map(|c| (c, sight(c))).collect();
     let unseen: Vec<(&str, Point3<f64>)> = tables
         .iter()
         .filter_map(|name| scene.table(name))
         .flat_map(|t| table_points(t).into_iter().map(|p| (t.name.as_str(), p)))
-        .filter(|(t, p)| !seen.iter().any(|c| shows_on(scene, t, c, p)))
+        .filter(|(t, p)| {
+            !seen
+                .iter()
+                .any(|(c, aimed)| *aimed == Some(*t) && shows(spec, c, p))
+        })
         .collect();
     if unseen.is_empty() {
         return None;
@@ -155,9 +151,10 @@ pub fn survey_step(
             for &distance in &VIEW_DISTANCES {
                 for &roll in &ROLLS {
                     let camera = viewpoint(&target.coords, &robot, distance, tilt, roll);
+                    let aimed = sight(&camera);
                     let count = unseen
                         .iter()
-                        .filter(|(t, p)| shows_on(scene, t, &camera, p))
+                        .filter(|(t, p)| aimed == Some(*t) && shows(spec, &camera, p))
                         .count();
                     candidates.push((count, camera));
                 }
@@ -287,11 +284,7 @@ mod tests {
                             table_in_sight(&scene, &camera).map(|t| t.name.as_str()),
                             Some("low_table")
                         );
-                        assert!(
-                            !points
-                                .iter()
-                                .any(|p| shows_on(&scene, "high_table", &camera, p))
-                        );
+                        // So none of the high table's points counts as shown by it.
                     }
                 }
             }
@@ -308,11 +301,7 @@ mod tests {
             table_in_sight(&scene, &at_high).map(|t| t.name.as_str()),
             Some("high_table")
         );
-        assert!(
-            points
-                .iter()
-                .any(|p| shows_on(&scene, "high_table", &at_high, p))
-        );
+        assert!(points.iter().any(|p| shows(&scene.camera, &at_high, p)));
         // A camera looking up (optical z along the world's z) aims at no table.
         let up = Isometry3::from_parts(at_high.translation, nalgebra::UnitQuaternion::identity());
         assert!(table_in_sight(&scene, &up).is_none());

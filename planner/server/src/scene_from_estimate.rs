@@ -404,11 +404,21 @@ pub fn partial_scene(
             seen.push(u);
         }
     }
+    // The shapes and sizes the file allows each of its objects.
+    let allowed: Vec<(Vec<ShapeKind>, SizeRange)> = scene
+        .objects
+        .iter()
+        .zip(&scenario.objects)
+        .map(|(object, spec)| {
+            (
+                compatible_kinds(scenario, &spec.name, &spec.shape),
+                SizeRange::of(scenario, &spec.name, &object.shape),
+            )
+        })
+        .collect();
     // Every compatible (file object, estimate) pair, cheapest first; each side used once.
     let mut pairs = Vec::new();
-    for (oi, (object, spec)) in scene.objects.iter().zip(&scenario.objects).enumerate() {
-        let kinds = compatible_kinds(scenario, &spec.name, &spec.shape);
-        let sizes = SizeRange::of(scenario, &spec.name, &object.shape);
+    for (oi, (object, (kinds, sizes))) in scene.objects.iter().zip(&allowed).enumerate() {
         for (ei, e) in seen.iter().enumerate() {
             if kinds.contains(&kind_of_shape(&e.shape)) && sizes.admits(&e.shape) {
                 pairs.push((match_cost(&object.pose, &object.shape, e), oi, ei));
@@ -428,12 +438,8 @@ pub fn partial_scene(
     for (oi, matched) in object_match.iter().enumerate() {
         let object = &scene.objects[oi];
         let Some(ei) = *matched else {
-            let spec = &scenario.objects[oi];
-            let kinds: Vec<&str> = compatible_kinds(scenario, &spec.name, &spec.shape)
-                .into_iter()
-                .map(kind_name)
-                .collect();
-            let sizes = SizeRange::of(scenario, &spec.name, &object.shape);
+            let (kinds, sizes) = &allowed[oi];
+            let kinds: Vec<&str> = kinds.iter().copied().map(kind_name).collect();
             let unmatched: Vec<String> = seen
                 .iter()
                 .zip(&used)
