@@ -13,6 +13,8 @@ use std::collections::BinaryHeap;
 
 use nalgebra::Point2;
 
+use crate::footprint::{convex_hull_2d_binned, min_area_rectangle, polygon_area};
+
 /// Distance-transform units per cell (chamfer 3-4 weights).
 const UNIT: u32 = 3;
 const DIAGONAL: u32 = 4;
@@ -56,6 +58,88 @@ pub(crate) fn split_at_necks(
     }
     parts.retain(|p| !p.is_empty());
     parts
+}
+
+/// Splits a cluster whose highest level covers only part of its footprint: a cup standing
+/// against a lower bar has the bar's outline with a small raised patch, no neck between them
+/// when both are as wide, and no face that covers the whole. Each connected patch of the top
+/// band (heights within `band` of the cluster's 99th percentile) that is a face (at least
+/// `min_width` across, filling half its hull) takes the points over its hull grown by
+/// `margin` (its walls, seen from above, lie on its outline); the rest is one more part, left
+/// to the caller to fit or split again. Returns a single list when there is no such patch or
+/// the patches take all but `min_rest` points. `cell` is the grid of the patches, m.
+pub(crate) fn split_by_top_faces(
+    flat: &[Point2<f64>],
+    heights: &[f32],
+    band: f64,
+    cell: f64,
+    min_width: f64,
+    margin: f64,
+    min_rest: usize,
+) -> Vec<Vec<u32>> {
+    let everything = || vec![(0..flat.len() as u32).collect::<Vec<u32>>()];
+    if flat.len() < 2 {
+        return everything();
+    }
+    let mut sorted = heights.to_vec();
+    let rank = (sorted.len() - 1) * 99 / 100;
+    let floor = f64::from(*sorted.select_nth_unstable_by(rank, f32::total_cmp).1) - band;
+    let top: Vec<Point2<f64>> = flat
+        .iter()
+        .zip(heights)
+        .filter(|&(_, &h)| f64::from(h) > floor)
+        .map(|(q, _)| *q)
+        .collect();
+    let Some(grid) = Grid::of(&top, cell) else {
+        return everything();
+    };
+    let (labels, count) = grid.components();
+    let mut patches: Vec<Vec<Point2<f64>>> = vec![Vec::new(); count];
+    for q in &top {
+        patches[labels[grid.index_of(q)] as usize].push(*q);
+    }
+    let cell_area = (1.0 / grid.inv_cell).powi(2);
+    let mut cells = vec![0usize; count];
+    for &l in labels.iter().filter(|&&l| l != u32::MAX) {
+        cells[l as usize] += 1;
+    }
+    let faces: Vec<Vec<Point2<f64>>> = patches
+        .iter()
+        .zip(&cells)
+        .filter_map(|(patch, &n)| {
+            let hull = convex_hull_2d_binned(patch, cell);
+            let rect = min_area_rectangle(&hull)?;
+            let area = polygon_area(&hull);
+            (2.0 * rect.half_extents.min() >= min_width && n as f64 * cell_area >= 0.5 * area)
+                .then_some(hull)
+        })
+        .collect();
+    if faces.is_empty() {
+        return everything();
+    }
+    let mut parts: Vec<Vec<u32>> = vec![Vec::new(); faces.len() + 1];
+    for (i, q) in flat.iter().enumerate() {
+        let k = faces
+            .iter()
+            .position(|hull| within(hull, q, margin))
+            .unwrap_or(faces.len());
+        parts[k].push(i as u32);
+    }
+    if parts[faces.len()].len() < min_rest {
+        return everything();
+    }
+    parts.retain(|p| !p.is_empty());
+    parts
+}
+
+/// Whether `q` lies inside the counter-clockwise convex polygon `hull` grown by `margin`.
+fn within(hull: &[Point2<f64>], q: &Point2<f64>, margin: f64) -> bool {
+    (0..hull.len()).all(|k| {
+        let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
+        let edge = b - a;
+        let inward = edge.x * (q.y - a.y) - edge.y * (q.x - a.x);
+        inward >= -margin * edge.norm()
+    })
 }
 
 /// Occupancy of the footprint, holes filled, with an empty margin.
@@ -140,6 +224,31 @@ impl Grid {
         for (inside, out) in self.inside.iter_mut().zip(outside) {
             *inside = !out;
         }
+    }
+
+    /// 8-connected parts of the footprint: a label per cell (`u32::MAX` outside) and the
+    /// number of parts.
+    fn components(&self) -> (Vec<u32>, usize) {
+        let mut label = vec![u32::MAX; self.inside.len()];
+        let mut count = 0u32;
+        let mut stack = Vec::new();
+        for start in 0..self.inside.len() {
+            if !self.inside[start] || label[start] != u32::MAX {
+                continue;
+            }
+            label[start] = count;
+            stack.push(start);
+            while let Some(i) = stack.pop() {
+                for j in self.neighbours(i) {
+                    if self.inside[j] && label[j] == u32::MAX {
+                        label[j] = count;
+                        stack.push(j);
+                    }
+                }
+            }
+            count += 1;
+        }
+        (label, count as usize)
     }
 
     /// Chamfer (3-4) distance of each footprint cell to the nearest empty cell, in 1/3 cells.

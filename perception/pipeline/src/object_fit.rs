@@ -21,7 +21,7 @@ const OUTLINE_SPACING: f64 = 0.002;
 /// Column width of the binned footprint hull, m.
 const HULL_BIN: f64 = 0.0005;
 /// Points above the highest percentile minus this are the object's top face, m.
-const TOP_BAND: f64 = 0.004;
+pub(crate) const TOP_BAND: f64 = 0.004;
 /// Cell of the grid on which the top face's area is measured, m (at least 1.5 pixel
 /// footprints, so that the pixel lattice leaves no empty cells on a face).
 const TOP_CELL: f64 = 0.002;

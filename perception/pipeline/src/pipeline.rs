@@ -8,9 +8,9 @@ use crate::config::PerceptionConfig;
 use crate::depth_view::DepthView;
 use crate::edge_refine::refine_edge;
 use crate::error::PerceptionError;
-use crate::footprint_split::split_at_necks;
+use crate::footprint_split::{split_at_necks, split_by_top_faces};
 use crate::object_clusters::euclidean_clusters;
-use crate::object_fit::{Rejection, fit_object};
+use crate::object_fit::{Rejection, TOP_BAND, fit_object};
 use crate::point_cloud::{PointCloud, VoxelCloud};
 use crate::scene_estimate::{ObjectEstimate, SceneEstimate, TableEdge, TablePlane};
 use crate::table_edges::{PlaneFrame, TableOutline, fit_edge_lines};
@@ -225,23 +225,45 @@ impl ClusterFitter<'_> {
             pixel_footprint,
             cfg,
         );
-        let explained = match &fitted {
-            Ok(o) => o.fit_residual <= cfg.split_min_residual,
-            Err(Rejection::PoorFit(_) | Rejection::TooWide(_)) => false,
-            // Walls, tall things and slivers are not made of touching objects.
-            Err(_) => true,
+        // Touching objects show as a poor fit, a footprint too wide for one object, or (of
+        // different heights) a top face that covers only part of it. Walls, tall things and
+        // slivers are not made of touching objects.
+        let (by_necks, by_top_faces) = match &fitted {
+            Ok(o) => (o.fit_residual > cfg.split_min_residual, false),
+            Err(Rejection::PoorFit(_) | Rejection::TooWide(_)) => (true, true),
+            // A wall seen from the side has no top face either, and never a neck-free
+            // raised patch that is a face: only this split is tried on it.
+            Err(Rejection::NoTopFace(_)) => (false, true),
+            Err(_) => (false, false),
         };
-        if !explained && depth > 0 {
+        if (by_necks || by_top_faces) && depth > 0 {
             let flat: Vec<Point2<f64>> = cluster
                 .iter()
                 .map(|&i| self.frame.in_plane(&self.cloud.points[i as usize]))
                 .collect();
-            let parts = split_at_necks(
-                &flat,
-                SPLIT_CELL.max(2.0 * pixel_footprint),
-                cfg.split_min_persistence,
-                0.5 * cfg.object_min_width,
-            );
+            let cell = SPLIT_CELL.max(2.0 * pixel_footprint);
+            let mut parts = Vec::new();
+            if by_necks {
+                parts = split_at_necks(
+                    &flat,
+                    cell,
+                    cfg.split_min_persistence,
+                    0.5 * cfg.object_min_width,
+                );
+            }
+            if parts.len() < 2 && by_top_faces {
+                let heights: Vec<f32> = cluster.iter().map(|&i| self.heights[i as usize]).collect();
+                parts = split_by_top_faces(
+                    &flat,
+                    &heights,
+                    TOP_BAND,
+                    cell,
+                    cfg.object_min_width,
+                    // The patch is known to a cell: its walls' points lie within one.
+                    cell,
+                    cfg.cluster_min_points,
+                );
+            }
             if parts.len() > 1 {
                 for part in parts {
                     if part.len() >= cfg.cluster_min_points {

@@ -630,3 +630,59 @@ fn a_plate_set_down_on_the_high_table_is_found_there() {
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+/// Serving seeds 1, 2 and 9 through the stack: a sweep left the bar against the cup it
+/// pulled (the simulator's poses at the end of those runs). Both are 4 cm wide, so their
+/// joint footprint has no neck, and the cup's top covers a tenth of it: the cluster was
+/// reported as nothing, and the next Retrieve step ended "bar not found".
+#[test]
+fn a_bar_left_against_the_swept_cup_is_told_apart_from_it() {
+    let ends = [
+        (1u64, (0.4995, 0.1252, 0.168), (0.3320, 0.0600, 1.369)),
+        (2, (0.5077, 0.1603, -2.472), (0.3781, 0.1161, 1.081)),
+        (9, (0.6111, 0.0589, -2.287), (0.5366, 0.0445, -1.178)),
+    ];
+    for (seed, (bx, by, byaw), (cx, cy, cyaw)) in ends {
+        let mut world = common::world("serving", seed);
+        let top = world.scene().table("low_table").unwrap().top_z();
+        let at = |x, y, z, yaw| nalgebra::Isometry3::new(Vector3::new(x, y, z), Vector3::z() * yaw);
+        // The plate on the high table, out of these views.
+        let ends = [
+            ("bar", at(bx, by, top + 0.02, byaw)),
+            ("cup", at(cx, cy, top + 0.03, cyaw)),
+            ("plate", at(0.4, -0.66, 0.415, 0.7)),
+        ];
+        for (name, pose) in &ends {
+            world.set_body_pose(name, pose).unwrap();
+        }
+        let [lo, hi] = world.scene().table_tops_above_base().unwrap();
+        let config = PerceptionConfig {
+            table_height_range: Some([lo - 0.05, hi + 0.05]),
+            ..PerceptionConfig::default()
+        };
+        for (dx, dy) in [(0.0, 0.0), (0.05, -0.05), (-0.05, 0.05)] {
+            let target = Point3::new(0.5 * (bx + cx) + dx, 0.5 * (by + cy) + dy, top);
+            let mut frame = common::render(
+                &world,
+                &camera_looking_down(target, 0.45, 0.5, 0.0, 0.0),
+                3,
+                false,
+                None,
+            );
+            // The truth the estimate is checked against: where the run left them.
+            for (name, pose) in &ends {
+                let o = frame.scene.objects.iter_mut().find(|o| o.name == *name);
+                o.unwrap().pose = *pose;
+            }
+            let est = Perception::new(config.clone())
+                .unwrap()
+                .process(&frame.view(10, 1), 10)
+                .unwrap();
+            let checked = check_objects(&frame, &est, 0.005, 0.006);
+            assert_eq!(
+                checked, 2,
+                "seed {seed}, view ({dx}, {dy}): bar and cup in view"
+            );
+        }
+    }
+}

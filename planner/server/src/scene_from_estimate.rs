@@ -501,22 +501,35 @@ pub fn partial_scene(
 /// Objects of two views this close (centres, m) are one object seen twice.
 pub const SAME_OBJECT: f64 = 0.05;
 
-/// What two views of a scene that did not change between them saw together: the objects and
-/// edges of `now`, and those of `before` that `now` did not see (no object of `now` within
-/// [`SAME_OBJECT`]), as far as the message holds them.
+/// What two views of a scene that did not change between them saw together: every object
+/// either saw (one object where centres lie within [`SAME_OBJECT`]) and the edges of both, as
+/// far as the message holds them. An object seen by both is taken from the view that was
+/// surer of it: the later view may cut it at the image border (a 4 cm box, a third of it in
+/// view, comes out a cylinder of low confidence), where the earlier one saw it whole.
 pub fn merge_views(before: &SceneEstimate, now: &SceneEstimate) -> SceneEstimate {
+    let near = |a: &ObjectEstimate, b: &ObjectEstimate| {
+        (Vector3::from(a.pose.position) - Vector3::from(b.pose.position)).norm() < SAME_OBJECT
+    };
     let mut merged = now.clone();
-    for o in before.objects() {
-        let p = Vector3::from(o.pose.position);
-        let seen_now = now
+    merged.clear();
+    let surest = now.objects().iter().map(|n| {
+        before
             .objects()
             .iter()
-            .any(|n| (Vector3::from(n.pose.position) - p).norm() < SAME_OBJECT);
-        if !seen_now && merged.push_object(*o).is_err() {
+            .filter(|o| near(o, n) && o.confidence > n.confidence)
+            .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
+            .unwrap_or(n)
+    });
+    let unseen_now = before
+        .objects()
+        .iter()
+        .filter(|o| !now.objects().iter().any(|n| near(o, n)));
+    for o in surest.chain(unseen_now) {
+        if merged.push_object(*o).is_err() {
             break;
         }
     }
-    for e in before.edges() {
+    for e in now.edges().iter().chain(before.edges()) {
         if merged.push_edge(*e).is_err() {
             break;
         }
@@ -796,6 +809,38 @@ mod tests {
         let together = scene_from_estimate(&scenario, &merged).unwrap();
         assert_same_objects(&together, &scene, 1e-6);
         assert!(scene_from_estimate(&scenario, &first).is_err());
+    }
+
+    #[test]
+    fn an_object_seen_twice_is_taken_from_the_surer_view() {
+        // Serving seed 9 through the stack: the survey's last view cut the cup at the image
+        // border and saw a cylinder 5 cm across (confidence 0.07); the view before had the
+        // whole box. The merged scene had only the cylinder, and the cup went unmatched.
+        let scenario = load("serving");
+        let scene = scenario.instantiate(9).unwrap();
+        let whole = ground_truth(&scene);
+        let mut cut = whole.clone();
+        cut.clear();
+        for o in whole.objects() {
+            let mut o = *o;
+            if o.shape == ShapeClass::Box && o.half_extents[0] < 0.03 {
+                o.shape = ShapeClass::Cylinder;
+                o.half_extents = [0.025, 0.025, 0.03];
+                o.pose.position[0] += 0.004;
+                o.confidence = 0.07;
+            }
+            cut.push_object(o).unwrap();
+        }
+        for (before, now) in [(&whole, &cut), (&cut, &whole)] {
+            let merged = merge_views(before, now);
+            assert_eq!(merged.objects().len(), 3);
+            assert_same_objects(
+                &scene_from_estimate(&scenario, &merged).unwrap(),
+                &scene,
+                1e-6,
+            );
+        }
+        assert!(scene_from_estimate(&scenario, &cut).is_err());
     }
 
     #[test]
