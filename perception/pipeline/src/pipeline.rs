@@ -266,9 +266,14 @@ impl ClusterFitter<'_> {
             }
             if parts.len() > 1 {
                 for part in parts {
-                    if part.len() >= cfg.cluster_min_points {
-                        let points: Vec<u32> = part.iter().map(|&k| cluster[k as usize]).collect();
-                        self.fit_or_split(&points, depth - 1, out);
+                    let points: Vec<u32> = part.iter().map(|&k| cluster[k as usize]).collect();
+                    // A part is clustered again: what the cut left apart from it (a stray
+                    // point of the other object's rim) would widen its hull.
+                    for piece in euclidean_clusters(&self.cloud.points, &points, cfg.cluster_cell)
+                        .iter()
+                        .take_while(|c| c.len() >= cfg.cluster_min_points)
+                    {
+                        self.fit_or_split(piece, depth - 1, out);
                     }
                 }
                 return;

@@ -631,7 +631,7 @@ fn a_plate_set_down_on_the_high_table_is_found_there() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Serving seeds 1, 2 and 9 through the stack: a sweep left the bar against the cup it
+/// Serving seeds 1, 2 (two runs) and 9 through the stack: a sweep left the bar against the cup it
 /// pulled (the simulator's poses at the end of those runs). Both are 4 cm wide, so their
 /// joint footprint has no neck, and the cup's top covers a tenth of it: the cluster was
 /// reported as nothing, and the next Retrieve step ended "bar not found".
@@ -641,6 +641,7 @@ fn a_bar_left_against_the_swept_cup_is_told_apart_from_it() {
         (1u64, (0.4995, 0.1252, 0.168), (0.3320, 0.0600, 1.369)),
         (2, (0.5077, 0.1603, -2.472), (0.3781, 0.1161, 1.081)),
         (9, (0.6111, 0.0589, -2.287), (0.5366, 0.0445, -1.178)),
+        (2, (0.5162, 0.1550, -2.638), (0.3633, 0.1163, 0.868)),
     ];
     for (seed, (bx, by, byaw), (cx, cy, cyaw)) in ends {
         let mut world = common::world("serving", seed);
