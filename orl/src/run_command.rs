@@ -302,6 +302,10 @@ fn supervise(
     // The request answered next.
     let mut current = request.clone();
     let mut after = Then::CheckGoal;
+    // The skill a refinement handed over to, until it takes a step: found done at once, the
+    // refinement made no progress (the steps after it cannot be refined, and the task
+    // planned again chose the same skill), and asking again would only go round.
+    let mut refined_into_skill = false;
     // CLOCK_MONOTONIC time the arm last came to rest (0: it has not moved yet).
     let mut rest_ns = 0u64;
     let mut measured: Option<[f64; orl_messages::JOINTS]> = None;
@@ -435,10 +439,12 @@ fn supervise(
                     );
                     let then = if stepping {
                         report.skill_steps += 1;
+                        refined_into_skill = false;
                         let mut next = current.skill;
                         next.step += 1;
                         Then::SkillStep(next)
                     } else if plan.skill.is_some() {
+                        refined_into_skill = current.kind == RequestKind::Refine;
                         Then::SkillStep(plan.skill)
                     } else {
                         Then::CheckGoal
@@ -468,6 +474,18 @@ fn supervise(
                     if phase == Phase::Planning {
                         phase = Phase::Planned;
                     }
+                }
+                PlanOutcome::Done if refined_into_skill && current.skill.step == 0 => {
+                    return Err(RunFailure::new(
+                        FailureCause::NoPlan,
+                        format!(
+                            "no refinement: the steps after the skill {} cannot be refined \
+                             from what is seen, and the task planned again hands over to the \
+                             same skill, whose effect is already reached (the planner's log \
+                             names the step that failed)",
+                            current.skill.skill.as_str()
+                        ),
+                    ));
                 }
                 PlanOutcome::Done => {
                     tracing::info!(

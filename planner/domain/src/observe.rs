@@ -152,21 +152,21 @@ fn goal_objects_on<'s>(scene: &'s SceneInstance, table: &str) -> Vec<&'s orl_sce
 }
 
 /// True when the camera at `camera` shows object `o` whole: its centre and the rim of its
-/// top clear of the image's border ([`crate::survey::in_view`]) and within the survey's range.
+/// top clear of the image's border and within the survey's range
+/// ([`crate::survey::shows_around`]).
 fn shows_whole(
     spec: &orl_scenario::CameraSpec,
     camera: &Isometry3<f64>,
     o: &orl_scenario::Object,
 ) -> bool {
-    let r = o.shape.footprint_radius();
-    let top = o.shape.half_height();
     let centre = nalgebra::Point3::from(o.pose.translation.vector);
-    std::iter::once(centre)
-        .chain((0..8).map(|k| {
-            let a = k as f64 * std::f64::consts::FRAC_PI_4;
-            centre + Vector3::new(r * a.cos(), r * a.sin(), top)
-        }))
-        .all(|p| crate::survey::shows(spec, camera, &p))
+    crate::survey::shows_around(
+        spec,
+        camera,
+        &centre,
+        o.shape.footprint_radius(),
+        o.shape.half_height(),
+    )
 }
 
 /// The step from the end of `plan` to a viewpoint above the last object it placed, planned

@@ -138,12 +138,14 @@ pub fn plan_skill_step(
         .ok_or_else(|| SkillStepError::NotOnATable(target.clone()))?;
 
     // The effect: what η judged in planning, now on the object where it is seen, among
-    // every other object where it is seen.
+    // every other object where it is seen but the skill's own tool. A sweep ends with the
+    // bar against the cup it carried; the plan that follows moves the bar where it blocks
+    // the pick, while another sweep would only carry the cup about with the bar beside it.
     let geometry = SceneGeometry::new(scene, panda.clone(), StreamSettings::default())?;
     let others: Vec<(String, Isometry3<f64>)> = scene
         .objects
         .iter()
-        .filter(|o| &o.name != target)
+        .filter(|o| &o.name != target && !objects.contains(&o.name))
         .map(|o| (o.name.clone(), o.pose))
         .collect();
     if geometry.pick_possible(target, &object.pose, &others) {

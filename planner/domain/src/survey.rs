@@ -65,6 +65,24 @@ pub fn shows(spec: &CameraSpec, camera: &Isometry3<f64>, p: &Point3<f64>) -> boo
     (p - Point3::from(camera.translation.vector)).norm() <= SURVEY_RANGE && in_view(spec, camera, p)
 }
 
+/// True when the camera at `camera` shows a footprint of `radius` about `centre` whole:
+/// [`shows`] its centre, and its rim `top` above the centre [`in_view`] (eight points). An
+/// object the image's border cuts is not reported, or reported as a fragment of another size.
+pub fn shows_around(
+    spec: &CameraSpec,
+    camera: &Isometry3<f64>,
+    centre: &Point3<f64>,
+    radius: f64,
+    top: f64,
+) -> bool {
+    shows(spec, camera, centre)
+        && (0..8).all(|k| {
+            let a = k as f64 * std::f64::consts::FRAC_PI_4;
+            let rim = centre + Vector3::new(radius * a.cos(), radius * a.sin(), top);
+            in_view(spec, camera, &rim)
+        })
+}
+
 /// The table the camera at `camera` aims at: the first top its line of sight meets within the
 /// table's sides. Perception takes the plane with the most support in the middle of the view
 /// for the table and reports only what stands on it, so a view aimed at the low table finds
@@ -112,20 +130,27 @@ pub fn table_points(table: &Table) -> Vec<Point3<f64>> {
 
 /// The step from `start` to a viewpoint of the most points of `tables` that none of the
 /// camera poses `seen` has shown (a point counts as shown only by a view aimed at its table,
-/// [`table_in_sight`]), planned collision-free among the tables and the objects
-/// `scene` holds. Viewpoints look at an unseen point from the observation distances and
-/// tilts of [`crate::observe`]; those that show more unseen points are tried first. `None`
-/// when every point has been seen or no viewpoint of an unseen one is reachable.
+/// [`table_in_sight`], that would show an object of footprint radius `object_radius` standing
+/// there or within half the grid's spacing of it whole, [`shows_around`]), planned
+/// collision-free among the tables and the objects `scene` holds. Viewpoints look at an unseen point from the observation distances and tilts of
+/// [`crate::observe`]; those that show more unseen points are tried first. `None` when every
+/// point has been seen or no reachable viewpoint shows an unseen one.
+#[allow(clippy::too_many_arguments)]
 pub fn survey_step(
     scene: &SceneInstance,
     panda: &Panda,
     start: &JointVector,
     tables: &[&str],
+    object_radius: f64,
     seen: &[Isometry3<f64>],
     rrt: &RrtOptions,
     margin: f64,
 ) -> Option<PlanStep> {
     let spec = &scene.camera;
+    // The object may stand anywhere between the points: a view shows it whole about a point
+    // only if it would about any spot within half the grid's spacing of it.
+    let radius = object_radius + 0.5 * SURVEY_GRID;
+    let shows = |c: &Isometry3<f64>, p: &Point3<f64>| shows_around(spec, c, p, radius, 0.0);
     // The table each view aims at, found once per view: a point is shown only on it.
     let sight = |c: &Isometry3<f64>| table_in_sight(scene, c).map(|t| t.name.as_str());
     let seen: Vec<(&Isometry3<f64>, Option<&str>)> = seen.iter().map(|c| (c, sight(c))).collect();
@@ -136,7 +161,7 @@ pub fn survey_step(
         .filter(|(t, p)| {
             !seen
                 .iter()
-                .any(|(c, aimed)| *aimed == Some(*t) && shows(spec, c, p))
+                .any(|(c, aimed)| *aimed == Some(*t) && shows(c, p))
         })
         .collect();
     if unseen.is_empty() {
@@ -154,9 +179,12 @@ pub fn survey_step(
                     let aimed = sight(&camera);
                     let count = unseen
                         .iter()
-                        .filter(|(t, p)| aimed == Some(*t) && shows(spec, &camera, p))
+                        .filter(|(t, p)| aimed == Some(*t) && shows(&camera, p))
                         .count();
-                    candidates.push((count, camera));
+                    // A view that shows nothing new only spends one of the survey's views.
+                    if count > 0 {
+                        candidates.push((count, camera));
+                    }
                 }
             }
         }
@@ -216,11 +244,13 @@ mod tests {
             .filter(|p| !shows(&scene.camera, &from_home, p))
             .count();
         assert!(unseen_before > 0);
+        let cup = scene.object("cup").unwrap().shape.footprint_radius();
         let step = survey_step(
             &scene,
             &panda,
             &home,
             &["low_table"],
+            cup,
             &[from_home],
             &RrtOptions::default(),
             0.005,
@@ -252,6 +282,92 @@ mod tests {
             .filter(|p| !both.iter().any(|c| shows(&scene.camera, c, p)))
             .collect();
         eprintln!("left unseen after one survey: {}", left.len());
+    }
+
+    #[test]
+    fn a_point_counts_as_seen_only_where_the_missing_object_would_be_seen_whole() {
+        // Serving seeds 7 and 9 through the stack: EdgePush left the plate overhanging the
+        // low table's far side. Views that cut it at the image's border had counted the
+        // survey's points beside it as seen, the survey's last views showed nothing new, and
+        // the plate ended "not found".
+        let path = format!(
+            "{}/../../scenarios/serving.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let scene = Scenario::load(path).unwrap().nominal();
+        let panda = Panda::new();
+        let plate = scene.object("plate").unwrap().shape;
+        let top = scene.table("low_table").unwrap().top_z();
+        let radius = plate.footprint_radius();
+        for (x, y) in [(0.4025, 0.2136), (0.516, 0.2362)] {
+            let pushed = Point3::new(x, y, top + plate.half_height());
+            surveyed_whole(&scene, &panda, &pushed, radius);
+        }
+    }
+
+    /// From a view of the survey's kind that shows the point nearest `pushed` but cuts the
+    /// plate standing there, the survey comes to a view that shows it whole.
+    fn surveyed_whole(scene: &SceneInstance, panda: &Panda, pushed: &Point3<f64>, radius: f64) {
+        let spec = &scene.camera;
+        let low = scene.table("low_table").unwrap();
+        let half_height = scene.object("plate").unwrap().shape.half_height();
+        let points = table_points(low);
+        let beside = points
+            .iter()
+            .min_by(|a, b| {
+                let d = |p: &Point3<f64>| (p.xy() - pushed.xy()).norm();
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        // A view of the survey's kind that shows that point but cuts the plate.
+        let robot = Vector3::zeros();
+        let mut cutting = None;
+        'search: for &dy in &[-0.16, -0.12, -0.08] {
+            for &distance in &VIEW_DISTANCES {
+                for &roll in &ROLLS {
+                    let target = beside.coords + Vector3::new(0.0, dy, 0.0);
+                    let camera = viewpoint(&target, &robot, distance, 0.0, roll);
+                    if shows(spec, &camera, beside)
+                        && !shows_around(spec, &camera, pushed, radius, half_height)
+                    {
+                        cutting = Some(camera);
+                        break 'search;
+                    }
+                }
+            }
+        }
+        let cutting = cutting.expect("a view that shows the point and cuts the plate");
+        assert!(!shows_around(spec, &cutting, beside, radius, 0.0));
+        // Surveying for the plate from there, some view shows it whole.
+        let mut seen = vec![camera_pose(scene, panda, &scene.robot.home), cutting];
+        let mut start = scene.robot.home;
+        while seen.len() < 5 {
+            let Some(step) = survey_step(
+                scene,
+                panda,
+                &start,
+                &["low_table"],
+                radius,
+                &seen,
+                &RrtOptions::default(),
+                0.005,
+            ) else {
+                break;
+            };
+            let Motion::Path { path } = &step.motion else {
+                panic!("a survey is a path")
+            };
+            start = *path.last().unwrap();
+            let camera = camera_pose(scene, panda, &start);
+            if shows_around(spec, &camera, pushed, radius, half_height) {
+                return;
+            }
+            seen.push(camera);
+        }
+        panic!(
+            "{} views, none shows the plate at {pushed} whole",
+            seen.len()
+        );
     }
 
     #[test]

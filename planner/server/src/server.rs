@@ -396,10 +396,14 @@ impl Planner {
         }
         let nominal = self.scenario.nominal();
         let mut tables: Vec<&str> = Vec::new();
+        // A view counts as showing where the largest missing object could stand only if it
+        // would show that object whole.
+        let mut object_radius: f64 = 0.0;
         for m in &missing {
             if let SceneEstimateError::MissingObject { object, .. } = m
                 && let Some(o) = nominal.object(object)
             {
+                object_radius = object_radius.max(o.shape.footprint_radius());
                 // The table a plan of this run put it on, else the one it starts on.
                 let table = session
                     .placed(object)
@@ -429,6 +433,7 @@ impl Planner {
             &self.panda,
             &start,
             &tables,
+            object_radius,
             &cameras,
             &options.streams.rrt,
             options.streams.margin,

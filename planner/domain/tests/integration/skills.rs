@@ -927,3 +927,68 @@ fn a_skill_is_offered_only_targets_of_the_sizes_it_was_trained_on() {
         "{plan}"
     );
 }
+
+/// Serving seed 9 through the stack: the first sweep brought the cup into reach and left the
+/// bar against it, so that no grasp of the cup cleared the bar. The skill went on sweeping
+/// (seven steps, the cup carried about and at last tipped against the bar) where the plan
+/// that follows could move the bar: the effect counts without the skill's own tool.
+#[test]
+fn a_sweep_is_done_once_the_cup_could_be_picked_but_for_the_bar_beside_it() {
+    use orl_domain::skill_step::{SkillStep, plan_skill_step};
+    use orl_domain::streams::{SceneGeometry, StreamSettings};
+    assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
+    let skill =
+        PlanningSkill::open(&bundle_dir("retrieve-sweep")).unwrap_or_else(|e| panic!("{e}"));
+    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
+        .unwrap()
+        .instantiate(9)
+        .unwrap();
+    let mut place = |name: &str, x: f64, y: f64, z: f64, yaw: f64| {
+        let o = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
+        o.pose = nalgebra::Isometry3::new(
+            nalgebra::Vector3::new(x, y, z),
+            nalgebra::Vector3::z() * yaw,
+        );
+    };
+    // Where perception saw them after the first sweep (request 11 of that run).
+    place("cup", 0.5383, 0.0426, 0.1797, -1.120);
+    place("bar", 0.6111, 0.0581, 0.1698, 0.856);
+    place("plate", 0.2718, -0.5328, 0.4149, 0.0);
+    let mut objects = vec!["bar".to_string(); skill.spec.objects];
+    objects[skill.spec.target_index] = "cup".to_string();
+    let panda = Panda::new();
+    let geometry = SceneGeometry::new(&scene, panda.clone(), StreamSettings::default()).unwrap();
+    let cup = scene.object("cup").unwrap().pose;
+    let others = |skip: &[&str]| -> Vec<(String, nalgebra::Isometry3<f64>)> {
+        scene
+            .objects
+            .iter()
+            .filter(|o| o.name != "cup" && !skip.contains(&o.name.as_str()))
+            .map(|o| (o.name.clone(), o.pose))
+            .collect()
+    };
+    assert!(
+        !geometry.pick_possible("cup", &cup, &others(&[])),
+        "the bar blocks every grasp"
+    );
+    assert!(
+        geometry.pick_possible("cup", &cup, &others(&["bar"])),
+        "in reach but for the bar"
+    );
+    let home = scene.robot.home;
+    let step = plan_skill_step(
+        &scene,
+        &panda,
+        &skill,
+        &objects,
+        &[0.55, 0.05],
+        &home,
+        &home,
+        1,
+        9,
+    )
+    .unwrap();
+    if let SkillStep::Motion { push, .. } = step {
+        panic!("another sweep, {push:?}, where the cup is in reach but for the bar");
+    }
+}
