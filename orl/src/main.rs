@@ -1,12 +1,18 @@
 //! `orl`: the command line of the orl stack.
 
 mod bench_command;
+mod pddl_command;
 mod plan_command;
 mod run_command;
 mod sim_command;
 mod train_command;
 
 use clap::{Parser, Subcommand};
+
+// Passes every call to the system allocator; under `orl pddl --memory-limit` it turns a
+// failed allocation into that command's out-of-memory exit code and message.
+#[global_allocator]
+static ALLOCATOR: pddl_command::LimitedAllocator = pddl_command::LimitedAllocator;
 
 #[derive(Parser)]
 #[command(
@@ -37,6 +43,9 @@ enum Command {
     /// Train a skill and write its bundle: SAC, ONNX export, evaluation, sub-goal data, the
     /// state discriminator, its heatmap, the optimism check and a report.
     Train(train_command::TrainArgs),
+    /// Solve a plain PDDL domain and problem with the symbolic planner and write the plan in
+    /// the IPC format (as Fast Downward's sas_plan); the exit code says how it ended.
+    Pddl(pddl_command::PddlArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -48,6 +57,8 @@ fn main() -> std::process::ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
+        // A planner's outcome is its exit code (solved, unsolvable, out of time or memory).
+        Command::Pddl(args) => return pddl_command::run(args),
         Command::Sim(args) => sim_command::run(args),
         Command::Plan(args) => plan_command::run(args),
         Command::Run(args) => run_command::run(args),
