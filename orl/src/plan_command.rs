@@ -107,7 +107,8 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
 }
 
 /// Plans `count` seeds of `scenario` and prints plan success, planning time (median, p95,
-/// max) and how often each skill was used.
+/// max), the symbolic side's share (median and slowest seed) and how often each skill was
+/// used.
 fn tally(
     args: &PlanArgs,
     scenario: &Scenario,
@@ -117,6 +118,8 @@ fn tally(
 ) -> anyhow::Result<()> {
     let first = args.seed.unwrap_or(1);
     let mut times = Vec::new();
+    // (symbolic time: optimistic instantiation, grounding and search; seed)
+    let mut searching: Vec<(f64, u64)> = Vec::new();
     let mut failures = Vec::new();
     let mut skill_steps = 0usize;
     for seed in first..first + count {
@@ -137,10 +140,15 @@ fn tally(
                     .count();
                 skill_steps += skills;
                 times.push(seconds);
+                searching.push((plan.stats.search_seconds, seed));
                 println!(
-                    "seed {seed:3}: planned in {:7.1} ms, {} actions, {skills} skill action(s)",
+                    "seed {seed:3}: planned in {:7.1} ms, {} actions, {skills} skill action(s); search {:.1} ms ({} searches, state search {:.1} ms), sampling {:.1} ms",
                     seconds * 1e3,
-                    plan.steps.len()
+                    plan.steps.len(),
+                    plan.stats.search_seconds * 1e3,
+                    plan.stats.searches,
+                    plan.stats.state_search_seconds * 1e3,
+                    plan.stats.sample_seconds * 1e3,
                 );
             }
             Err(e) => {
@@ -150,15 +158,19 @@ fn tally(
         }
     }
     times.sort_by(f64::total_cmp);
+    searching.sort_by(|a, b| a.0.total_cmp(&b.0));
     let at = |q: f64| times[((q * (times.len() - 1) as f64).round()) as usize] * 1e3;
     let timing = if times.is_empty() {
         "no time to report".to_string()
     } else {
+        let (slowest, slowest_seed) = searching[searching.len() - 1];
         format!(
-            "time median {:.1} ms, p95 {:.1} ms, max {:.1} ms",
+            "time median {:.1} ms, p95 {:.1} ms, max {:.1} ms; search median {:.1} ms, max {:.1} ms (seed {slowest_seed})",
             at(0.5),
             at(0.95),
-            at(1.0)
+            at(1.0),
+            searching[searching.len() / 2].0 * 1e3,
+            slowest * 1e3,
         )
     };
     println!(

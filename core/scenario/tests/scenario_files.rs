@@ -13,8 +13,11 @@ fn load(name: &str) -> Scenario {
     Scenario::load(scenarios_dir().join(format!("{name}.toml"))).unwrap_or_else(|e| panic!("{e}"))
 }
 
-const ALL: [&str; 5] = [
+const ALL: [&str; 8] = [
     "pick-place",
+    "pick-place-tall-tables",
+    "pick-place-cylinder",
+    "pick-place-turned",
     "retrieve",
     "multi-retrieve",
     "edge-push",

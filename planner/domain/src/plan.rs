@@ -395,10 +395,13 @@ impl fmt::Display for Plan {
         let st = &self.stats;
         writeln!(
             f,
-            "time: {:.1} ms total, {:.1} ms search ({} searches), {:.1} ms sampling; final complexity {}",
+            "time: {:.1} ms total, {:.1} ms search ({} searches: instantiation {:.1} ms, grounding {:.1} ms, state search {:.1} ms), {:.1} ms sampling; final complexity {}",
             st.total_seconds * 1e3,
             st.search_seconds * 1e3,
             st.searches,
+            st.instantiate_seconds * 1e3,
+            st.ground_seconds * 1e3,
+            st.state_search_seconds * 1e3,
             st.sample_seconds * 1e3,
             st.final_complexity
         )?;

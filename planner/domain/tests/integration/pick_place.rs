@@ -135,3 +135,54 @@ xy = [0.45, -0.12]
     }
     assert_eq!(after.robot.home, at);
 }
+
+/// Pick-place as a new user varies it (taller tables and a turned one, a cylindrical cup, an
+/// oblong cup and a block at drawn yaws): each seed plans the four actions and leaves the cup
+/// on the high table, and the symbolic side stays small. Before the planner's grounding and
+/// search work of issue 20, the cylinder's searches took 222 ms at the median over 50 seeds
+/// (35 seeds past 50 ms); now about 8 ms. The bound is on the median, with room for a
+/// loaded machine; docs/figures.md has the per-seed figures.
+#[test]
+fn pick_place_variants_plan_with_a_small_symbolic_share() {
+    let panda = Panda::new();
+    for name in [
+        "pick-place-tall-tables",
+        "pick-place-cylinder",
+        "pick-place-turned",
+    ] {
+        let path = format!("{}/../../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        let scenario = Scenario::load(&path).unwrap();
+        let mut search_ms = Vec::new();
+        for seed in 1..=10 {
+            let scene = scenario.instantiate(seed).unwrap();
+            let options = PlanningOptions {
+                seed,
+                ..PlanningOptions::default()
+            };
+            let plan = plan_scene(&scene, &panda, &options)
+                .unwrap_or_else(|e| panic!("{name} seed {seed}: {e}"));
+            let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
+            assert_eq!(
+                actions,
+                ["move_free", "pick", "move_holding", "place"],
+                "{name} seed {seed}: {plan}"
+            );
+            let after = plan.scene_after(&scene).unwrap();
+            let cup = after.object("cup").unwrap();
+            let high = after.table("high_table").unwrap();
+            let p = cup.pose.translation;
+            assert!(
+                high.covers_xy(p.x, p.y, 0.0)
+                    && (p.z - (high.top_z() + cup.shape.half_height())).abs() < 1e-9,
+                "{name} seed {seed}: cup left at {p:?}"
+            );
+            search_ms.push(plan.stats.search_seconds * 1e3);
+        }
+        search_ms.sort_by(f64::total_cmp);
+        let median = search_ms[search_ms.len() / 2];
+        assert!(
+            median < 50.0,
+            "{name}: symbolic search {median:.1} ms at the median of seeds 1-10 ({search_ms:?})"
+        );
+    }
+}

@@ -165,6 +165,7 @@ impl Context {
         let values = function_values
             .map(|(k, v)| (self.store.ground_atom(k, opt_names), v))
             .collect();
+        let t0 = Instant::now();
         let task = ground(
             &self.normal,
             &TaskInput {
@@ -175,9 +176,12 @@ impl Context {
                 deadline: Some(self.deadline()),
             },
         )?;
+        let t1 = Instant::now();
+        self.stats.ground_seconds += (t1 - t0).as_secs_f64();
         let mut cfg = config.clone();
         cfg.max_time = Some(self.remaining());
         let out = search(&task, &cfg);
+        self.stats.state_search_seconds += t1.elapsed().as_secs_f64();
         self.evaluations += out.stats.evaluated as u64;
         // The goal facts no action reaches even optimistically (grounding keeps only what a
         // relaxed plan reaches): the reason a failed search gives.
@@ -212,7 +216,9 @@ impl Context {
     ) -> Result<Round, SetupError> {
         let mut mode = opts.optimistic_objects;
         loop {
+            let t0 = Instant::now();
             let world = instantiate(&mut self.store, map, complexity, mode);
+            self.stats.instantiate_seconds += t0.elapsed().as_secs_f64();
             if tracing::enabled!(tracing::Level::DEBUG) {
                 let mut per_stream: std::collections::BTreeMap<&str, usize> = Default::default();
                 for r in &world.results {

@@ -49,6 +49,15 @@ pub struct PlannerStats {
     pub search_seconds: f64,
     pub sample_seconds: f64,
     pub searches: usize,
+    /// Of `search_seconds`: optimistic instantiation (the facts a search is given).
+    #[serde(default)]
+    pub instantiate_seconds: f64,
+    /// Of `search_seconds`: grounding the searched tasks.
+    #[serde(default)]
+    pub ground_seconds: f64,
+    /// Of `search_seconds`: the state-space searches themselves (heuristics included).
+    #[serde(default)]
+    pub state_search_seconds: f64,
     pub skeletons: usize,
     pub final_complexity: u32,
     pub streams: BTreeMap<String, StreamStats>,
@@ -66,6 +75,9 @@ impl PlannerStats {
         self.search_seconds += later.search_seconds;
         self.sample_seconds += later.sample_seconds;
         self.searches += later.searches;
+        self.instantiate_seconds += later.instantiate_seconds;
+        self.ground_seconds += later.ground_seconds;
+        self.state_search_seconds += later.state_search_seconds;
         self.skeletons += later.skeletons;
         self.final_complexity = self.final_complexity.max(later.final_complexity);
         for (name, s) in &later.streams {
