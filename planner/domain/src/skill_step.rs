@@ -95,6 +95,45 @@ pub enum SkillStep {
     },
 }
 
+/// Levels of each action element the nearest feasible action is looked for among, as
+/// shares of its range (with the policy's own value).
+const ACTION_LEVELS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
+
+/// Actions of the box `low`..`high` near `action`, nearest first (distance in shares of each
+/// element's range): every combination of [`ACTION_LEVELS`] and `action`'s own values, each
+/// once, but `action` itself.
+fn nearest_actions(action: &[f32], low: &[f64], high: &[f64]) -> Vec<Vec<f32>> {
+    let levels: Vec<Vec<f64>> = action
+        .iter()
+        .zip(low.iter().zip(high))
+        .map(|(&a, (&lo, &hi))| {
+            let mut v: Vec<f64> = ACTION_LEVELS.iter().map(|t| lo + t * (hi - lo)).collect();
+            v.push(f64::from(a).clamp(lo, hi));
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        })
+        .collect();
+    let mut all: Vec<(f64, Vec<f32>)> = vec![(0.0, Vec::new())];
+    for (k, values) in levels.iter().enumerate() {
+        let range = (high[k] - low[k]).max(f64::EPSILON);
+        all = all
+            .into_iter()
+            .flat_map(|(d, prefix)| {
+                values.iter().map(move |&v| {
+                    let share = (v - f64::from(action[k])) / range;
+                    let mut next = prefix.clone();
+                    next.push(v as f32);
+                    (d + share * share, next)
+                })
+            })
+            .collect();
+    }
+    all.retain(|(d, _)| *d > 0.0);
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    all.into_iter().map(|(_, a)| a).collect()
+}
+
 /// Extension rounds of a transit's RRT-Connect search.
 const TRANSIT_ITERATIONS: usize = 5_000;
 /// IK solutions above the push's start a step chooses from.
@@ -162,9 +201,28 @@ pub fn plan_skill_step(
         MotionSpec::Sweep(m) => {
             let action = skill.act_in(scene, objects, goal)?;
             let tool = &objects[1 - skill.spec.target_index];
-            return crate::sweep_step::plan_sweep(
-                scene, panda, m, tool, target, goal, action, start, home, seed,
-            );
+            let sweep = |a: Vec<f32>| {
+                crate::sweep_step::plan_sweep(
+                    scene, panda, m, tool, target, goal, a, start, home, seed,
+                )
+            };
+            let refused = match sweep(action.clone()) {
+                Err(e @ SkillStepError::Unreachable { .. }) => e,
+                done => return done,
+            };
+            // π never saw what stands beside the table (the high table the hand would meet
+            // setting the bar down by it): the nearest action the arm can carry out here.
+            let space = &skill.manifest.spaces.action;
+            for candidate in nearest_actions(&action, space.low(), space.high()) {
+                if let Ok(step) = sweep(candidate.clone()) {
+                    tracing::info!(
+                        "π's sweep {action:?} cannot be carried out ({refused}); the nearest \
+                         that can: {candidate:?}"
+                    );
+                    return Ok(step);
+                }
+            }
+            return Err(refused);
         }
     };
 
@@ -326,4 +384,39 @@ pub fn plan_skill_step(
              clear of the scene"
         )
     })))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearer_actions_come_first_each_once_within_the_box() {
+        let (low, high) = ([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
+        let action = [0.94f32, -0.83, 3.0];
+        let near = nearest_actions(&action, &low, &high);
+        // Five levels and the element's own value each; the third, clamped into the box, is
+        // its top level. The action itself is outside the box, so none is left out.
+        assert_eq!(near.len(), 6 * 6 * 5);
+        let distance = |a: &[f32]| -> f64 {
+            (0..3)
+                .map(|k| ((f64::from(a[k]) - f64::from(action[k])) / (high[k] - low[k])).powi(2))
+                .sum()
+        };
+        for w in near.windows(2) {
+            assert!(distance(&w[0]) <= distance(&w[1]) + 1e-12);
+        }
+        for a in &near {
+            for k in 0..3 {
+                assert!((low[k]..=high[k]).contains(&f64::from(a[k])), "{a:?}");
+            }
+        }
+        let mut unique = near.clone();
+        unique.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        unique.dedup();
+        assert_eq!(unique.len(), near.len());
+        // The nearest is the action brought into the box, then a0 moved to its nearest level.
+        assert_eq!(near[0], vec![0.94, -0.83, 2.0]);
+        assert_eq!(near[1], vec![1.0, -0.83, 2.0]);
+    }
 }

@@ -992,3 +992,70 @@ fn a_sweep_is_done_once_the_cup_could_be_picked_but_for_the_bar_beside_it() {
         panic!("another sweep, {push:?}, where the cup is in reach but for the bar");
     }
 }
+
+/// Serving seed 5 through the stack: the first sweep left the cup at the low table's side by
+/// the high table, and π's next sweep set the bar down where the hand holding it would meet
+/// the high table (π was trained without it): every grip failed, and the run ended. The step
+/// is the nearest sweep the arm can carry out there.
+#[test]
+fn a_sweep_pi_asks_beside_the_high_table_becomes_the_nearest_the_arm_can_make() {
+    use orl_domain::skill_step::{SkillStep, plan_skill_step};
+    assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
+    let skill =
+        PlanningSkill::open(&bundle_dir("retrieve-sweep")).unwrap_or_else(|e| panic!("{e}"));
+    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
+        .unwrap()
+        .instantiate(5)
+        .unwrap();
+    let mut place = |name: &str, x: f64, y: f64, z: f64, yaw: f64| {
+        let o = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
+        o.pose = nalgebra::Isometry3::new(
+            nalgebra::Vector3::new(x, y, z),
+            nalgebra::Vector3::z() * yaw,
+        );
+    };
+    // Where that run left them (the simulator's truth at its end).
+    place("cup", 0.8753, -0.1611, 0.18, -1.309);
+    place("bar", 0.5875, -0.0227, 0.17, -2.4);
+    place("plate", 0.2692, -0.5073, 0.4149, 0.785);
+    let mut objects = vec!["bar".to_string(); skill.spec.objects];
+    objects[skill.spec.target_index] = "cup".to_string();
+    let goal = [0.55, -0.05];
+    let wanted = skill.act_in(&scene, &objects, &goal).unwrap();
+    let home = scene.robot.home;
+    let step = plan_skill_step(
+        &scene,
+        &Panda::new(),
+        &skill,
+        &objects,
+        &goal,
+        &home,
+        &home,
+        1,
+        5,
+    )
+    .unwrap_or_else(|e| panic!("no sweep for π's {wanted:?}: {e}"));
+    let SkillStep::Motion {
+        action, motions, ..
+    } = step
+    else {
+        panic!("the cup is out of reach")
+    };
+    assert_ne!(
+        action, wanted,
+        "π's own sweep can be made here: the test shows nothing"
+    );
+    let share = |k: usize| {
+        let space = &skill.manifest.spaces.action;
+        (f64::from(action[k]) - f64::from(wanted[k])) / (space.high()[k] - space.low()[k])
+    };
+    let moved = (0..action.len())
+        .map(|k| share(k).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        moved <= 0.5,
+        "{action:?} is far from π's {wanted:?} ({moved})"
+    );
+    assert_eq!(motions.last().unwrap().path.last(), Some(&home));
+}
