@@ -64,6 +64,12 @@ pub struct PddlArgs {
 }
 
 pub fn run(args: PddlArgs) -> ExitCode {
+    // A reader that stops early (`orl pddl ... | head`) ends the command quietly, as a Unix
+    // filter ends, instead of a panic in the summary's print.
+    // SAFETY: restores the default disposition of one signal before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let (code, message) = match solve(&args) {
         Ok(()) => (PddlExit::Solved, None),
         Err((code, message)) => (code, Some(message)),

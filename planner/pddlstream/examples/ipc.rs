@@ -9,7 +9,8 @@
 //! printed as `INVALID`. With `--fd`, Fast Downward (the `up-fast-downward` wheel's
 //! `fast-downward.py`, run by the given interpreter) solves the same problem under the same
 //! limit (`--overall-time-limit`, on CPU time; a plan it finds past the wall limit counts as
-//! unsolved), default alias `lama-first`.
+//! unsolved), default alias `lama-first`; `scripts/fast-downward` installs the wheel into a
+//! folder of its own and prints the driver command (`--fd "$(scripts/fast-downward)"`).
 //!
 //! One line a problem (solved or why not, wall time for parse, grounding and search, expanded
 //! states, plan cost), then per domain and in all: problems solved and the median wall time,
