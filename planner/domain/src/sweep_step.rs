@@ -84,8 +84,19 @@ pub(crate) fn plan_sweep(
         reason,
     };
     // Set down on nothing: the bar comes down beside the cup, not on it (nor on another).
+    // Only what stands at the bar's height counts: a plate on the high table reaching out
+    // over the low one is above the bar, and the carry's collision checks keep the arm clear
+    // of it.
     if let Shape::Cuboid { half_extents } = bar.shape {
-        for other in scene.objects.iter().filter(|o| o.name != tool) {
+        let at_bar_height = |o: &&orl_scenario::Object| {
+            (o.pose.translation.z - z).abs() < o.shape.half_height() + half_extents.z
+        };
+        for other in scene
+            .objects
+            .iter()
+            .filter(|o| o.name != tool)
+            .filter(at_bar_height)
+        {
             let clear = box_clearance(
                 half_extents.xy(),
                 down.translation.vector.xy(),
@@ -431,6 +442,65 @@ mod tests {
             yaw_rate: 1.0,
             ramp: 0.3,
             max_steps: 20,
+        }
+    }
+
+    /// Serving seed 2 through the stack: the plate, set down on the high table, reached out
+    /// over the low one where π set the bar down, 23 cm below it; the set-down was refused as
+    /// an overlap and the run ended.
+    #[test]
+    fn only_what_stands_at_the_bars_height_keeps_the_set_down_off() {
+        let path = format!(
+            "{}/../../scenarios/retrieve.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let mut scene = Scenario::load(path).unwrap().nominal();
+        place(&mut scene, "cup", 0.85, 0.1, 0.0);
+        place(&mut scene, "bar", 0.72, -0.12, std::f64::consts::PI);
+        let action = vec![0.6, -0.6, 0.0];
+        let goal = [0.5, 0.05];
+        let frame = PullFrame::new(
+            Vector2::new(0.85, 0.1),
+            Vector2::from(goal),
+            &TableTop {
+                centre: scene.tables[0].pose.translation.vector.xy(),
+                half: scene.tables[0].half_extents.xy(),
+            },
+        );
+        let sweep = motion()
+            .space()
+            .sweep(&action, &frame, 0.02f64.hypot(0.02), 0.02);
+        let bar_z = scene.object("bar").unwrap().pose.translation.z;
+        let mut plate = scene.object("cup").unwrap().clone();
+        plate.name = "plate".into();
+        scene.objects.push(plate);
+        let panda = Panda::new();
+        let home = scene.robot.home;
+        for (dz, refused) in [(0.0, true), (0.23, false)] {
+            let [x, y] = sweep.set_down;
+            place(&mut scene, "plate", x, y, 0.0);
+            let o = scene
+                .objects
+                .iter_mut()
+                .find(|o| o.name == "plate")
+                .unwrap();
+            o.pose.translation.z = bar_z + dz;
+            let overlap = match plan_sweep(
+                &scene,
+                &panda,
+                &motion(),
+                "bar",
+                "cup",
+                &goal,
+                action.clone(),
+                &home,
+                &home,
+                1,
+            ) {
+                Ok(_) => false,
+                Err(e) => e.to_string().contains("the set-down overlaps `plate`"),
+            };
+            assert_eq!(overlap, refused, "the plate {dz} m above the bar");
         }
     }
 
