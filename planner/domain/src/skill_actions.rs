@@ -697,14 +697,24 @@ fn target_predicate(skill: &PlanningSkill) -> String {
 /// The facts saying which objects of `scene` each skill may take as its target: those whose
 /// size lies in the skill's `target_size` (half the footprint's larger extent), so that no
 /// state, Θ query or sub-goal is ever made for an object the skill was not trained on
-/// (EdgePush offered a 4 cm cup, Retrieve a 16 cm plate).
-pub fn skill_target_facts(scene: &SceneInstance, skills: &[Arc<PlanningSkill>]) -> Vec<Fact> {
+/// (EdgePush offered a 4 cm cup, Retrieve a 16 cm plate); a (skill, object) pair of
+/// `effects_reached` is left out.
+pub fn skill_target_facts(
+    scene: &SceneInstance,
+    skills: &[Arc<PlanningSkill>],
+    effects_reached: &[(String, String)],
+) -> Vec<Fact> {
     let mut facts = Vec::new();
     for skill in skills {
         let Some([lo, hi]) = skill.spec.target_size else {
             continue;
         };
-        for o in &scene.objects {
+        let reached = |o: &str| {
+            effects_reached
+                .iter()
+                .any(|(s, t)| s.eq_ignore_ascii_case(skill.name()) && t == o)
+        };
+        for o in scene.objects.iter().filter(|o| !reached(&o.name)) {
             let size = match o.shape {
                 Shape::Cuboid { half_extents } => half_extents.x.max(half_extents.y),
                 Shape::Cylinder { radius, .. } => radius,

@@ -31,6 +31,10 @@ pub struct PlanningOptions {
     /// Plan a goal of several facts one fact at a time (see [`plan_scene`]) before all of
     /// them together.
     pub goal_by_goal: bool,
+    /// (skill, target object) pairs whose effect was reached and observed in this run: the
+    /// skill is not offered that target again (a refinement that failed after it would
+    /// otherwise plan the same skill once more, which would be done at once).
+    pub effects_reached: Vec<(String, String)>,
 }
 
 impl Default for PlanningOptions {
@@ -47,6 +51,7 @@ impl Default for PlanningOptions {
             skills: Vec::new(),
             skill_settings: SkillSettings::default(),
             goal_by_goal: true,
+            effects_reached: Vec::new(),
         }
     }
 }
@@ -225,10 +230,11 @@ fn plan_goal(
 ) -> Result<Plan, PlanningError> {
     let mut problem = ManipulationProblem::moving(scene, &options.streams.hand, movable)?;
     add_skills(&mut problem.problem, &options.skills)?;
-    problem
-        .problem
-        .init
-        .extend(skill_target_facts(scene, &options.skills));
+    problem.problem.init.extend(skill_target_facts(
+        scene,
+        &options.skills,
+        &options.effects_reached,
+    ));
     let geometry = Arc::new(SceneGeometry::new(
         scene,
         panda.clone(),

@@ -557,6 +557,19 @@ impl Planner {
                 .collect(),
             configuration: scene.robot.home,
         };
+        // The skill handed over to has reached its effect, and it was observed: a task
+        // planned again does not offer it that target once more.
+        let mut options = options;
+        if let Some(done) = previous
+            .steps
+            .get(skill)
+            .filter(|s| matches!(s.motion, Motion::Skill(_)))
+            && let Some(target) = &done.object
+        {
+            options
+                .effects_reached
+                .push((done.action.clone(), target.clone()));
+        }
         let refined = refine(
             &scene,
             &self.panda,

@@ -900,7 +900,7 @@ fn a_skill_is_offered_only_targets_of_the_sizes_it_was_trained_on() {
     let scene = Scenario::load(orl_test_support::scenario("serving"))
         .unwrap()
         .nominal();
-    let facts: Vec<String> = skill_target_facts(&scene, &skills)
+    let facts: Vec<String> = skill_target_facts(&scene, &skills, &[])
         .iter()
         .map(|f| format!("{} {}", f.predicate, f.args[0].as_name().unwrap()))
         .collect();
@@ -1058,4 +1058,67 @@ fn a_sweep_pi_asks_beside_the_high_table_becomes_the_nearest_the_arm_can_make() 
         "{action:?} is far from π's {wanted:?} ({moved})"
     );
     assert_eq!(motions.last().unwrap().path.last(), Some(&home));
+}
+
+/// Serving seed 5 through the stack: the sweep brought the cup into reach with the bar
+/// beside it, so that no grasp of the cup cleared the bar; the task planned again from there
+/// chose the sweep once more, which was done at once. With the sweep's effect reached on
+/// the cup, the sweep is not offered it again, and the plan moves the bar out of the way.
+#[test]
+fn after_a_sweep_whose_effect_was_reached_the_plan_moves_the_bar_instead() {
+    assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
+    let skills = open_skills(&[bundle_dir("edge-push"), bundle_dir("retrieve-sweep")]).unwrap();
+    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
+        .unwrap()
+        .instantiate(5)
+        .unwrap();
+    let mut place = |name: &str, x: f64, y: f64, z: f64, yaw: f64| {
+        let o = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
+        o.pose = nalgebra::Isometry3::new(
+            nalgebra::Vector3::new(x, y, z),
+            nalgebra::Vector3::z() * yaw,
+        );
+    };
+    // Where that run left them; the plate is on the high table already.
+    place("cup", 0.5297, -0.1614, 0.18, -1.306);
+    place("bar", 0.6545, -0.0496, 0.17, -2.203);
+    place("plate", 0.2695, -0.5102, 0.4149, 0.785);
+    // The sweep is left out for the cup, and for nothing else.
+    let facts = |reached: &[(String, String)]| -> Vec<String> {
+        skill_target_facts(&scene, &skills, reached)
+            .iter()
+            .map(|f| format!("{} {}", f.predicate, f.args[0].as_name().unwrap()))
+            .collect()
+    };
+    let reached = [("retrieve".to_string(), "cup".to_string())];
+    assert_eq!(facts(&[]), ["edgepush-target plate", "retrieve-target cup"]);
+    assert_eq!(facts(&reached), ["edgepush-target plate"]);
+    let options = |reached: Vec<(String, String)>| PlanningOptions {
+        seed: 5,
+        skills: skills.clone(),
+        effects_reached: reached,
+        ..PlanningOptions::default()
+    };
+    let skill_steps = |plan: &orl_domain::plan::Plan| -> Vec<String> {
+        plan.steps
+            .iter()
+            .filter(|s| matches!(s.motion, Motion::Skill(_)))
+            .map(|s| s.action.clone())
+            .collect()
+    };
+    let plan = plan_scene(
+        &scene,
+        &Panda::new(),
+        &options(vec![("retrieve".into(), "cup".into())]),
+    )
+    .unwrap();
+    assert!(skill_steps(&plan).is_empty(), "{plan}");
+    let picked: Vec<&str> = plan
+        .steps
+        .iter()
+        .filter(|s| s.action == "pick")
+        .map(|s| s.object.as_deref().unwrap())
+        .collect();
+    let at = |o: &str| picked.iter().position(|p| *p == o);
+    assert!(at("bar") < at("cup") && at("bar").is_some(), "{plan}");
 }
