@@ -302,10 +302,13 @@ fn supervise(
     // The request answered next.
     let mut current = request.clone();
     let mut after = Then::CheckGoal;
-    // The skill a refinement handed over to, until it takes a step: found done at once, the
-    // refinement made no progress (the steps after it cannot be refined, and the task
-    // planned again chose the same skill), and asking again would only go round.
+    // Whether the skill now running was handed over to by a refinement, and how many such
+    // skills in a row were found done before any step: the planner may choose a skill for an
+    // object that the skill finds within reach already (refined once more, the pick runs),
+    // but a second in a row means the refinement goes round (the steps after the skill
+    // cannot be refined, and the task planned again hands over to a skill done at once).
     let mut refined_into_skill = false;
+    let mut done_at_once = 0u32;
     // CLOCK_MONOTONIC time the arm last came to rest (0: it has not moved yet).
     let mut rest_ns = 0u64;
     let mut measured: Option<[f64; orl_messages::JOINTS]> = None;
@@ -440,11 +443,16 @@ fn supervise(
                     let then = if stepping {
                         report.skill_steps += 1;
                         refined_into_skill = false;
+                        done_at_once = 0;
                         let mut next = current.skill;
                         next.step += 1;
                         Then::SkillStep(next)
                     } else if plan.skill.is_some() {
                         refined_into_skill = current.kind == RequestKind::Refine;
+                        // Motions before the skill are progress of their own.
+                        if !plan.actions().is_empty() {
+                            done_at_once = 0;
+                        }
                         Then::SkillStep(plan.skill)
                     } else {
                         Then::CheckGoal
@@ -475,19 +483,24 @@ fn supervise(
                         phase = Phase::Planned;
                     }
                 }
-                PlanOutcome::Done if refined_into_skill && current.skill.step == 0 => {
+                PlanOutcome::Done
+                    if refined_into_skill && current.skill.step == 0 && done_at_once >= 1 =>
+                {
                     return Err(RunFailure::new(
                         FailureCause::NoPlan,
                         format!(
                             "no refinement: the steps after the skill {} cannot be refined \
-                             from what is seen, and the task planned again hands over to the \
-                             same skill, whose effect is already reached (the planner's log \
-                             names the step that failed)",
+                             from what is seen, and the task planned again hands over, a \
+                             second time in a row, to a skill whose effect is already reached \
+                             (the planner's log names the step that failed)",
                             current.skill.skill.as_str()
                         ),
                     ));
                 }
                 PlanOutcome::Done => {
+                    if refined_into_skill && current.skill.step == 0 {
+                        done_at_once += 1;
+                    }
                     tracing::info!(
                         "the skill {} reached its effect after {} step(s); refining what follows \
                          from what is seen",
