@@ -3,6 +3,7 @@
 mod bench_command;
 mod pddl_command;
 mod plan_command;
+mod replay_command;
 mod run_command;
 mod sim_command;
 mod train_command;
@@ -37,6 +38,9 @@ enum Command {
     /// and execute the scenario's goal, and check it against perception's final estimate.
     /// Exits 0 when the goal was reached, 1 with the reason otherwise.
     Run(run_command::RunArgs),
+    /// Replay the recorded inputs of one process (`orl run --record FILE`) into a fresh
+    /// instance of it and compare its outputs with the recorded ones; exits 1 on a difference.
+    Replay(replay_command::ReplayArgs),
     /// Run a scenario over many seeds through all processes (each an `orl run`) and tally the
     /// outcomes by cause: reports, logs and a summary in out/bench/<scenario>; resumable.
     Bench(bench_command::BenchArgs),
@@ -62,6 +66,7 @@ fn main() -> std::process::ExitCode {
         Command::Sim(args) => sim_command::run(args),
         Command::Plan(args) => plan_command::run(args),
         Command::Run(args) => run_command::run(args),
+        Command::Replay(args) => replay_command::run(args),
         Command::Bench(args) => bench_command::run(args),
         Command::Train(args) => train_command::run(args),
     };

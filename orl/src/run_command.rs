@@ -83,7 +83,15 @@ pub struct RunArgs {
     /// executive backs the arm out along the approach first); one more ends the run.
     #[arg(long, default_value_t = 2)]
     grasp_replans: u32,
+    /// Record every topic of the run to this MCAP file: the raw payloads (for `orl replay`)
+    /// and Foxglove's schemas (depth images, the scene estimate, joint states, plans).
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
+
+/// Most payload bytes the recorder's writer may fall behind by before it drops messages
+/// (counted, reported): about ten seconds of depth frames.
+const RECORD_QUEUE_BYTES: usize = 256 << 20;
 
 /// Period of the heartbeat (20 Hz; the executive's deadline is 200 ms).
 const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
@@ -95,22 +103,73 @@ const FINAL_ESTIMATE_WAIT: Duration = Duration::from_secs(10);
 const SIM_GRAPH: &str = include_str!("../../processes/sim.toml");
 const HARDWARE_GRAPH: &str = include_str!("../../processes/hardware.toml");
 
-fn load_graph(args: &RunArgs) -> anyhow::Result<Graph> {
+/// The run's process graph and the text it was read from.
+fn load_graph(args: &RunArgs) -> anyhow::Result<(Graph, String)> {
+    let read = |path: &Path| -> anyhow::Result<(Graph, String)> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read the process graph", path.display()))?;
+        Ok((Graph::parse(&text, path)?, text))
+    };
     if let Some(path) = &args.graph {
-        return Ok(Graph::load(path)?);
+        return read(path);
     }
     let local = Path::new("processes").join(format!("{}.toml", args.backend.name()));
     if local.is_file() {
-        return Ok(Graph::load(&local)?);
+        return read(&local);
     }
     let text = match args.backend {
         Backend::Sim => SIM_GRAPH,
         Backend::Hardware => HARDWARE_GRAPH,
     };
-    Ok(Graph::parse(
-        text,
-        format!("<built-in processes/{}.toml>", args.backend.name()),
-    )?)
+    Ok((
+        Graph::parse(
+            text,
+            format!("<built-in processes/{}.toml>", args.backend.name()),
+        )?,
+        text.to_owned(),
+    ))
+}
+
+/// What a recording says about its run: the run's arguments, the graph's placeholder values,
+/// and the scenario and graph files themselves (a replay starts a process as the run did).
+fn run_info(
+    args: &RunArgs,
+    scenario_path: &Path,
+    graph: &Graph,
+    graph_text: &str,
+    values: &BTreeMap<String, String>,
+) -> anyhow::Result<orl_recording::RunInfo> {
+    let scenario_text = std::fs::read(scenario_path)
+        .with_context(|| format!("{}: cannot read the scenario", scenario_path.display()))?;
+    let run = BTreeMap::from([
+        ("scenario".to_owned(), scenario_path.display().to_string()),
+        ("seed".to_owned(), args.seed.to_string()),
+        ("backend".to_owned(), args.backend.name().to_owned()),
+        ("graph".to_owned(), graph.path.display().to_string()),
+        ("time_limit_s".to_owned(), args.time_limit.to_string()),
+        (
+            "orl_version".to_owned(),
+            env!("CARGO_PKG_VERSION").to_owned(),
+        ),
+    ]);
+    Ok(orl_recording::RunInfo {
+        metadata: BTreeMap::from([
+            ("orl.run".to_owned(), run),
+            ("orl.graph_values".to_owned(), values.clone()),
+        ]),
+        attachments: vec![
+            orl_recording::Attachment {
+                name: "scenario.toml".into(),
+                media_type: "application/toml".into(),
+                data: scenario_text,
+            },
+            orl_recording::Attachment {
+                name: "graph.toml".into(),
+                media_type: "application/toml".into(),
+                data: graph_text.as_bytes().to_vec(),
+            },
+        ],
+    })
 }
 
 /// What the run does once the executive has finished what it runs now.
@@ -181,7 +240,7 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
     let scene = scenario.instantiate(args.seed)?;
     let scenario_path = std::fs::canonicalize(&args.scenario)
         .with_context(|| format!("{}: cannot resolve the path", args.scenario.display()))?;
-    let graph = load_graph(args)?;
+    let (graph, graph_text) = load_graph(args)?;
     let namespace = args
         .namespace
         .clone()
@@ -219,6 +278,19 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
             Backend::Sim => Some(ipc.subscriber(&SIM_STATUS)?),
             Backend::Hardware => None,
         },
+    };
+    // Subscribed before any child starts: nothing the run publishes is missed.
+    let recorder = match &args.record {
+        Some(path) => {
+            let info = run_info(args, &scenario_path, &graph, &graph_text, &values)?;
+            Some(orl_recording::Recorder::start(
+                path,
+                &namespace,
+                &info,
+                RECORD_QUEUE_BYTES,
+            )?)
+        }
+        None => None,
     };
     let mut supervisor = Supervisor::new(&graph, &values)?;
     tracing::info!(
@@ -258,6 +330,19 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
         );
     }
     report.wall_s = start.elapsed().as_secs_f64();
+    // After the stop: the executive's last events and the arm at rest are in the file.
+    if let Some(recorder) = recorder {
+        let summary = recorder.finish()?;
+        tracing::info!("{}", summary.report());
+        if summary.dropped() > 0 {
+            tracing::warn!(
+                "the recorder dropped {} message(s): its writer fell behind by more than {} MB",
+                summary.dropped(),
+                RECORD_QUEUE_BYTES >> 20
+            );
+        }
+        report.recording = Some((&summary).into());
+    }
     if let Err(failure) = outcome {
         report.failure = Some(failure);
     }

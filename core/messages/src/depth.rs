@@ -153,6 +153,12 @@ impl core::fmt::Debug for DepthFrame {
 
 placement_from_default!(CameraIntrinsics);
 
+impl crate::layout::RawPayload for DepthFrame {
+    fn check_enums(_: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

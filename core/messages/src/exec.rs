@@ -71,3 +71,38 @@ pub struct ExecEvent {
 }
 
 placement_from_default!(ExecEventKind, ExecFault, ExecEvent);
+
+crate::layout::payload_enum!(
+    ExecEventKind => [
+        ExecEventKind::Started,
+        ExecEventKind::ActionStarted,
+        ExecEventKind::ActionDone,
+        ExecEventKind::Observed,
+        ExecEventKind::Failed,
+        ExecEventKind::Stopped,
+        ExecEventKind::Watchdog,
+        ExecEventKind::Finished,
+        ExecEventKind::BackedOut,
+    ],
+    ExecFault => [
+        ExecFault::None,
+        ExecFault::Refused,
+        ExecFault::Arm,
+        ExecFault::Heartbeat,
+        ExecFault::Gripper,
+        ExecFault::GraspMissed,
+        ExecFault::StartMismatch,
+        ExecFault::PlanRefused,
+        ExecFault::Requested,
+        ExecFault::NotAtRest,
+    ],
+);
+
+impl crate::layout::RawPayload for ExecEvent {
+    fn check_enums(bytes: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        use crate::layout::check_enum;
+        use core::mem::offset_of;
+        check_enum::<Self, ExecEventKind>(bytes, offset_of!(Self, kind), "kind")?;
+        check_enum::<Self, ExecFault>(bytes, offset_of!(Self, fault), "fault")
+    }
+}

@@ -20,3 +20,9 @@ pub struct Heartbeat {
 }
 
 placement_from_default!(Heartbeat);
+
+impl crate::layout::RawPayload for Heartbeat {
+    fn check_enums(_: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        Ok(())
+    }
+}

@@ -247,7 +247,7 @@ impl Ipc {
                 .service_builder(&iox)
                 .publish_subscribe::<T>()
                 .history_size(topic.history)
-                .subscriber_max_buffer_size(topic.subscriber_buffer.max(topic.history).max(1))
+                .subscriber_max_buffer_size(topic.max_buffer())
                 .max_publishers(topic.max_publishers)
                 .max_subscribers(topic.max_subscribers)
                 .enable_safe_overflow(true)
@@ -328,6 +328,22 @@ impl Ipc {
 
     /// A subscriber of `topic` with the topic's buffer, history and deadline.
     pub fn subscriber<T: Payload>(&self, topic: &Topic<T>) -> Result<TopicSubscriber<T>, IpcError> {
+        self.subscriber_with_buffer(topic, topic.subscriber_buffer)
+    }
+
+    /// A subscriber of `topic` with the recorder's buffer ([`Topic::record_buffer`]).
+    pub fn recording_subscriber<T: Payload>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<TopicSubscriber<T>, IpcError> {
+        self.subscriber_with_buffer(topic, topic.record_buffer)
+    }
+
+    fn subscriber_with_buffer<T: Payload>(
+        &self,
+        topic: &Topic<T>,
+        buffer: usize,
+    ) -> Result<TopicSubscriber<T>, IpcError> {
         let (service, pubsub, event) = self.open_pubsub(topic)?;
         let port_error = |port, e: &dyn Debug| IpcError::CreatePort {
             service: service.clone(),
@@ -336,7 +352,7 @@ impl Ipc {
         };
         let subscriber = pubsub
             .subscriber_builder()
-            .buffer_size(topic.subscriber_buffer.max(topic.history).max(1))
+            .buffer_size(buffer.max(topic.history).max(1))
             .history_request(topic.history)
             .create()
             .map_err(|e| port_error("subscriber", &e))?;

@@ -408,6 +408,48 @@ impl core::fmt::Debug for Plan {
 
 placement_from_default!(PlanOutcome, PlannedAction, RequestKind, SkillCall);
 
+crate::layout::payload_enum!(
+    RequestKind => [RequestKind::Task, RequestKind::SkillStep, RequestKind::Refine],
+    PlanOutcome => [
+        PlanOutcome::Empty,
+        PlanOutcome::Solved,
+        PlanOutcome::Infeasible,
+        PlanOutcome::TimedOut,
+        PlanOutcome::Done,
+        PlanOutcome::Survey,
+    ],
+);
+
+impl crate::layout::RawPayload for PlanRequest {
+    fn check_enums(bytes: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        crate::layout::check_enum::<Self, RequestKind>(
+            bytes,
+            core::mem::offset_of!(Self, kind),
+            "kind",
+        )
+    }
+}
+
+impl crate::layout::RawPayload for Plan {
+    fn check_enums(bytes: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        use crate::layout::check_enum;
+        use crate::robot::GripperAction;
+        use core::mem::{offset_of, size_of};
+        check_enum::<Self, PlanOutcome>(bytes, offset_of!(Self, outcome), "outcome")?;
+        for i in 0..PLAN_MAX_ACTIONS {
+            check_enum::<Self, GripperAction>(
+                bytes,
+                offset_of!(Self, actions)
+                    + i * size_of::<PlannedAction>()
+                    + offset_of!(PlannedAction, gripper)
+                    + offset_of!(GripperCommand, action),
+                "actions[].gripper.action",
+            )?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -82,3 +82,27 @@ placement_from_default!(
     GripperCommand,
     JointCommand
 );
+
+crate::layout::payload_enum!(
+    CommandMode => [CommandMode::Position, CommandMode::Velocity],
+    GripperAction => [GripperAction::Hold, GripperAction::Move, GripperAction::Grasp],
+);
+
+impl crate::layout::RawPayload for RobotState {
+    fn check_enums(_: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        Ok(())
+    }
+}
+
+impl crate::layout::RawPayload for JointCommand {
+    fn check_enums(bytes: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        use crate::layout::check_enum;
+        use core::mem::offset_of;
+        check_enum::<Self, CommandMode>(bytes, offset_of!(Self, mode), "mode")?;
+        check_enum::<Self, GripperAction>(
+            bytes,
+            offset_of!(Self, gripper) + offset_of!(GripperCommand, action),
+            "gripper.action",
+        )
+    }
+}

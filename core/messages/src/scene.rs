@@ -170,6 +170,27 @@ impl SceneEstimate {
 
 placement_from_default!(TablePlane, TableEdge, ShapeClass, ObjectEstimate);
 
+crate::layout::payload_enum!(
+    ShapeClass => [ShapeClass::Unknown, ShapeClass::Box, ShapeClass::Cylinder, ShapeClass::Sphere],
+);
+
+impl crate::layout::RawPayload for SceneEstimate {
+    fn check_enums(bytes: &[u8]) -> Result<(), crate::layout::LayoutError> {
+        use core::mem::{offset_of, size_of};
+        // Every slot, used or not: the whole struct is read back.
+        for i in 0..SCENE_MAX_OBJECTS {
+            crate::layout::check_enum::<Self, ShapeClass>(
+                bytes,
+                offset_of!(Self, objects)
+                    + i * size_of::<ObjectEstimate>()
+                    + offset_of!(ObjectEstimate, shape),
+                "objects[].shape",
+            )?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

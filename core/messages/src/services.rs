@@ -27,6 +27,9 @@ pub struct Topic<T> {
     pub subscriber_buffer: usize,
     pub max_publishers: usize,
     pub max_subscribers: usize,
+    /// Samples a recorder's subscriber buffers ([`crate::Ipc::recording_subscriber`]): it
+    /// writes to disk and may fall behind longer than a process of the stack would.
+    pub record_buffer: usize,
     payload: PhantomData<fn() -> T>,
 }
 
@@ -46,8 +49,23 @@ impl<T> Topic<T> {
             subscriber_buffer,
             max_publishers,
             max_subscribers,
+            record_buffer: subscriber_buffer,
             payload: PhantomData,
         }
+    }
+
+    /// The same topic with a recorder's buffer of `samples`.
+    pub const fn with_record_buffer(mut self, samples: usize) -> Self {
+        self.record_buffer = samples;
+        self
+    }
+
+    /// Largest buffer a subscriber of the service may ask for.
+    pub fn max_buffer(&self) -> usize {
+        self.subscriber_buffer
+            .max(self.history)
+            .max(self.record_buffer)
+            .max(1)
     }
 }
 
@@ -70,6 +88,9 @@ impl<T> core::fmt::Debug for Topic<T> {
 }
 
 /// Measured arm state, published by the arm (or simulator) at 1 kHz.
+///
+/// Every topic has room for one subscriber more than the stack's own, the recorder of
+/// `orl run --record`, whose buffer covers a quarter second at the topic's rate.
 pub const ROBOT_STATE: Topic<RobotState> = Topic::new(
     "orl/robot_state",
     Some(Duration::from_millis(5)),
@@ -77,7 +98,8 @@ pub const ROBOT_STATE: Topic<RobotState> = Topic::new(
     4,
     1,
     8,
-);
+)
+.with_record_buffer(256);
 
 /// Arm commands, published by the executive's 1 kHz joint-trajectory executor.
 pub const JOINT_COMMAND: Topic<JointCommand> = Topic::new(
@@ -87,7 +109,8 @@ pub const JOINT_COMMAND: Topic<JointCommand> = Topic::new(
     4,
     1,
     4,
-);
+)
+.with_record_buffer(256);
 
 /// Depth frames of the in-hand camera at 30 fps.
 pub const DEPTH_FRAME: Topic<DepthFrame> = Topic::new(
@@ -97,16 +120,19 @@ pub const DEPTH_FRAME: Topic<DepthFrame> = Topic::new(
     2,
     1,
     4,
-);
+)
+.with_record_buffer(8);
 
 /// Scene estimates from perception, one per processed frame.
-pub const SCENE_ESTIMATE: Topic<SceneEstimate> = Topic::new("orl/scene_estimate", None, 1, 4, 1, 4);
+pub const SCENE_ESTIMATE: Topic<SceneEstimate> =
+    Topic::new("orl/scene_estimate", None, 1, 4, 1, 5).with_record_buffer(16);
 
 /// Requests to the planner.
-pub const PLAN_REQUEST: Topic<PlanRequest> = Topic::new("orl/plan_request", None, 1, 4, 2, 2);
+pub const PLAN_REQUEST: Topic<PlanRequest> =
+    Topic::new("orl/plan_request", None, 1, 4, 2, 3).with_record_buffer(8);
 
 /// Plans from the planner.
-pub const PLAN: Topic<Plan> = Topic::new("orl/plan", None, 1, 2, 1, 2);
+pub const PLAN: Topic<Plan> = Topic::new("orl/plan", None, 1, 2, 1, 3).with_record_buffer(4);
 
 /// Executive events.
 pub const EXEC_EVENT: Topic<ExecEvent> = Topic::new("orl/exec_event", None, 0, 64, 1, 4);
@@ -119,7 +145,8 @@ pub const LAUNCHER_HEARTBEAT: Topic<Heartbeat> = Topic::new(
     4,
     1,
     8,
-);
+)
+.with_record_buffer(16);
 
 /// Name and deadline of one service, for listings and monitors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

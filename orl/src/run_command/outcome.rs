@@ -175,6 +175,49 @@ pub struct RunReport {
     /// scene estimate.
     #[serde(default)]
     pub surveys: u32,
+    /// What `--record` wrote.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<RecordingReport>,
+}
+
+/// The recording of a run: its file and, per topic, what was written and what was lost.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RecordingReport {
+    pub path: String,
+    pub file_bytes: u64,
+    /// Between the first and last message, s.
+    pub span_s: f64,
+    pub topics: Vec<RecordedTopic>,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RecordedTopic {
+    pub topic: String,
+    pub recorded: u64,
+    /// Dropped because the writer's queue was full.
+    pub dropped: u64,
+    /// Publication counters skipped: samples the recorder never received.
+    pub sequence_gaps: u64,
+}
+
+impl From<&orl_recording::RecordingSummary> for RecordingReport {
+    fn from(s: &orl_recording::RecordingSummary) -> Self {
+        Self {
+            path: s.path.display().to_string(),
+            file_bytes: s.file_bytes,
+            span_s: s.span_s,
+            topics: s
+                .topics
+                .iter()
+                .map(|t| RecordedTopic {
+                    topic: t.topic.to_owned(),
+                    recorded: t.recorded,
+                    dropped: t.dropped,
+                    sequence_gaps: t.sequence_gaps,
+                })
+                .collect(),
+        }
+    }
 }
 
 impl RunReport {
@@ -217,6 +260,7 @@ impl RunReport {
             refinements: 0,
             grasp_replans: 0,
             surveys: 0,
+            recording: None,
         }
     }
 
