@@ -99,10 +99,17 @@ fn check_recording(path: &Path, report: &serde_json::Value) {
         assert_eq!(t["dropped"], 0, "{recorded}");
         t["recorded"].as_u64().unwrap()
     };
-    // The 1 kHz topics: most of the run's span (the arm streams from the executive's start).
-    assert!(count("orl/robot_state") as f64 > 500.0 * span_s, "{recorded}");
-    assert!(count("orl/joint_command") as f64 > 500.0 * span_s, "{recorded}");
-    assert!(count("orl/launcher/heartbeat") as f64 > 10.0 * span_s, "{recorded}");
+    // The arm's state streams at 1 kHz from the executive's start (the span begins with the
+    // launcher's first heartbeat, before orl-sim is up); commands only while the arm moves.
+    assert!(
+        count("orl/robot_state") as f64 > 300.0 * span_s,
+        "{recorded}"
+    );
+    assert!(count("orl/joint_command") > 1000, "{recorded}");
+    assert!(
+        count("orl/launcher/heartbeat") as f64 > 10.0 * span_s,
+        "{recorded}"
+    );
     let frames = count("orl/depth_frame");
     let estimates = count("orl/scene_estimate");
     assert!(estimates >= 5 && estimates <= frames, "{recorded}");
@@ -113,14 +120,20 @@ fn check_recording(path: &Path, report: &serde_json::Value) {
     let file = RecordingFile::open(path).unwrap();
     assert_eq!(file.raw::<DepthFrame>().unwrap().len() as u64, frames);
     let events = file.decoded::<ExecEvent>().unwrap();
-    for kind in [ExecEventKind::Started, ExecEventKind::BackedOut, ExecEventKind::Finished] {
+    for kind in [
+        ExecEventKind::Started,
+        ExecEventKind::BackedOut,
+        ExecEventKind::Finished,
+    ] {
         assert!(events.iter().any(|(_, e)| e.kind == kind), "no {kind:?}");
     }
     let plans = file.decoded::<Plan>().unwrap();
     let requests = file.decoded::<PlanRequest>().unwrap();
-    assert!(plans.iter().all(|(_, p)| requests
-        .iter()
-        .any(|(_, r)| r.sequence == p.request_sequence)));
+    assert!(plans.iter().all(|(_, p)| {
+        requests
+            .iter()
+            .any(|(_, r)| r.sequence == p.request_sequence)
+    }));
     let scenes = file.decoded::<SceneEstimate>().unwrap();
     assert!(scenes.iter().all(|(t, s)| *t == s.capture_time_ns));
     assert!(scenes.iter().any(|(_, s)| !s.objects().is_empty()));
@@ -138,7 +151,10 @@ fn check_recording(path: &Path, report: &serde_json::Value) {
         }
     }
     assert_eq!(file.json("/camera/depth").unwrap().len() as u64, frames);
-    assert_eq!(file.json("/perception/scene").unwrap().len() as u64, estimates);
+    assert_eq!(
+        file.json("/perception/scene").unwrap().len() as u64,
+        estimates
+    );
     let plan = &file.json("/planner/plan").unwrap()[0].1;
     assert!(
         plan["actions"][0]["waypoints"].as_array().unwrap().len() >= 2,
@@ -158,7 +174,10 @@ fn check_replay_into_perception(path: &Path) {
         .expect("running orl replay");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "orl replay failed:\n{stdout}\n{stderr}");
+    assert!(
+        out.status.success(),
+        "orl replay failed:\n{stdout}\n{stderr}"
+    );
     let line = stdout
         .lines()
         .find(|l| l.starts_with("replay of"))
@@ -176,7 +195,10 @@ fn check_replay_into_perception(path: &Path) {
     let recorded = number(" recorded scene estimate");
     assert!(recorded >= 5, "{line}");
     assert_eq!(number(" reproduced bit for bit"), recorded, "{line}");
-    assert!(line.contains(" 0 different, 0 without an answer, 0 without"), "{line}");
+    assert!(
+        line.contains(" 0 different, 0 without an answer, 0 without"),
+        "{line}"
+    );
     let refused = std::process::Command::new(&orl)
         .args(["replay", &file, "--into", "planner"])
         .output()
