@@ -19,7 +19,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use orl_pddlstream::ground::{FunctionValues, GroundError, TaskInput, ground, normalize};
+use orl_pddlstream::ground::{GroundError, GroundTask};
 use orl_pddlstream::pddl::{parse_domain, parse_problem};
 use orl_pddlstream::search::{SearchConfig, SearchStatus, search};
 use orl_pddlstream::validate::validate_plan;
@@ -141,21 +141,7 @@ fn solve(args: &PddlArgs) -> Result<(), Failure> {
     let parsed = start.elapsed();
 
     set_phase(Phase::Grounding);
-    let normal = normalize(&domain, &problem.goal);
-    let mut objects = domain.constants.clone();
-    objects.extend(problem.objects.iter().cloned());
-    let values: FunctionValues = problem.function_values.iter().cloned().collect();
-    let task = ground(
-        &normal,
-        &TaskInput {
-            objects: &objects,
-            init: &problem.init,
-            function_values: &values,
-            keep: &[],
-            deadline,
-        },
-    )
-    .map_err(|e| match e {
+    let task = GroundTask::from_pddl_until(&domain, &problem, deadline).map_err(|e| match e {
         GroundError::Deadline => out_of_time("grounding"),
         e => bad_input(format!("{}: {e}", args.problem.display())),
     })?;

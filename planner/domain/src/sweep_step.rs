@@ -431,6 +431,38 @@ mod tests {
         );
     }
 
+    /// The retrieve scene with its cup beyond the reach at (0.85, 0.1) and the bar at
+    /// (0.72, -0.12), turned half a turn.
+    fn cup_beyond_reach() -> SceneInstance {
+        let path = format!(
+            "{}/../../scenarios/retrieve.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let mut scene = Scenario::load(path).unwrap().nominal();
+        place(&mut scene, "cup", 0.85, 0.1, 0.0);
+        place(&mut scene, "bar", 0.72, -0.12, std::f64::consts::PI);
+        scene
+    }
+
+    /// The sweep `action` asks of the bar for the cup of [`cup_beyond_reach`] towards `goal`.
+    fn sweep_of(
+        scene: &SceneInstance,
+        action: &[f32],
+        goal: [f64; 2],
+    ) -> orl_skills::retrieve::Sweep {
+        let frame = PullFrame::new(
+            Vector2::new(0.85, 0.1),
+            Vector2::from(goal),
+            &TableTop {
+                centre: scene.tables[0].pose.translation.vector.xy(),
+                half: scene.tables[0].half_extents.xy(),
+            },
+        );
+        motion()
+            .space()
+            .sweep(action, &frame, 0.02f64.hypot(0.02), 0.02)
+    }
+
     fn motion() -> SweepMotion {
         let s = orl_skills::retrieve::SweepSpace::default();
         SweepMotion {
@@ -450,26 +482,10 @@ mod tests {
     /// an overlap and the run ended.
     #[test]
     fn only_what_stands_at_the_bars_height_keeps_the_set_down_off() {
-        let path = format!(
-            "{}/../../scenarios/retrieve.toml",
-            env!("CARGO_MANIFEST_DIR")
-        );
-        let mut scene = Scenario::load(path).unwrap().nominal();
-        place(&mut scene, "cup", 0.85, 0.1, 0.0);
-        place(&mut scene, "bar", 0.72, -0.12, std::f64::consts::PI);
+        let mut scene = cup_beyond_reach();
         let action = vec![0.6, -0.6, 0.0];
         let goal = [0.5, 0.05];
-        let frame = PullFrame::new(
-            Vector2::new(0.85, 0.1),
-            Vector2::from(goal),
-            &TableTop {
-                centre: scene.tables[0].pose.translation.vector.xy(),
-                half: scene.tables[0].half_extents.xy(),
-            },
-        );
-        let sweep = motion()
-            .space()
-            .sweep(&action, &frame, 0.02f64.hypot(0.02), 0.02);
+        let sweep = sweep_of(&scene, &action, goal);
         let bar_z = scene.object("bar").unwrap().pose.translation.z;
         let mut plate = scene.object("cup").unwrap().clone();
         plate.name = "plate".into();
@@ -510,13 +526,7 @@ mod tests {
     /// sweep set it down.
     #[test]
     fn a_sweep_step_grips_the_reachable_end_and_turns_about_the_hand() {
-        let path = format!(
-            "{}/../../scenarios/retrieve.toml",
-            env!("CARGO_MANIFEST_DIR")
-        );
-        let mut scene = Scenario::load(path).unwrap().nominal();
-        place(&mut scene, "cup", 0.85, 0.1, 0.0);
-        place(&mut scene, "bar", 0.72, -0.12, std::f64::consts::PI);
+        let scene = cup_beyond_reach();
         let panda = Panda::new();
         let home = scene.robot.home;
         let action = vec![0.6, -0.6, 0.0];
@@ -573,17 +583,7 @@ mod tests {
             assert!(gap < 1e-9, "{} to {}: {gap}", w[0].name, w[1].name);
         }
         // The grip at the end of the turn is where the sweep set it down, 3 mm up.
-        let frame = PullFrame::new(
-            Vector2::new(0.85, 0.1),
-            Vector2::new(0.5, 0.05),
-            &TableTop {
-                centre: scene.tables[0].pose.translation.vector.xy(),
-                half: scene.tables[0].half_extents.xy(),
-            },
-        );
-        let sweep = motion()
-            .space()
-            .sweep(&action, &frame, 0.02f64.hypot(0.02), 0.02);
+        let sweep = sweep_of(&scene, &action, [0.5, 0.05]);
         let axis = Vector2::new(sweep.set_down_yaw.cos(), sweep.set_down_yaw.sin());
         let grip = Vector2::from(sweep.set_down) + axis * sweep.grip;
         let tcp = scene.robot.base * panda.tcp_pose(motions[6].path.last().unwrap());

@@ -939,23 +939,16 @@ fn a_sweep_is_done_once_the_cup_could_be_picked_but_for_the_bar_beside_it() {
     assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
     let skill =
         PlanningSkill::open(&bundle_dir("retrieve-sweep")).unwrap_or_else(|e| panic!("{e}"));
-    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
-        .unwrap()
-        .instantiate(9)
-        .unwrap();
-    let mut place = |name: &str, x: f64, y: f64, z: f64, yaw: f64| {
-        let o = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
-        o.pose = nalgebra::Isometry3::new(
-            nalgebra::Vector3::new(x, y, z),
-            nalgebra::Vector3::z() * yaw,
-        );
-    };
     // Where perception saw them after the first sweep (request 11 of that run).
-    place("cup", 0.5383, 0.0426, 0.1797, -1.120);
-    place("bar", 0.6111, 0.0581, 0.1698, 0.856);
-    place("plate", 0.2718, -0.5328, 0.4149, 0.0);
-    let mut objects = vec!["bar".to_string(); skill.spec.objects];
-    objects[skill.spec.target_index] = "cup".to_string();
+    let scene = serving_at(
+        9,
+        &[
+            ("cup", [0.5383, 0.0426, 0.1797, -1.120]),
+            ("bar", [0.6111, 0.0581, 0.1698, 0.856]),
+            ("plate", [0.2718, -0.5328, 0.4149, 0.0]),
+        ],
+    );
+    let objects = sweep_objects(&skill);
     let panda = Panda::new();
     let geometry = SceneGeometry::new(&scene, panda.clone(), StreamSettings::default()).unwrap();
     let cup = scene.object("cup").unwrap().pose;
@@ -1003,23 +996,16 @@ fn a_sweep_pi_asks_beside_the_high_table_becomes_the_nearest_the_arm_can_make() 
     assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
     let skill =
         PlanningSkill::open(&bundle_dir("retrieve-sweep")).unwrap_or_else(|e| panic!("{e}"));
-    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
-        .unwrap()
-        .instantiate(5)
-        .unwrap();
-    let mut place = |name: &str, x: f64, y: f64, z: f64, yaw: f64| {
-        let o = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
-        o.pose = nalgebra::Isometry3::new(
-            nalgebra::Vector3::new(x, y, z),
-            nalgebra::Vector3::z() * yaw,
-        );
-    };
     // Where that run left them (the simulator's truth at its end).
-    place("cup", 0.8753, -0.1611, 0.18, -1.309);
-    place("bar", 0.5875, -0.0227, 0.17, -2.4);
-    place("plate", 0.2692, -0.5073, 0.4149, 0.785);
-    let mut objects = vec!["bar".to_string(); skill.spec.objects];
-    objects[skill.spec.target_index] = "cup".to_string();
+    let scene = serving_at(
+        5,
+        &[
+            ("cup", [0.8753, -0.1611, 0.18, -1.309]),
+            ("bar", [0.5875, -0.0227, 0.17, -2.4]),
+            ("plate", [0.2692, -0.5073, 0.4149, 0.785]),
+        ],
+    );
+    let objects = sweep_objects(&skill);
     let goal = [0.55, -0.05];
     let wanted = skill.act_in(&scene, &objects, &goal).unwrap();
     let home = scene.robot.home;
@@ -1068,21 +1054,15 @@ fn a_sweep_pi_asks_beside_the_high_table_becomes_the_nearest_the_arm_can_make() 
 fn after_a_sweep_whose_effect_was_reached_the_plan_moves_the_bar_instead() {
     assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
     let skills = open_skills(&[bundle_dir("edge-push"), bundle_dir("retrieve-sweep")]).unwrap();
-    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
-        .unwrap()
-        .instantiate(5)
-        .unwrap();
-    let mut place = |name: &str, x: f64, y: f64, z: f64, yaw: f64| {
-        let o = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
-        o.pose = nalgebra::Isometry3::new(
-            nalgebra::Vector3::new(x, y, z),
-            nalgebra::Vector3::z() * yaw,
-        );
-    };
     // Where that run left them; the plate is on the high table already.
-    place("cup", 0.5297, -0.1614, 0.18, -1.306);
-    place("bar", 0.6545, -0.0496, 0.17, -2.203);
-    place("plate", 0.2695, -0.5102, 0.4149, 0.785);
+    let scene = serving_at(
+        5,
+        &[
+            ("cup", [0.5297, -0.1614, 0.18, -1.306]),
+            ("bar", [0.6545, -0.0496, 0.17, -2.203]),
+            ("plate", [0.2695, -0.5102, 0.4149, 0.785]),
+        ],
+    );
     // The sweep is left out for the cup, and for nothing else.
     let facts = |reached: &[(String, String)]| -> Vec<String> {
         skill_target_facts(&scene, &skills, reached)
@@ -1121,4 +1101,27 @@ fn after_a_sweep_whose_effect_was_reached_the_plan_moves_the_bar_instead() {
         .collect();
     let at = |o: &str| picked.iter().position(|p| *p == o);
     assert!(at("bar") < at("cup") && at("bar").is_some(), "{plan}");
+}
+
+/// Serving's scene of `seed` with objects moved to (x, y, z, yaw): where a run left them.
+fn serving_at(seed: u64, poses: &[(&str, [f64; 4])]) -> orl_scenario::SceneInstance {
+    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
+        .unwrap()
+        .instantiate(seed)
+        .unwrap();
+    for (name, [x, y, z, yaw]) in poses {
+        let o = scene.objects.iter_mut().find(|o| o.name == *name).unwrap();
+        o.pose = nalgebra::Isometry3::new(
+            nalgebra::Vector3::new(*x, *y, *z),
+            nalgebra::Vector3::z() * *yaw,
+        );
+    }
+    scene
+}
+
+/// A sweep's objects in its call's order: the cup its target, the bar the other.
+fn sweep_objects(skill: &PlanningSkill) -> Vec<String> {
+    let mut objects = vec!["bar".to_string(); skill.spec.objects];
+    objects[skill.spec.target_index] = "cup".to_string();
+    objects
 }

@@ -1038,6 +1038,15 @@ impl GroundAction {
 impl GroundTask {
     /// Grounds a parsed domain and problem.
     pub fn from_pddl(domain: &Domain, problem: &Problem) -> Result<GroundTask, GroundError> {
+        Self::from_pddl_until(domain, problem, None)
+    }
+
+    /// [`Self::from_pddl`], giving up with [`GroundError::Deadline`] past `deadline`.
+    pub fn from_pddl_until(
+        domain: &Domain,
+        problem: &Problem,
+        deadline: Option<Instant>,
+    ) -> Result<GroundTask, GroundError> {
         let normal = normalize(domain, &problem.goal);
         let mut objects = domain.constants.clone();
         objects.extend(problem.objects.iter().cloned());
@@ -1049,7 +1058,7 @@ impl GroundTask {
                 init: &problem.init,
                 function_values: &values,
                 keep: &[],
-                deadline: None,
+                deadline,
             },
         )
     }
