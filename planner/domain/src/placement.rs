@@ -6,6 +6,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
+use orl_grasps::HandGeometry;
 use orl_scenario::{SceneInstance, Shape};
 use rand::Rng;
 
@@ -205,6 +206,35 @@ fn footprint_half_extents(shape: &Shape, yaw: f64) -> [f64; 2] {
         }
         Shape::Cylinder { radius, .. } => [radius, radius],
     }
+}
+
+/// Height within which an object stands on a table's top, m: a scene from perception puts
+/// it within millimetres of it.
+const ON_TOP_TOLERANCE: f64 = 0.01;
+
+/// How far a rim must reach past a table's side for an edge grasp to take it where it lies:
+/// the fingertips' depth over the rim and the hand's clearance, so that the lower finger can
+/// pass under it. Whether the arm then reaches it clear of the table is the IK's and the
+/// collision check's business (as the skill's own success was judged in training: an edge
+/// grasp collision-free with the table, REFERENCE.md); a placement by the rim keeps more
+/// room (`streams::rim_overhang_needed`).
+pub fn rim_overhang_to_pick(hand: &HandGeometry) -> f64 {
+    hand.edge_grasp_depth + hand.clearance
+}
+
+/// True when an object of `shape` at `pose` stands on a table with no part of its rim past a
+/// side by [`rim_overhang_to_pick`]: no edge grasp can take it there.
+pub fn rim_on_a_table(
+    surfaces: &[Surface],
+    shape: &Shape,
+    pose: &Isometry3<f64>,
+    hand: &HandGeometry,
+) -> bool {
+    let needed = rim_overhang_to_pick(hand);
+    surfaces
+        .iter()
+        .filter_map(|s| s.overhang(shape, pose, ON_TOP_TOLERANCE))
+        .any(|past| past < needed)
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@ use orl_pddlstream::pddl::ParseError;
 use orl_pddlstream::stream::{Fact, StreamProblem, Value};
 use orl_scenario::{ObjectRole, SceneInstance, Shape};
 
-use crate::placement::Surface;
+use crate::placement::{Surface, rim_on_a_table};
 use crate::values::{Configuration, ObjectPose};
 use orl_grasps::{GraspKind, HandGeometry, grasps};
 
@@ -77,7 +77,7 @@ impl ManipulationProblem {
             // lower finger would meet the table): no inverse kinematics is tried there, and
             // no plan picks it there (which would sample placement after placement for a
             // pick that cannot be).
-            if !(by_rim && rim_on_the_table(&surfaces, &o.shape, &o.pose, hand)) {
+            if !(by_rim && rim_on_a_table(&surfaces, &o.shape, &o.pose, hand)) {
                 init.push(Fact::new("AnyGrasp", [name.clone(), p0.clone()]));
             }
             init.push(Fact::new("AtPose", [name.clone(), p0.clone()]));
@@ -144,25 +144,6 @@ impl ManipulationProblem {
             surfaces,
         })
     }
-}
-
-/// Height within which an object stands on a table's top, m: a scene from perception puts
-/// it within millimetres of it.
-const ON_TOP_TOLERANCE: f64 = 0.01;
-
-/// True when an object of `shape` at `pose` stands on a table with no part of its rim past a
-/// side far enough for an edge grasp's lower finger (the grasp's depth and the finger's room).
-fn rim_on_the_table(
-    surfaces: &[Surface],
-    shape: &Shape,
-    pose: &nalgebra::Isometry3<f64>,
-    hand: &HandGeometry,
-) -> bool {
-    let needed = crate::streams::rim_overhang_needed(hand);
-    surfaces
-        .iter()
-        .filter_map(|s| s.overhang(shape, pose, ON_TOP_TOLERANCE))
-        .any(|past| past < needed)
 }
 
 /// An object's footprint as people read it.

@@ -12,10 +12,16 @@ use nalgebra::Isometry3;
 use orl_motion::rrt_connect;
 use orl_robot_model::{JointVector, Panda};
 use orl_scenario::SceneInstance;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 use crate::plan::{HandAction, Motion, Plan, PlanStep, pose_parts};
 use crate::solve::{PlanningError, PlanningOptions, plan_scene};
 use crate::streams::SceneGeometry;
+
+/// Placements drawn for a place whose pick changed grasp, as many as a `sample-edge-pose`
+/// call's draws times the calls a plan's search makes of it (about five).
+const PLACEMENT_DRAWS: usize = 100;
 
 /// What the camera saw after a skill, and where the arm is.
 #[derive(Debug, Clone)]
@@ -146,7 +152,8 @@ fn refine_motions(
                 let Some(next) = following.get(i + 1) else {
                     return Err(format!("step {i} ({}) ends the plan", step.action));
                 };
-                let (grounded, start) = ground_approach(&geometry, next, &poses, &held, i + 1)?;
+                let (grounded, start) =
+                    ground_approach(&geometry, next, &poses, &held, i + 1, options.seed)?;
                 let others: Vec<(String, Isometry3<f64>)> = poses
                     .iter()
                     .filter(|(n, _)| held.as_ref().is_none_or(|(h, _)| h != n))
@@ -173,7 +180,8 @@ fn refine_motions(
                 i += 2;
             }
             (Motion::Approach { .. }, _) => {
-                let (grounded, start) = ground_approach(&geometry, step, &poses, &held, i)?;
+                let (grounded, start) =
+                    ground_approach(&geometry, step, &poses, &held, i, options.seed)?;
                 if orl_motion::joint_distance(&start, &q) > 1e-6 {
                     return Err(format!(
                         "step {i} ({}): the arm is not where its approach starts",
@@ -219,6 +227,7 @@ fn ground_approach(
     poses: &[(String, Isometry3<f64>)],
     held: &Option<(String, orl_grasps::Grasp)>,
     index: usize,
+    seed: u64,
 ) -> Result<(PlanStep, JointVector), String> {
     let what = |m: &str| format!("step {index} ({}): {m}", step.action);
     let (Some(object), Some(planned), Motion::Approach { path, hand }) =
@@ -290,9 +299,41 @@ fn ground_approach(
         };
         return Ok((grounded, start));
     }
+    // A place whose pick changed grasp: the planned placement was the other grasp's (a
+    // rim grasp puts the held side over the table's side); another on the same surface.
+    if !pick && let Some(grasp) = in_hand {
+        let shape = geometry.scene.object(object).map(|o| o.shape);
+        let surface = geometry.surfaces.iter().find(|s| {
+            shape.is_some_and(|shape| s.bears(&shape, &pose) || s.supports(&shape, &pose))
+        });
+        let others: Vec<(String, Isometry3<f64>)> = others.iter().map(|o| (*o).clone()).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        if let Some(surface) = surface
+            && let Some((placed, start, trajectory)) =
+                geometry.placement_for(object, &grasp, surface, &others, PLACEMENT_DRAWS, &mut rng)
+        {
+            let mut grounded = step.clone();
+            grounded.object_pose = Some(pose_parts(&placed));
+            grounded.grasp = Some(grasp);
+            grounded.motion = Motion::Approach {
+                path: trajectory.path,
+                hand: *hand,
+            };
+            return Ok((grounded, start));
+        }
+        why.push(format!(
+            "no placement on {} for that grasp in {PLACEMENT_DRAWS} draws",
+            surface.map_or("its surface", |s| s.name.as_str())
+        ));
+    }
     why.dedup();
+    let at = pose.translation.vector;
     Err(what(&format!(
-        "no grasp works where the object is seen ({})",
+        "no grasp works where the object is {} ({:.3}, {:.3}, {:.3}) ({})",
+        if pick { "seen" } else { "to be placed" },
+        at.x,
+        at.y,
+        at.z,
         why.join(", ")
     )))
 }

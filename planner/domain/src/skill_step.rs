@@ -188,6 +188,14 @@ pub fn plan_skill_step(
         .map(|o| (o.name.clone(), o.pose))
         .collect();
     if geometry.pick_possible(target, &object.pose, &others) {
+        let at = object.pose.translation.vector;
+        tracing::info!(
+            "{}: `{target}` can be picked where it is seen, ({:.3}, {:.3}, {:.3})",
+            skill.name(),
+            at.x,
+            at.y,
+            at.z
+        );
         return Ok(SkillStep::Done);
     }
     if step >= max_steps {

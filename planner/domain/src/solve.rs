@@ -147,7 +147,8 @@ fn plan_goal_by_goal(
         // way), with every object movable.
         let moved: Vec<String> = scene.goal[facts - 1].args.iter().take(1).cloned().collect();
         let reduced = now.objects.iter().any(|o| !moved.contains(&o.name));
-        let tries: &[(Option<&[String]>, f64)] = if reduced {
+        let tries: &[(Option<&[String]>, f64)] = if reduced && !stuck(&now, panda, options, &moved)
+        {
             &[(Some(moved.as_slice()), 0.5), (None, 1.0)]
         } else {
             &[(None, 1.0)]
@@ -212,6 +213,46 @@ fn plan_goal_by_goal(
         steps,
         cost,
         stats,
+    })
+}
+
+/// True when the objects of `moved` can be moved only by moving something else first: none
+/// can be picked where it stands among the others (no grasp clears them), and no skill is
+/// offered it. Planning with only them movable could then never succeed, and would search
+/// until its share of the time is spent (15 s of 30 after a sweep that left the bar against
+/// the cup), so that try is left out.
+fn stuck(
+    scene: &SceneInstance,
+    panda: &Panda,
+    options: &PlanningOptions,
+    moved: &[String],
+) -> bool {
+    let Ok(geometry) = SceneGeometry::new(scene, panda.clone(), options.streams.clone()) else {
+        return false;
+    };
+    let targets = skill_target_facts(scene, &options.skills, &options.effects_reached);
+    moved.iter().all(|name| {
+        let Some(object) = scene.object(name) else {
+            return false;
+        };
+        let others: Vec<(String, nalgebra::Isometry3<f64>)> = scene
+            .objects
+            .iter()
+            .filter(|o| &o.name != name)
+            .map(|o| (o.name.clone(), o.pose))
+            .collect();
+        let offered = targets
+            .iter()
+            .any(|f| f.args.first().and_then(|a| a.as_name()) == Some(name.as_str()));
+        if offered || geometry.pick_possible(name, &object.pose, &others) {
+            return false;
+        }
+        tracing::info!(
+            object = %name,
+            "not planned with only it movable: it cannot be picked where it stands among the \
+             others, and no skill is offered it"
+        );
+        true
     })
 }
 

@@ -19,9 +19,9 @@ use orl_pddlstream::stream::{
 use orl_robot_model::{IkOptions, JointVector, LinkId, Panda};
 use orl_scenario::SceneInstance;
 
-use crate::placement::{Overhang, Surface};
+use crate::placement::{Overhang, Surface, rim_on_a_table};
 use crate::values::{Carrying, Configuration, Grasp, ObjectPose, Trajectory};
-use orl_grasps::{HandGeometry, grasps};
+use orl_grasps::{GraspKind, HandGeometry, grasps};
 
 /// Settings of the geometric streams.
 #[derive(Debug, Clone)]
@@ -35,8 +35,14 @@ pub struct StreamSettings {
     /// estimates, and the sphere model's fingertips stop up to 6 mm short of the pads'
     /// corners (a path planned around an object grazes it at the margin).
     pub object_clearance: f64,
-    /// Distinct IK solutions tried per grasp.
+    /// Distinct IK solutions returned per grasp, each valid with a clear straight approach.
     pub ik_solutions: usize,
+    /// IK solutions screened (nearest the arm's configuration first) for those
+    /// `ik_solutions`: the two nearest the arm alone may both meet the table where a
+    /// solution at another q7 does not, and whether an object can be picked must not depend
+    /// on where the arm happens to be (serving seed 9: a sweep judged done from one
+    /// configuration, its pick refused from another).
+    pub ik_candidates: usize,
 }
 
 impl Default for StreamSettings {
@@ -52,6 +58,7 @@ impl Default for StreamSettings {
             cartesian: CartesianOptions::default(),
             object_clearance: 0.005,
             ik_solutions: 2,
+            ik_candidates: 16,
         }
     }
 }
@@ -62,7 +69,7 @@ const RIM_FINGER_ROOM: f64 = 0.02;
 
 /// How far a rim must reach past a table's side for `hand`'s edge grasp: the grasp's depth and
 /// the lower finger's room under it.
-pub(crate) fn rim_overhang_needed(hand: &HandGeometry) -> f64 {
+pub fn rim_overhang_needed(hand: &HandGeometry) -> f64 {
     hand.edge_grasp_depth + RIM_FINGER_ROOM
 }
 /// How far inside the table's side the centre of an overhanging object stays, m: its weight
@@ -192,7 +199,8 @@ impl SceneGeometry {
     ) -> Vec<(JointVector, Trajectory)> {
         let base = self.scene.robot.base;
         let target = base.inverse() * grasp.tcp_pose(pose);
-        let opts = IkOptions::analytic_near(self.scene.robot.home, self.settings.ik_solutions);
+        let candidates = self.settings.ik_candidates.max(self.settings.ik_solutions);
+        let opts = IkOptions::analytic_near(self.scene.robot.home, candidates);
         let Ok(solutions) = self.panda.inverse_kinematics(&target, &opts) else {
             return Vec::new();
         };
@@ -218,12 +226,16 @@ impl SceneGeometry {
                     },
                 ))
             })
+            .take(self.settings.ik_solutions)
             .collect()
     }
 
-    /// The predicate σ's optimism is judged by for a Pick that follows a skill: some grasp of
-    /// `object` at `pose` has an IK solution with a straight approach clear of the fixed
-    /// scene and of each of `others` at its pose.
+    /// The predicate σ's optimism is judged by for a Pick that follows a skill, and a skill's
+    /// step by whether its effect is reached: some grasp of `object` at `pose` has an IK
+    /// solution with a straight approach clear of the fixed scene and of each of `others` at
+    /// its pose. An object held only by its rim must have it past a table's side, as the
+    /// task's problem asks of it (`ManipulationProblem`, [`rim_on_a_table`]): a step judged
+    /// done by another test than the problem's would hand the task a pick it does not have.
     pub fn pick_possible(
         &self,
         object: &str,
@@ -233,11 +245,74 @@ impl SceneGeometry {
         let Some(o) = self.scene.object(object) else {
             return false;
         };
-        grasps(&o.shape, &self.settings.hand).iter().any(|g| {
+        let all = grasps(&o.shape, &self.settings.hand);
+        let by_rim = !all.is_empty() && all.iter().all(|g| g.kind == GraspKind::Edge);
+        if by_rim && rim_on_a_table(&self.surfaces, &o.shape, pose, &self.settings.hand) {
+            return false;
+        }
+        all.iter().any(|g| {
             others
                 .iter()
                 .all(|(name, p)| self.approach_clear(pose, g, name, p))
                 && !self.inverse_kinematics(pose, g).is_empty()
+        })
+    }
+
+    /// How an object held by its rim with `grasp` is put down: the rim the grasp holds
+    /// overhangs a side, so the lower finger passes under it clear of the table, and the
+    /// direction (in the object's frame) of where it holds, against the grasp's approach.
+    /// `None` when the object is too small to reach that far past a side with its centre
+    /// on the table.
+    pub(crate) fn rim_overhang(
+        &self,
+        shape: &orl_scenario::Shape,
+        grasp: &Grasp,
+    ) -> Option<(Overhang, Vector2<f64>)> {
+        let approach = grasp.object_to_tcp.rotation * Vector3::z();
+        let held = -Vector2::new(approach.x, approach.y);
+        let overhang = Overhang {
+            min: rim_overhang_needed(&self.settings.hand),
+            centre_inside: CENTRE_ON_TABLE,
+        };
+        overhang.range(shape, held)?;
+        Some((overhang, held))
+    }
+
+    /// A placement of `object` held with `grasp` on `surface` that the arm can put down
+    /// among `others` (no overlap, a clear straight approach, an IK solution), drawn as the
+    /// task's streams draw them (`sample-pose`, or `sample-edge-pose` for a rim grasp);
+    /// `None` after `draws` draws. For a place whose pick changed grasp where the object was
+    /// seen: the planned placement was the other grasp's.
+    pub(crate) fn placement_for(
+        &self,
+        object: &str,
+        grasp: &Grasp,
+        surface: &Surface,
+        others: &[(String, Isometry3<f64>)],
+        draws: usize,
+        rng: &mut impl rand::Rng,
+    ) -> Option<(Isometry3<f64>, JointVector, Trajectory)> {
+        let shape = self.scene.object(object)?.shape;
+        let rim = match grasp.kind {
+            GraspKind::Edge => Some(self.rim_overhang(&shape, grasp)?),
+            _ => None,
+        };
+        let margin = self.settings.margin + self.settings.object_clearance;
+        let me = self.shape(object);
+        (0..draws).find_map(|_| {
+            let pose = match &rim {
+                Some((overhang, held)) => surface.sample_at_edge(&shape, overhang, *held, rng)?,
+                None => surface.sample(&shape, rng)?,
+            };
+            let clear = others.iter().all(|(n, p)| {
+                !me.within(&pose, &self.shape(n), p, margin)
+                    && self.approach_clear(&pose, grasp, n, p)
+            });
+            if !clear {
+                return None;
+            }
+            let (q, t) = self.inverse_kinematics(&pose, grasp).into_iter().next()?;
+            Some((pose, q, t))
         })
     }
 
@@ -337,17 +412,10 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                 else {
                     return StreamResult::exhausted();
                 };
-                // The rim the grasp holds overhangs the side, so the lower finger passes
-                // under it clear of the table; where it holds: against its approach.
-                let approach = grasp.object_to_tcp.rotation * Vector3::z();
-                let held = -Vector2::new(approach.x, approach.y);
-                let overhang = Overhang {
-                    min: rim_overhang_needed(&g8.settings.hand),
-                    centre_inside: CENTRE_ON_TABLE,
+                let Some((overhang, held)) = g8.rim_overhang(&object.shape, grasp) else {
+                    return StreamResult::exhausted();
                 };
-                // Too small to reach that far past a side with its centre on the table, it
-                // has no such placement at all.
-                if overhang.range(&object.shape, held).is_none() || !surface.is_table {
+                if !surface.is_table {
                     return StreamResult::exhausted();
                 }
                 // A few draws: an object may fit along some sides only, and the arm reach

@@ -806,6 +806,84 @@ fn a_bar_seen_where_the_plans_grasp_closes_has_the_cup_picked_and_placed_with_an
     assert!((tcp.translation.vector - want.translation.vector).norm() < 1e-3);
 }
 
+/// Serving seed 7 through the stack: after EdgePush the plate was seen turned from where the
+/// plan had it, its pick took another rim grasp, and the plan's placement on the high table,
+/// chosen for the other grasp, had no IK for this one; the task planned again had no plan.
+/// A place whose pick changed grasp is put down at a placement of the held grasp on the same
+/// table. Here the plate is seen turned half round: the plan's rim grasp now holds the side
+/// over the table.
+#[test]
+fn a_plate_picked_by_another_rim_than_planned_is_placed_where_that_rim_goes_over_the_side() {
+    use orl_domain::refine::{Observation, Refinement, after_observes, refine};
+    use orl_domain::streams::{SceneGeometry, StreamSettings, rim_overhang_needed};
+    assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
+    let skill =
+        Arc::new(PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}")));
+    let scenario = Scenario::load(orl_test_support::scenario("edge-push")).unwrap();
+    let panda = Panda::new();
+    let seed = 2;
+    let (scene, plan, at) = plan_through_skill(&scenario, &skill, &panda, seed, "edgepush");
+    let observe = at + 1;
+    let mut plate = plan.steps[observe].object_isometry().unwrap();
+    plate.rotation = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI)
+        * plate.rotation;
+    let observation = Observation {
+        poses: vec![("plate".into(), plate)],
+        configuration: scene.robot.home,
+    };
+    let options = PlanningOptions {
+        seed,
+        skills: vec![skill.clone()],
+        ..PlanningOptions::default()
+    };
+    let following = after_observes(&plan, observe);
+    let refined = refine(&scene, &panda, following, &observation, &options, 0)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(refined.how, Refinement::Motions, "{:?}", refined.failures);
+    let step_of = |steps: &[orl_domain::plan::PlanStep], action: &str| {
+        steps.iter().find(|s| s.action == action).unwrap().clone()
+    };
+    let (planned_pick, pick) = (step_of(following, "pick"), step_of(&refined.steps, "pick"));
+    let (planned_place, place) = (
+        step_of(following, "place"),
+        step_of(&refined.steps, "place"),
+    );
+    assert_ne!(
+        pick.grasp, planned_pick.grasp,
+        "the plan's rim grasp was expected to fail"
+    );
+    assert_eq!(place.grasp, pick.grasp);
+    assert_ne!(place.object_pose, planned_place.object_pose);
+    // On the high table, its centre over the top and the held rim far enough past a side.
+    let placed = place.object_isometry().unwrap();
+    let mut now = scene.clone();
+    now.objects
+        .iter_mut()
+        .find(|o| o.name == "plate")
+        .unwrap()
+        .pose = plate;
+    let geometry = SceneGeometry::new(&now, panda.clone(), StreamSettings::default()).unwrap();
+    let high = geometry
+        .surfaces
+        .iter()
+        .find(|s| s.name == "high_table")
+        .unwrap();
+    let shape = scene.object("plate").unwrap().shape;
+    assert!(high.bears(&shape, &placed), "{placed}");
+    let past = high.overhang(&shape, &placed, 0.01).unwrap();
+    assert!(
+        past >= rim_overhang_needed(&HandGeometry::default()),
+        "{past} m past the side"
+    );
+    // Its approach ends where the held grasp puts the TCP over that placement.
+    let Motion::Approach { path, .. } = &place.motion else {
+        panic!("a place approaches")
+    };
+    let tcp = scene.robot.base * panda.tcp_pose(path.last().unwrap());
+    let want = pick.grasp.unwrap().tcp_pose(&placed);
+    assert!((tcp.translation.vector - want.translation.vector).norm() < 1e-3);
+}
+
 #[test]
 fn an_edge_push_step_is_the_policys_push_carried_out_by_the_arm_and_done_once_the_plate_can_be_picked()
  {
@@ -888,6 +966,81 @@ fn an_edge_push_step_is_the_policys_push_carried_out_by_the_arm_and_done_once_th
     let err =
         plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 20, 3).unwrap_err();
     assert!(err.to_string().contains("20 steps"), "{err}");
+}
+
+/// A skill step is done when the task's problem can pick the object where it is: the done
+/// check never hands the task a pick its problem does not offer (the problem offers no grasp
+/// of a plate whose rim lies short of the fingertips' depth past the side). The plate is
+/// drawn back across the side it overhangs, 2 mm at a time, from where `orl run` of this seed
+/// saw it done after two pushes (the test above) until its rim is 5 mm short: wherever the
+/// step is done, the problem has a grasp of the plate, and at the end another push follows.
+#[test]
+fn an_edge_push_is_done_only_where_the_tasks_problem_offers_a_grasp_of_the_plate() {
+    use orl_domain::placement::rim_overhang_to_pick;
+    use orl_domain::skill_step::{SkillStep, plan_skill_step};
+    use orl_domain::streams::{SceneGeometry, StreamSettings};
+    assert!(orl_test_support::onnxruntime(), "the ONNX Runtime");
+    let skill = PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}"));
+    let scenario = Scenario::load(orl_test_support::scenario("edge-push")).unwrap();
+    let panda = Panda::new();
+    let objects = ["plate".to_string()];
+    let mut scene = scenario.instantiate(3).unwrap();
+    let home = scene.robot.home;
+    let hand = HandGeometry::default();
+    let needed = rim_overhang_to_pick(&hand);
+    let plate = scene.object("plate").unwrap();
+    let (shape, z) = (plate.shape, plate.pose.translation.z);
+    let mut pose = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(0.6665, 0.2083, z),
+        nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, -1.181),
+    );
+    let geometry = SceneGeometry::new(&scene, panda.clone(), StreamSettings::default()).unwrap();
+    let table = geometry
+        .surfaces
+        .iter()
+        .find(|s| s.name == "low_table")
+        .unwrap()
+        .clone();
+    let past = |p: &nalgebra::Isometry3<f64>| table.overhang(&shape, p, 0.01).unwrap();
+    let local = table.frame.inverse() * pose;
+    let (x, y) = (local.translation.x, local.translation.y);
+    let inward = if table.half_size[0] - x.abs() < table.half_size[1] - y.abs() {
+        nalgebra::Vector3::new(-x.signum(), 0.0, 0.0)
+    } else {
+        nalgebra::Vector3::new(0.0, -y.signum(), 0.0)
+    };
+    let inward = table.frame.rotation * inward;
+    let mut done = 0;
+    let mut step = None;
+    while past(&pose) > needed - 0.005 {
+        pose.translation.vector += inward * 0.002;
+        scene
+            .objects
+            .iter_mut()
+            .find(|o| o.name == "plate")
+            .unwrap()
+            .pose = pose;
+        let problem = ManipulationProblem::from_scene(&scene, &hand).unwrap();
+        let offered = problem.problem.init.iter().any(|f| {
+            f.predicate.eq_ignore_ascii_case("anygrasp") && f.args[0].as_name() == Some("plate")
+        });
+        let s = plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 2, 3).unwrap();
+        if s == SkillStep::Done {
+            done += 1;
+            assert!(
+                offered,
+                "done {} m past the side, no grasp offered",
+                past(&pose)
+            );
+        }
+        step = Some(s);
+    }
+    assert!(done > 0, "done nowhere on the way");
+    assert!(
+        matches!(step, Some(SkillStep::Motion { .. })),
+        "{} m past the side: {step:?}",
+        past(&pose)
+    );
 }
 
 /// Each skill is offered only the objects of the sizes it was trained on: in the serving
@@ -1103,16 +1256,25 @@ fn after_a_sweep_whose_effect_was_reached_the_plan_moves_the_bar_instead() {
     assert!(at("bar") < at("cup") && at("bar").is_some(), "{plan}");
 }
 
-/// Serving's scene of `seed` with objects moved to (x, y, z, yaw): where a run left them.
+/// Serving's scene of `seed` with objects moved to (x, y, z, yaw): where a run left them,
+/// each standing on the table under it as the planner server puts what perception sees
+/// (its bottom on the top, `scene_from_estimate`).
 fn serving_at(seed: u64, poses: &[(&str, [f64; 4])]) -> orl_scenario::SceneInstance {
     let mut scene = Scenario::load(orl_test_support::scenario("serving"))
         .unwrap()
         .instantiate(seed)
         .unwrap();
     for (name, [x, y, z, yaw]) in poses {
+        let shape = scene.object(name).unwrap().shape;
+        let centre = nalgebra::Vector3::new(*x, *y, *z);
+        let (table, top) = scene
+            .table_under(&centre, &shape)
+            .map(|(t, _)| (t.name.clone(), t.top_z()))
+            .unwrap_or_else(|| panic!("{name} at {centre:?} is over no table"));
         let o = scene.objects.iter_mut().find(|o| o.name == *name).unwrap();
+        o.support = table;
         o.pose = nalgebra::Isometry3::new(
-            nalgebra::Vector3::new(*x, *y, *z),
+            nalgebra::Vector3::new(*x, *y, top + shape.half_height()),
             nalgebra::Vector3::z() * *yaw,
         );
     }
@@ -1124,4 +1286,52 @@ fn sweep_objects(skill: &PlanningSkill) -> Vec<String> {
     let mut objects = vec!["bar".to_string(); skill.spec.objects];
     objects[skill.spec.target_index] = "cup".to_string();
     objects
+}
+
+/// Whether an object can be picked must not depend on where the arm is: serving seed 9's
+/// sweep was judged done from one configuration and its pick refused from another. Over the
+/// serving low table on a 2 cm grid, from home and from four random configurations, the cup
+/// is pickable at the same places (with the two IK solutions nearest the arm alone, 12 to
+/// 17 places of 900 disagreed, and 17 pickable places were missed from home).
+#[test]
+fn whether_a_cup_can_be_picked_does_not_depend_on_where_the_arm_is() {
+    use orl_domain::streams::{SceneGeometry, StreamSettings};
+    let base = serving_at(9, &[]);
+    let panda = Panda::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut arms = vec![base.robot.home];
+    arms.extend((0..4).map(|_| {
+        let mut q = base.robot.home;
+        for joint in q.iter_mut() {
+            *joint += rng.random_range(-0.8..0.8);
+        }
+        q
+    }));
+    let geometries: Vec<SceneGeometry> = arms
+        .iter()
+        .map(|q| {
+            let mut scene = base.clone();
+            scene.robot.home = *q;
+            SceneGeometry::new(&scene, panda.clone(), StreamSettings::default()).unwrap()
+        })
+        .collect();
+    let mut cup = base.object("cup").unwrap().pose;
+    let mut pickable = 0;
+    for i in 0..36 {
+        for j in 0..25 {
+            cup.translation.vector.x = 0.3 + 0.02 * i as f64;
+            cup.translation.vector.y = -0.24 + 0.02 * j as f64;
+            let answers: Vec<bool> = geometries
+                .iter()
+                .map(|g| g.pick_possible("cup", &cup, &[]))
+                .collect();
+            assert!(
+                answers.iter().all(|a| *a == answers[0]),
+                "the cup at {:?}: {answers:?} from {arms:?}",
+                cup.translation.vector
+            );
+            pickable += usize::from(answers[0]);
+        }
+    }
+    assert!(pickable > 450, "{pickable} of 900 pickable");
 }
