@@ -4,7 +4,8 @@
 //!
 //! Each seed leaves `seed-N.json` (its [`RunReport`]) and `seed-N.log` (every process's log)
 //! in the output folder; seeds with a report (but an interrupted one) are not run again, so an
-//! interrupted bench goes on where it stopped. `summary.json` and the printed table cover every report there.
+//! interrupted bench goes on where it stopped. `summary.json`, `runs.csv` (a row per seed)
+//! and the printed table cover every report there.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -20,10 +21,35 @@ use serde::Serialize;
 use crate::run_command::Backend;
 use crate::run_command::outcome::{FailureCause, RunFailure, RunReport};
 
+/// How the runs of a bench plan. ORL is the method of the paper: skills inside the planner,
+/// Observe and refinement. The baselines (HB, SB, SRL) join as planner configurations of the
+/// same crates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Orl,
+}
+
+impl Method {
+    fn name(self) -> &'static str {
+        match self {
+            Method::Orl => "orl",
+        }
+    }
+}
+
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// Scenario file.
-    scenario: PathBuf,
+    /// Scenario file (or give it as --scenario).
+    #[arg(
+        required_unless_present = "scenario_flag",
+        conflicts_with = "scenario_flag"
+    )]
+    scenario: Option<PathBuf>,
+    #[arg(long = "scenario", value_name = "SCENARIO")]
+    scenario_flag: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Method::Orl)]
+    method: Method,
     /// How many seeds, from --first-seed on.
     #[arg(long, default_value_t = 50)]
     seeds: u64,
@@ -34,7 +60,7 @@ pub struct BenchArgs {
     out: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = Backend::Sim)]
     backend: Backend,
-    /// The planner's time budget per seed, s.
+    /// The planner's time budget per request, s (the paper's: 150, and 350 for serving).
     #[arg(long, default_value_t = 150.0)]
     time_limit: f64,
     /// Longest run of one seed, s.
@@ -71,7 +97,7 @@ fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport
     let log = std::fs::File::create(&log_path)
         .with_context(|| format!("{}: cannot create the log", log_path.display()))?;
     let mut command = Command::new(exe);
-    command.arg("run").arg(&args.scenario);
+    command.arg("run").arg(args.scenario_file());
     if let Some(prefix) = &args.namespace {
         command.args(["--namespace", &format!("{prefix}-seed{seed}")]);
     }
@@ -96,7 +122,7 @@ fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport
     // No report: `orl run` refused its input (exit 2 cannot happen here: the bench checked the
     // scenario) or died itself. Recorded as a failure of the seed, with its status.
     let mut r = RunReport::new(
-        &args.scenario.display().to_string(),
+        &args.scenario_file().display().to_string(),
         seed,
         args.backend.name(),
     );
@@ -124,10 +150,12 @@ fn settles_the_seed(report: &RunReport) -> bool {
         .is_none_or(|f| f.cause != FailureCause::Interrupted)
 }
 
-/// Median and largest of some values.
+/// Median, 95th percentile and largest of some values.
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
 pub struct Spread {
     pub median: f64,
+    /// Nearest rank: the smallest value at least 95 % of them do not exceed.
+    pub p95: f64,
     pub max: f64,
 }
 
@@ -142,8 +170,10 @@ fn spread(mut v: Vec<f64>) -> Option<Spread> {
     } else {
         0.5 * (v[n / 2 - 1] + v[n / 2])
     };
+    let rank = (0.95 * n as f64).ceil() as usize;
     Some(Spread {
         median,
+        p95: v[rank.clamp(1, n) - 1],
         max: v[n - 1],
     })
 }
@@ -152,12 +182,21 @@ fn spread(mut v: Vec<f64>) -> Option<Spread> {
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Tally {
     pub scenario: String,
+    pub method: Method,
     pub runs: usize,
+    /// Runs whose first task plan was found.
+    pub plans_found: usize,
+    /// Runs that reached the goal.
     pub successes: usize,
     /// Seeds of each failure cause.
     pub failures: BTreeMap<FailureCause, Vec<u64>>,
     pub wall_s: Option<Spread>,
+    /// The first task plan's planning time, of the runs that found one.
+    pub first_plan_s: Option<Spread>,
+    /// Every request of a run together (task, skill steps, refinements).
     pub planning_time_s: Option<Spread>,
+    /// Refinements after a skill and grasps planned again, per run.
+    pub replans: Option<Spread>,
     pub ticks_lost: Option<Spread>,
     pub longest_period_ms: Option<Spread>,
     /// Runs that missed their goal by how much (m), worst fact of each.
@@ -167,7 +206,7 @@ pub struct Tally {
 }
 
 impl Tally {
-    pub fn of(scenario: &str, reports: &[RunReport]) -> Self {
+    pub fn of(scenario: &str, method: Method, reports: &[RunReport]) -> Self {
         let mut failures: BTreeMap<FailureCause, Vec<u64>> = BTreeMap::new();
         for r in reports {
             if let Some(f) = &r.failure {
@@ -178,11 +217,15 @@ impl Tally {
             |f: &dyn Fn(&RunReport) -> Option<f64>| spread(reports.iter().filter_map(f).collect());
         Self {
             scenario: scenario.to_owned(),
+            method,
             runs: reports.len(),
+            plans_found: reports.iter().filter(|r| r.first_plan_s.is_some()).count(),
             successes: reports.iter().filter(|r| r.succeeded()).count(),
             failures,
             wall_s: of(&|r| Some(r.wall_s)),
+            first_plan_s: of(&|r| r.first_plan_s),
             planning_time_s: of(&|r| r.planning_time_s),
+            replans: of(&|r| Some(f64::from(r.refinements + r.grasp_replans))),
             ticks_lost: of(&|r| r.ticks_lost.map(|t| t as f64)),
             longest_period_ms: of(&|r| r.longest_period_us.map(|t| t as f64 * 1e-3)),
             goal_miss_m: of(&|r| {
@@ -202,8 +245,13 @@ impl Tally {
     /// The table `orl bench` prints.
     pub fn table(&self) -> String {
         let mut out = format!(
-            "{}: {} of {} runs reached the goal\n\n| outcome | runs | seeds |\n|---|---|---|\n",
-            self.scenario, self.successes, self.runs
+            "{} ({}): {} of {} runs reached the goal, {} found a plan\n\n\
+             | outcome | runs | seeds |\n|---|---|---|\n",
+            self.scenario,
+            self.method.name(),
+            self.successes,
+            self.runs,
+            self.plans_found
         );
         out += &format!("| goal reached | {} | |\n", self.successes);
         for cause in FailureCause::ALL {
@@ -225,16 +273,18 @@ impl Tally {
                 list.join(" ")
             );
         }
-        out += "\n| measure | median | max |\n|---|---|---|\n";
+        out += "\n| measure | median | p95 | max |\n|---|---|---|---|\n";
         let row = |name: &str, s: &Option<Spread>, digits: usize| match s {
             Some(s) => format!(
-                "| {name} | {:.*} | {:.*} |\n",
-                digits, s.median, digits, s.max
+                "| {name} | {:.*} | {:.*} | {:.*} |\n",
+                digits, s.median, digits, s.p95, digits, s.max
             ),
             None => String::new(),
         };
         out += &row("wall time per run, s", &self.wall_s, 1);
-        out += &row("planning time, s", &self.planning_time_s, 3);
+        out += &row("first plan, s", &self.first_plan_s, 3);
+        out += &row("planning time per run, s", &self.planning_time_s, 3);
+        out += &row("refinements and grasp re-plans per run", &self.replans, 0);
         out += &row("orl-sim ticks lost per run", &self.ticks_lost, 0);
         out += &row("orl-sim longest period, ms", &self.longest_period_ms, 1);
         out += &row("goal missed by, m", &self.goal_miss_m, 3);
@@ -242,14 +292,72 @@ impl Tally {
     }
 }
 
+/// One seed's row of `runs.csv`.
+#[derive(Serialize)]
+struct CsvRow<'a> {
+    scenario: &'a str,
+    method: &'static str,
+    seed: u64,
+    plan_found: bool,
+    goal_reached: bool,
+    failure: Option<FailureCause>,
+    first_plan_s: Option<f64>,
+    planning_time_s: Option<f64>,
+    execution_s: Option<f64>,
+    wall_s: f64,
+    skill_steps: u32,
+    refinements: u32,
+    grasp_replans: u32,
+    surveys: u32,
+    ticks_lost: Option<u64>,
+}
+
+/// `runs.csv`: a row per report, in seed order.
+fn write_csv(path: &Path, tally: &Tally, reports: &[RunReport]) -> anyhow::Result<()> {
+    let mut out = csv::Writer::from_path(path)
+        .with_context(|| format!("{}: cannot create", path.display()))?;
+    for r in reports {
+        out.serialize(CsvRow {
+            scenario: &tally.scenario,
+            method: tally.method.name(),
+            seed: r.seed,
+            plan_found: r.first_plan_s.is_some(),
+            goal_reached: r.succeeded(),
+            failure: r.failure.as_ref().map(|f| f.cause),
+            first_plan_s: r.first_plan_s,
+            planning_time_s: r.planning_time_s,
+            execution_s: r.execution_s,
+            wall_s: r.wall_s,
+            skill_steps: r.skill_steps,
+            refinements: r.refinements,
+            grasp_replans: r.grasp_replans,
+            surveys: r.surveys,
+            ticks_lost: r.ticks_lost,
+        })
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    out.flush()
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
+
+impl BenchArgs {
+    fn scenario_file(&self) -> &Path {
+        self.scenario
+            .as_deref()
+            .or(self.scenario_flag.as_deref())
+            .expect("clap requires one of them")
+    }
+}
+
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
     // Bad input is refused here, before any run starts.
-    let scenario = orl_scenario::Scenario::load(&args.scenario)?;
+    let scenario = orl_scenario::Scenario::load(args.scenario_file())?;
     let name = scenario.name.clone();
     let dir = args.out.clone().unwrap_or_else(|| {
         let stem = args
-            .scenario
+            .scenario_file()
             .file_stem()
             .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from("out/bench").join(stem)
@@ -300,13 +408,14 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let tally = Tally::of(&name, &reports);
+    let tally = Tally::of(&name, args.method, &reports);
     let summary = dir.join("summary.json");
     std::fs::write(&summary, serde_json::to_string_pretty(&tally)? + "\n")
         .with_context(|| format!("{}: cannot write", summary.display()))?;
+    write_csv(&dir.join("runs.csv"), &tally, &reports)?;
     println!("{}", tally.table());
     println!(
-        "{ran} seed(s) run now in {:.0} s; reports, logs and summary.json in {}",
+        "{ran} seed(s) run now in {:.0} s; reports, logs, summary.json and runs.csv in {}",
         start.elapsed().as_secs_f64(),
         dir.display()
     );
@@ -341,7 +450,7 @@ mod tests {
             report(4, Some(FailureCause::Grasp), 0),
             report(5, Some(FailureCause::ProcessDied), 500),
         ];
-        let t = Tally::of("pick-place", &reports);
+        let t = Tally::of("pick-place", Method::Orl, &reports);
         assert_eq!((t.runs, t.successes), (5, 2));
         assert_eq!(t.failures[&FailureCause::Grasp], [2, 4]);
         assert_eq!(t.failures[&FailureCause::ProcessDied], [5]);
@@ -349,12 +458,13 @@ mod tests {
             t.ticks_lost,
             Some(Spread {
                 median: 20.0,
+                p95: 500.0,
                 max: 500.0
             })
         );
         let table = t.table();
         assert!(
-            table.starts_with("pick-place: 2 of 5 runs reached the goal"),
+            table.starts_with("pick-place (orl): 2 of 5 runs reached the goal, 0 found a plan"),
             "{table}"
         );
         assert!(table.contains("| grasp | 2 | 2 4 |"), "{table}");
@@ -372,8 +482,40 @@ mod tests {
     }
 
     #[test]
-    fn spreads_take_the_middle_of_an_even_count() {
+    fn spreads_take_the_middle_of_an_even_count_and_the_nearest_rank_for_p95() {
         assert_eq!(spread(vec![4.0, 1.0, 3.0, 2.0]).unwrap().median, 2.5);
         assert!(spread(vec![]).is_none());
+        let fifty: Vec<f64> = (1..=50).map(f64::from).collect();
+        let s = spread(fifty).unwrap();
+        assert_eq!((s.median, s.p95, s.max), (25.5, 48.0, 50.0));
+        assert_eq!(spread(vec![7.0]).unwrap().p95, 7.0);
+    }
+
+    #[test]
+    fn runs_csv_has_a_row_per_seed_with_plan_and_goal() {
+        let mut planned = report(1, None, 3);
+        planned.first_plan_s = Some(0.25);
+        planned.refinements = 2;
+        let reports = [planned, report(2, Some(FailureCause::NoPlan), 0)];
+        let t = Tally::of("serving", Method::Orl, &reports);
+        assert_eq!(t.plans_found, 1);
+        assert_eq!(t.replans.unwrap().max, 2.0);
+        let dir = std::env::temp_dir().join(format!("orl-bench-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("runs.csv");
+        write_csv(&path, &t, &reports).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3, "{text}");
+        assert!(lines[0].starts_with("scenario,method,seed,plan_found,goal_reached,failure"));
+        assert!(
+            lines[1].starts_with("serving,orl,1,true,true,,0.25,"),
+            "{text}"
+        );
+        assert!(
+            lines[2].starts_with("serving,orl,2,false,false,no-plan,,"),
+            "{text}"
+        );
     }
 }

@@ -508,6 +508,10 @@ fn supervise(
             } else {
                 "plan".to_owned()
             };
+            let planned = matches!(plan.outcome, PlanOutcome::Solved | PlanOutcome::Done);
+            if current.kind == RequestKind::Task && planned && report.first_plan_s.is_none() {
+                report.first_plan_s = Some(plan.planning_time_s);
+            }
             match plan.outcome {
                 PlanOutcome::Solved => {
                     tracing::info!(

@@ -153,8 +153,13 @@ pub struct RunReport {
     pub wall_s: f64,
     /// Until every process was ready, s.
     pub start_up_s: Option<f64>,
-    /// The planner's own time for the plan, s.
+    /// The planner's own time, every request of the run together (task, skill steps,
+    /// refinements), s.
     pub planning_time_s: Option<f64>,
+    /// The planner's time for the first task plan, s; `None` when none was found (what
+    /// `orl bench` counts as plan success).
+    #[serde(default)]
+    pub first_plan_s: Option<f64>,
     pub plan_actions: Option<usize>,
     /// From the plan's arrival to the executive's Finished, roughly, s.
     pub execution_s: Option<f64>,
@@ -251,6 +256,7 @@ impl RunReport {
             wall_s: 0.0,
             start_up_s: None,
             planning_time_s: None,
+            first_plan_s: None,
             plan_actions: None,
             execution_s: None,
             ticks_lost: None,

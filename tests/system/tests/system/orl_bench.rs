@@ -1,6 +1,7 @@
 //! `orl bench` through every process on several seeds of pick-place, as CI runs it: each seed
 //! an `orl run` of its own that reaches the goal, its report and log written, the tally in
-//! summary.json with orl-sim's lost ticks, and a second call that runs nothing again.
+//! summary.json with orl-sim's lost ticks and runs.csv, and a second call that runs nothing
+//! again.
 
 use std::path::Path;
 use std::process::Command;
@@ -63,6 +64,19 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
     assert_eq!(summary["runs"], SEEDS.1, "{summary}");
     assert_eq!(summary["successes"], SEEDS.1, "{summary}\n{logs}");
     assert!(summary["ticks_lost"]["max"].is_number(), "{summary}");
+    assert_eq!(summary["method"], "orl", "{summary}");
+    assert_eq!(summary["plans_found"], SEEDS.1, "{summary}");
+    assert!(summary["first_plan_s"]["p95"].is_number(), "{summary}");
+    // runs.csv: a header and a row per seed, each with its plan found and the goal reached.
+    let csv = std::fs::read_to_string(out.join("runs.csv")).expect("runs.csv");
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len() as u64, SEEDS.1 + 1, "{csv}");
+    for (row, seed) in rows[1..].iter().zip(SEEDS.0..) {
+        assert!(
+            row.starts_with(&format!("pick-place,orl,{seed},true,true,,")),
+            "{csv}"
+        );
+    }
     for seed in SEEDS.0..SEEDS.0 + SEEDS.1 {
         let report = json(&out.join(format!("seed-{seed}.json")));
         assert_eq!(report["seed"], seed);
