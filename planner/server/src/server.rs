@@ -404,13 +404,17 @@ impl Planner {
                 && let Some(o) = nominal.object(object)
             {
                 object_radius = object_radius.max(o.shape.footprint_radius());
-                // The table a plan of this run put it on, else the one it starts on.
-                let table = session
+                // Where to look, likeliest first: the table a plan of this run put it on,
+                // then the one it starts on (a plan cut short, a grasp that held nothing in
+                // serving seed 5, never put it down where it was to go).
+                let placed = session
                     .placed(object)
                     .and_then(|pose| nominal.table_under(&pose.translation.vector, &o.shape))
-                    .map_or(o.support.as_str(), |(t, _)| t.name.as_str());
-                if !tables.contains(&table) {
-                    tables.push(table);
+                    .map(|(t, _)| t.name.as_str());
+                for table in placed.into_iter().chain([o.support.as_str()]) {
+                    if !tables.contains(&table) {
+                        tables.push(table);
+                    }
                 }
             }
         }
@@ -422,22 +426,26 @@ impl Planner {
             views,
             tables: tables.join(", "),
         };
-        if cameras.len() > MAX_SURVEY_VIEWS {
+        if cameras.len() > MAX_SURVEY_VIEWS * tables.len() {
             return Err(not_found(missing.swap_remove(0), cameras.len()));
         }
         let options = self.options(&job.request);
         let mut scene = partial;
         scene.robot.home = start;
-        let Some(step) = survey_step(
-            &scene,
-            &self.panda,
-            &start,
-            &tables,
-            object_radius,
-            &cameras,
-            &options.streams.rrt,
-            options.streams.margin,
-        ) else {
+        // The likeliest table until no view shows more of it, then the next one with it.
+        let Some((step, looked)) = (1..=tables.len()).find_map(|n| {
+            survey_step(
+                &scene,
+                &self.panda,
+                &start,
+                &tables[..n],
+                object_radius,
+                &cameras,
+                &options.streams.rrt,
+                options.streams.margin,
+            )
+            .map(|step| (step, &tables[..n]))
+        }) else {
             return Err(not_found(missing.swap_remove(0), cameras.len()));
         };
         tracing::info!(
@@ -445,7 +453,7 @@ impl Planner {
             job.request.sequence,
             missing[0],
             cameras.len() + 1,
-            tables.join(", ")
+            looked.join(", ")
         );
         session.survey = Some(Survey { seen, cameras });
         Ok(Seen::Survey(Plan {
@@ -623,7 +631,8 @@ enum Seen {
     Survey(Plan),
 }
 
-/// Most views (the one a request came with included) taken to find the task's objects.
+/// Most views (the one a request came with included) taken to find the task's objects, per
+/// table they may be on.
 pub const MAX_SURVEY_VIEWS: usize = 4;
 
 /// The views taken so far to find the task's objects, while one is still missing.
@@ -1055,20 +1064,27 @@ mod tests {
                 estimate: Some(seen(&scene, &["bar"])),
                 received_ns: 0,
             };
-            for _ in 0..=MAX_SURVEY_VIEWS {
+            // The table each survey view aims at, in order.
+            let mut aims = Vec::new();
+            for _ in 0..=2 * MAX_SURVEY_VIEWS {
                 match p.answer(&j, session) {
                     Ok(Reply::Survey(plan)) => {
                         let q = *plan.steps[0].motion.paths().last().unwrap().last().unwrap();
+                        let camera = orl_domain::survey::camera_pose(&scene, &p.panda, &q);
+                        aims.extend(
+                            orl_domain::survey::table_in_sight(&scene, &camera)
+                                .map(|t| t.name.clone()),
+                        );
                         j.request.set_start(Some(q));
                     }
                     Ok(other) => panic!("no cup seen, got {other:?}"),
-                    Err(RequestError::NotFound { tables, .. }) => return tables,
+                    Err(RequestError::NotFound { tables, .. }) => return (tables, aims),
                     Err(e) => panic!("{e}"),
                 }
             }
             panic!("the survey does not end")
         };
-        assert_eq!(survey_tables(&mut Session::default()), "low_table");
+        assert_eq!(survey_tables(&mut Session::default()).0, "low_table");
         let on_back_table = nalgebra::Isometry3::translation(-0.4, 0.0, 0.18);
         let back = scene
             .table_under(
@@ -1084,7 +1100,15 @@ mod tests {
             placed: vec![("cup".into(), on_back_table)],
             ..Session::default()
         };
-        assert_eq!(survey_tables(&mut session), back);
+        // There first; then, no view showing more of it, on the table it started on too.
+        let (tables, aims) = survey_tables(&mut session);
+        assert_eq!(tables, format!("{back}, low_table"));
+        assert_eq!(
+            aims.first().map(String::as_str),
+            Some(back.as_str()),
+            "{aims:?}"
+        );
+        assert!(aims.iter().any(|t| t == "low_table"), "{aims:?}");
     }
 
     #[test]
