@@ -1,6 +1,7 @@
 //! `orl`: the command line of the orl stack.
 
 mod bench_command;
+mod calibrate_command;
 mod pddl_command;
 mod plan_command;
 mod replay_command;
@@ -47,6 +48,11 @@ enum Command {
     /// Train a skill and write its bundle: SAC, ONNX export, evaluation, sub-goal data, the
     /// state discriminator, its heatmap, the optimism check and a report.
     Train(train_command::TrainArgs),
+    /// Calibrate the cell with the arm and its depth camera alone: `hand-eye` (the camera's
+    /// mount, from a sphere on the table) and `table` (the tables' tops and edges, as a
+    /// scenario overlay).
+    #[command(subcommand)]
+    Calibrate(calibrate_command::CalibrateCommand),
     /// Solve a plain PDDL domain and problem with the symbolic planner and write the plan in
     /// the IPC format (as Fast Downward's sas_plan); the exit code says how it ended.
     Pddl(pddl_command::PddlArgs),
@@ -69,6 +75,7 @@ fn main() -> std::process::ExitCode {
         Command::Replay(args) => replay_command::run(args),
         Command::Bench(args) => bench_command::run(args),
         Command::Train(args) => train_command::run(args),
+        Command::Calibrate(command) => calibrate_command::run(command),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

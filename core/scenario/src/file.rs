@@ -14,7 +14,11 @@ pub(crate) struct ScenarioFile {
     pub tables: Vec<Spanned<TableSpec>>,
     #[serde(default)]
     pub regions: Vec<Spanned<RegionSpec>>,
+    /// A calibration cell moves nothing: no objects, no goal.
+    #[serde(default)]
     pub objects: Vec<Spanned<ObjectSpec>>,
+    #[serde(default)]
+    pub targets: Vec<Spanned<TargetSpec>>,
     pub goal: Spanned<Vec<Spanned<String>>>,
     #[serde(default)]
     pub randomize: Vec<Spanned<RandomizeSpec>>,
@@ -173,4 +177,24 @@ pub struct RandomizeSpec {
     pub half_extent_xy: Option<[f64; 2]>,
     #[serde(default)]
     pub friction: Option<[f64; 2]>,
+}
+
+/// The shape of a calibration target: `{ type = "sphere", radius = .. }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum TargetShapeSpec {
+    Sphere { radius: f64 },
+}
+
+/// A calibration target fixed on a table (glued: nothing moves it), seen by the camera and
+/// avoided by every motion, but no object of the task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetSpec {
+    pub name: String,
+    pub shape: TargetShapeSpec,
+    pub on: String,
+    /// Where it rests, world x and y, m. On the lab robot: where it was put, roughly (a hint
+    /// for the viewpoints; the calibration measures it).
+    pub xy: [f64; 2],
 }

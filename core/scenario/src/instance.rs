@@ -122,6 +122,33 @@ impl Object {
     }
 }
 
+/// The shape of a calibration target.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum TargetShape {
+    Sphere { radius: f64 },
+}
+
+impl TargetShape {
+    /// Radius of the bounding sphere about its centre.
+    pub fn bounding_radius(&self) -> f64 {
+        match *self {
+            TargetShape::Sphere { radius } => radius,
+        }
+    }
+}
+
+/// A calibration target fixed on a table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    pub name: String,
+    pub shape: TargetShape,
+    /// The table it rests on.
+    pub support: String,
+    /// Its centre in the world (a sphere's: its radius above the table's top).
+    pub centre: Point3<f64>,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotInstance {
     pub base: Isometry3<f64>,
@@ -157,6 +184,9 @@ pub struct SceneInstance {
     pub tables: Vec<Table>,
     pub regions: Vec<Region>,
     pub objects: Vec<Object>,
+    /// Calibration targets (none in a task's scenario).
+    #[serde(default)]
+    pub targets: Vec<Target>,
     pub goal: Vec<Fact>,
 }
 
@@ -196,5 +226,9 @@ impl SceneInstance {
 
     pub fn object(&self, name: &str) -> Option<&Object> {
         self.objects.iter().find(|o| o.name == name)
+    }
+
+    pub fn target(&self, name: &str) -> Option<&Target> {
+        self.targets.iter().find(|t| t.name == name)
     }
 }

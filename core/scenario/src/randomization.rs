@@ -10,8 +10,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::error::ScenarioError;
-use crate::file::{RandomizeSpec, ShapeKind, ShapeSpec};
-use crate::instance::{Object, Region, RobotInstance, SceneInstance, Shape, Table};
+use crate::file::{RandomizeSpec, ShapeKind, ShapeSpec, TargetShapeSpec};
+use crate::instance::{
+    Object, Region, RobotInstance, SceneInstance, Shape, Table, Target, TargetShape,
+};
 use crate::validate::Scenario;
 
 /// How often one object's placement is redrawn before the seed is declared unusable.
@@ -188,6 +190,20 @@ pub(crate) fn build(s: &Scenario, seed: Option<u64>) -> Result<SceneInstance, Sc
         objects.push(object);
     }
 
+    let targets = s
+        .targets
+        .iter()
+        .map(|t| {
+            let TargetShapeSpec::Sphere { radius } = t.shape;
+            Target {
+                name: t.name.clone(),
+                shape: TargetShape::Sphere { radius },
+                support: t.on.clone(),
+                centre: Point3::new(t.xy[0], t.xy[1], table(&t.on).top_z() + radius),
+            }
+        })
+        .collect();
+
     let robot = RobotInstance {
         base: s.robot.base.isometry(),
         home: s.robot.home,
@@ -202,6 +218,7 @@ pub(crate) fn build(s: &Scenario, seed: Option<u64>) -> Result<SceneInstance, Sc
         tables,
         regions,
         objects,
+        targets,
         goal: s.goal.clone(),
     })
 }

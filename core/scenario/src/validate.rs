@@ -9,7 +9,7 @@ use toml::Spanned;
 use crate::error::{ScenarioError, line_column};
 use crate::file::{
     CameraSpec, ObjectSpec, RandomizeSpec, RegionSpec, RobotSpec, ScenarioFile, ShapeSpec,
-    TableSpec,
+    TableSpec, TargetShapeSpec, TargetSpec,
 };
 use crate::instance::{Fact, SceneInstance};
 
@@ -24,8 +24,12 @@ pub struct Scenario {
     pub tables: Vec<TableSpec>,
     pub regions: Vec<RegionSpec>,
     pub objects: Vec<ObjectSpec>,
+    /// Calibration targets: fixed, seen by the camera, avoided by motions, never moved.
+    pub targets: Vec<TargetSpec>,
     pub goal: Vec<Fact>,
     pub randomize: Vec<RandomizeSpec>,
+    /// The overlay applied on top of the file ([`Scenario::with_overlay`]), if any.
+    pub overlay: Option<PathBuf>,
 }
 
 /// Collects the context of one error: the file, its text, the span of the offending entry.
@@ -216,9 +220,26 @@ impl Scenario {
             c.finite(&[o.yaw], &span, &f("yaw"))?;
         }
 
+        for (i, t) in file.targets.iter().enumerate() {
+            let span = t.span();
+            let t = t.get_ref();
+            let f = |k: &str| format!("targets[{i}] ({}).{k}", t.name);
+            unique(&t.name, &span, f("name"))?;
+            let TargetShapeSpec::Sphere { radius } = t.shape;
+            c.positive(radius, &span, &f("shape.radius"))?;
+            c.ensure(
+                table_names.contains(t.on.as_str()),
+                &span,
+                || f("on"),
+                || format!("no table named `{}`", t.on),
+            )?;
+            c.finite(&t.xy, &span, &f("xy"))?;
+        }
+
+        // A calibration cell (no objects) has nothing to bring about; a task must say what.
         let goal_span = file.goal.span();
         c.ensure(
-            !file.goal.get_ref().is_empty(),
+            !file.goal.get_ref().is_empty() || file.objects.is_empty(),
             &goal_span,
             || "goal".into(),
             || "must hold at least one fact".into(),
@@ -242,12 +263,14 @@ impl Scenario {
             tables: file.tables.into_iter().map(Spanned::into_inner).collect(),
             regions: file.regions.into_iter().map(Spanned::into_inner).collect(),
             objects: file.objects.into_iter().map(Spanned::into_inner).collect(),
+            targets: file.targets.into_iter().map(Spanned::into_inner).collect(),
             goal,
             randomize: file
                 .randomize
                 .into_iter()
                 .map(Spanned::into_inner)
                 .collect(),
+            overlay: None,
         };
         // The nominal scene must itself be sound: objects over their tables, regions on their
         // tables, no two objects overlapping.
@@ -255,7 +278,7 @@ impl Scenario {
         Ok(scenario)
     }
 
-    fn check_nominal(&self, text: &str) -> Result<(), ScenarioError> {
+    pub(crate) fn check_nominal(&self, text: &str) -> Result<(), ScenarioError> {
         let scene = self.nominal();
         let c = Checker {
             path: &self.path,
@@ -297,6 +320,20 @@ impl Scenario {
                     || format!("overlaps object `{}`", other.name),
                 )?;
             }
+        }
+        for (i, t) in scene.targets.iter().enumerate() {
+            let table = scene.table(&t.support).expect("validated");
+            c.ensure(
+                table.covers_xy(t.centre.x, t.centre.y, 0.0),
+                &whole,
+                || format!("targets[{i}] ({}).xy", t.name),
+                || {
+                    format!(
+                        "[{}, {}] is not over table `{}`",
+                        t.centre.x, t.centre.y, t.support
+                    )
+                },
+            )?;
         }
         Ok(())
     }

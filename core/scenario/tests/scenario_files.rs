@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use orl_scenario::{Scenario, ScenarioError, Shape};
+use orl_scenario::{Overlay, Scenario, ScenarioError, Shape, TargetShape};
 
 fn scenarios_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
@@ -13,7 +13,7 @@ fn load(name: &str) -> Scenario {
     Scenario::load(scenarios_dir().join(format!("{name}.toml"))).unwrap_or_else(|e| panic!("{e}"))
 }
 
-const ALL: [&str; 8] = [
+const ALL: [&str; 9] = [
     "pick-place",
     "pick-place-tall-tables",
     "pick-place-cylinder",
@@ -22,6 +22,7 @@ const ALL: [&str; 8] = [
     "multi-retrieve",
     "edge-push",
     "serving",
+    "calibrate-hand-eye",
 ];
 
 #[test]
@@ -268,4 +269,125 @@ fn bad_ranges_and_overlaps_are_refused() {
 fn missing_file_names_the_path() {
     let e = Scenario::load("/nonexistent/serving.toml").unwrap_err();
     assert!(e.to_string().contains("/nonexistent/serving.toml"), "{e}");
+}
+
+#[test]
+fn the_calibration_cell_holds_a_sphere_and_no_task() {
+    let s = load("calibrate-hand-eye");
+    let scene = s.nominal();
+    assert!(scene.objects.is_empty() && scene.goal.is_empty());
+    let sphere = scene.target("sphere").unwrap();
+    let TargetShape::Sphere { radius } = sphere.shape;
+    assert_eq!(radius, 0.05);
+    let table = scene.table(&sphere.support).unwrap();
+    assert!((sphere.centre.z - (table.top_z() + radius)).abs() < 1e-12);
+    assert_eq!(s.instantiate(3).unwrap().targets, scene.targets);
+    // A task still needs a goal; a target needs a table and a positive radius.
+    let e = refused(&serving_text().replace(
+        "goal = [\"on plate high_table\", \"on cup high_table\"]",
+        "goal = []",
+    ));
+    assert!(
+        e.to_string().contains("goal: must hold at least one fact"),
+        "{e}"
+    );
+    let cell = std::fs::read_to_string(scenarios_dir().join("calibrate-hand-eye.toml")).unwrap();
+    let e = refused(&cell.replace("radius = 0.05", "radius = -0.05"));
+    assert!(
+        e.to_string().contains("targets[0] (sphere).shape.radius"),
+        "{e}"
+    );
+    let e = refused(&cell.replace("on = \"low_table\"\nxy", "on = \"shelf\"\nxy"));
+    assert!(e.to_string().contains("targets[0] (sphere).on"), "{e}");
+    let e = refused(&cell.replace("xy = [0.55, 0.1]", "xy = [3.0, 0.1]"));
+    assert!(e.to_string().contains("targets[0] (sphere).xy"), "{e}");
+}
+
+const OVERLAY: &str = r#"
+scenario = "edge-push"
+
+[[tables]]
+name = "low_table"
+center = [0.76, 0.01, 0.07]
+size = [1.0, 0.5, 0.14]
+yaw = 0.02
+
+[tables.measured]
+top_z = 0.14
+normal = [0.0, 0.0, 1.0]
+plane_rms_mm = 0.5
+views = 4
+edges = [{ side = "-x", start = [0.26, -0.2, 0.14], end = [0.26, 0.2, 0.14], support = 100 }]
+"#;
+
+#[test]
+fn an_overlay_moves_its_tables_and_ends_their_randomisation() {
+    let base = load("edge-push");
+    let overlay = Overlay::parse(OVERLAY, "table.overlay.toml").unwrap();
+    let s = base.clone().with_overlay(&overlay).unwrap();
+    assert_eq!(
+        s.overlay.as_deref(),
+        Some(std::path::Path::new("table.overlay.toml"))
+    );
+    for seed in [0, 5, 9] {
+        let scene = s.instantiate(seed).unwrap();
+        let t = scene.table("low_table").unwrap();
+        assert!((t.top_z() - 0.14).abs() < 1e-12);
+        assert!(
+            (t.pose.rotation.euler_angles().2 - 0.02).abs() < 1e-12,
+            "seed {seed}"
+        );
+        // The objects stand on the measured top.
+        let plate = scene.object("plate").unwrap();
+        assert!((plate.pose.translation.z - (0.14 + plate.shape.half_height())).abs() < 1e-12);
+    }
+    // The other table and everything without an overlay are as the file says.
+    assert_eq!(
+        s.nominal().table("high_table"),
+        base.nominal().table("high_table")
+    );
+}
+
+#[test]
+fn bad_overlays_name_the_file_line_and_field() {
+    let base = load("edge-push");
+    let bad = |text: &str| -> String {
+        match Overlay::parse(text, "bad.overlay.toml") {
+            Err(e) => e.to_string(),
+            Ok(o) => base.clone().with_overlay(&o).unwrap_err().to_string(),
+        }
+    };
+    let e = bad(&OVERLAY.replace("name = \"low_table\"", "name = \"bench\""));
+    assert!(
+        e.starts_with("bad.overlay.toml:4: tables[0].name") && e.contains("no table `bench`"),
+        "{e}"
+    );
+    let e = bad(&OVERLAY.replace("size = [1.0, 0.5, 0.14]", "size = [1.0, -0.5, 0.14]"));
+    assert!(e.contains("tables[0] (low_table).size"), "{e}");
+    let e = bad(&OVERLAY.replace("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, 2.0]"));
+    assert!(e.contains("measured.normal"), "{e}");
+    let e = bad(&OVERLAY.replace("side = \"-x\"", "side = \"left\""));
+    assert!(e.contains("measured.edges[0].side"), "{e}");
+    let e = bad(&OVERLAY.replace("scenario = \"edge-push\"", "scenario = \"serving\""));
+    assert!(
+        e.contains("bad.overlay.toml:1: scenario") && e.contains("edge-push"),
+        "{e}"
+    );
+    let e = bad(&OVERLAY.replace("yaw = 0.02", "yaw = 0.02\ncolour = 1"));
+    assert!(
+        e.contains("bad.overlay.toml") && e.contains("colour"),
+        "{e}"
+    );
+    // The plate no longer over the table: the overlay is refused, not the scenario file.
+    let e = bad(&OVERLAY.replace("center = [0.76, 0.01, 0.07]", "center = [2.0, 0.01, 0.07]"));
+    assert!(
+        e.starts_with("bad.overlay.toml:") && e.contains("no longer holds"),
+        "{e}"
+    );
+    let e = Scenario::load_with_overlay(
+        scenarios_dir().join("edge-push.toml"),
+        Some(std::path::Path::new("/nonexistent/t.overlay.toml")),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/t.overlay.toml"), "{e}");
 }

@@ -9,7 +9,8 @@
 //! clustered into objects (a cluster no single primitive explains is split where its
 //! footprint has necks: touching objects), each fitted with a convex hull, a box or cylinder
 //! with pose and size, and a confidence; a cluster that shows no top face is a wall seen from
-//! the side, not an object. A tracker keeps object ids across frames. Everything is
+//! the side, not an object. A tracker keeps object ids across frames. A sphere of known
+//! radius is found in a cloud for the hand-eye calibration ([`fit_sphere`]). Everything is
 //! deterministic in the frame and the configuration.
 //!
 //! This crate must never depend on the simulator, the planner or IPC transport: it reads a
@@ -28,6 +29,7 @@ mod object_fit;
 mod pipeline;
 mod point_cloud;
 mod scene_estimate;
+mod sphere_fit;
 mod table_edges;
 mod table_plane;
 mod tracker;
@@ -44,5 +46,6 @@ pub use point_cloud::PointCloud;
 pub use scene_estimate::{
     MessageOverflow, ObjectEstimate, SceneEstimate, ShapeClass, TableEdge, TablePlane,
 };
+pub use sphere_fit::{SphereFit, SphereFitConfig, SphereFitError, fit_sphere};
 pub use table_plane::Plane;
 pub use tracker::{ObjectTracker, Track};

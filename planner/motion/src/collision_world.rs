@@ -381,7 +381,10 @@ impl CollisionWorld {
         options: &CollisionOptions,
     ) -> Result<Self, WorldError> {
         for name in &options.excluded {
-            if scene.table(name).is_none() && scene.object(name).is_none() {
+            if scene.table(name).is_none()
+                && scene.object(name).is_none()
+                && scene.target(name).is_none()
+            {
                 return Err(WorldError::UnknownObstacle(name.clone()));
             }
         }
@@ -406,6 +409,18 @@ impl CollisionWorld {
                     source,
                 })?;
             world.add_obstacle(&object.name, shape, object.pose)?;
+        }
+        // A calibration sphere as the upright cylinder around it: the sphere model's checks
+        // know boxes, cylinders and hulls, and a few millimetres of extra clearance cost a
+        // viewpoint nothing.
+        for target in scene.targets.iter().filter(|t| keep(&t.name)) {
+            let r = target.shape.bounding_radius();
+            let shape = CollisionShape::cylinder(r, r).map_err(|source| WorldError::Shape {
+                name: target.name.clone(),
+                source,
+            })?;
+            let pose = Isometry3::translation(target.centre.x, target.centre.y, target.centre.z);
+            world.add_obstacle(&target.name, shape, pose)?;
         }
         Ok(world)
     }

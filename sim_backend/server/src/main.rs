@@ -44,6 +44,11 @@ struct Cli {
     /// from between the fingers as they start to close.
     #[arg(long, default_value_t = 0)]
     knock_grasps: u32,
+    /// The simulator's truth for hand-eye calibration tests: the camera mounted off the
+    /// scenario's `camera.mount` by x,y,z (m, hand frame) and roll,pitch,yaw (rad, about the
+    /// camera's own axes). Only the renderer knows; the stack keeps the scenario's mount.
+    #[arg(long, allow_hyphen_values = true)]
+    camera_mount_offset: Option<orl_sim_world::MountOffset>,
 }
 
 fn main() -> ExitCode {
@@ -66,6 +71,7 @@ fn serve(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
             .unwrap_or_else(orl_sim_server::default_render_threads),
         realtime_priority: !cli.no_realtime,
         knock_grasps: cli.knock_grasps,
+        camera_mount_offset: cli.camera_mount_offset,
     };
     let mut server = SimServer::new(config)?;
     let summary = server.run(stop)?;

@@ -78,6 +78,9 @@ pub struct ServerConfig {
     /// Fault injection for recovery tests: the first this many grasps find their object
     /// knocked out from between the fingers as they start to close ([`knock_target`]).
     pub knock_grasps: u32,
+    /// The camera's true mount: the scenario's displaced by this (sim-only truth; what the
+    /// stack believes stays the scenario's or its hand-eye file's).
+    pub camera_mount_offset: Option<orl_sim_world::MountOffset>,
 }
 
 /// Every core but one, which the physics thread keeps (at least one).
@@ -100,6 +103,7 @@ impl ServerConfig {
             render_threads: default_render_threads(),
             realtime_priority: true,
             knock_grasps: 0,
+            camera_mount_offset: None,
         }
     }
 }
@@ -262,8 +266,16 @@ impl SimServer {
                 })?,
             None => scenario.nominal(),
         };
-        let world = SimWorld::new(&scene, SimConfig::default())
+        let mut world = SimWorld::new(&scene, SimConfig::default())
             .map_err(|source| ServerError::World { path, source })?;
+        if let Some(offset) = &config.camera_mount_offset {
+            world.set_camera_mount(offset.apply(&scene.camera.mount.isometry()));
+            tracing::info!(
+                "camera mounted off the scenario's mount by {:?} m, {:?} rad (sim truth)",
+                offset.translation,
+                offset.rpy
+            );
+        }
         let ipc = Ipc::builder("orl-sim")
             .namespace(&config.namespace)
             .open()?;

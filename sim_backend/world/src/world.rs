@@ -3,7 +3,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use orl_robot_model::{JointVector, LinkId, Panda};
-use orl_scenario::{ObjectRole, SceneInstance, Shape};
+use orl_scenario::{ObjectRole, SceneInstance, Shape, TargetShape};
 use rapier3d::dynamics::{
     FixedJointBuilder, ImpulseJointHandle, RigidBodyBuilder, RigidBodyHandle,
 };
@@ -57,6 +57,8 @@ pub enum BodyKind {
     Table,
     Object,
     Tool,
+    /// A calibration target, fixed on its table.
+    Target,
     Robot(LinkId),
 }
 
@@ -233,6 +235,24 @@ impl SimWorld {
                     .friction(o.friction as f32)
                     .solver_groups(world_groups),
                 vec![(Isometry3::identity(), Primitive::from(&o.shape))],
+            );
+        }
+
+        // Calibration targets are glued to their tables: a ball left free would roll away.
+        for t in &scene.targets {
+            let TargetShape::Sphere { radius } = t.shape;
+            insert_body(
+                &mut physics,
+                &mut bodies,
+                t.name.clone(),
+                BodyKind::Target,
+                RigidBodyBuilder::fixed().pose(to_pose(&Isometry3::translation(
+                    t.centre.x, t.centre.y, t.centre.z,
+                ))),
+                ColliderBuilder::ball(radius as f32)
+                    .friction(0.5)
+                    .solver_groups(world_groups),
+                vec![(Isometry3::identity(), Primitive::Sphere { radius })],
             );
         }
 
@@ -635,6 +655,19 @@ impl SimWorld {
     /// World pose of the TCP.
     pub fn tcp_pose(&self) -> Isometry3<f64> {
         self.scene.robot.base * self.panda.tcp_pose(&self.arm.q)
+    }
+
+    /// Where the camera really sits on the hand (the scenario's `camera.mount` unless
+    /// [`Self::set_camera_mount`] moved it).
+    pub fn camera_mount(&self) -> Isometry3<f64> {
+        self.camera_mount
+    }
+
+    /// Mounts the camera at `mount` in the hand frame: the simulator's truth, which the
+    /// scenario (what the stack believes) need not say. Only the renderer uses it; a hand-eye
+    /// calibration is what finds it.
+    pub fn set_camera_mount(&mut self, mount: Isometry3<f64>) {
+        self.camera_mount = mount;
     }
 
     /// World pose of the in-hand camera's optical frame (x right, y down, z forward).
