@@ -17,6 +17,9 @@ pub struct PlanArgs {
     /// Scenario file.
     #[arg(long, default_value = "scenarios/pick-place.toml")]
     scenario: PathBuf,
+    /// Scenario overlay (`orl calibrate table --out`): the tables where they were measured.
+    #[arg(long)]
+    overlay: Option<PathBuf>,
     /// Seed of the scene's randomisation and of the samplers; without it the scene is planned
     /// as written, with sampler seed 0.
     #[arg(long)]
@@ -55,7 +58,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         "--max-time {} must be a positive number of seconds",
         args.max_time
     );
-    let scenario = Scenario::load(&args.scenario)?;
+    let scenario = Scenario::load_with_overlay(&args.scenario, args.overlay.as_deref())?;
     let scene = match args.seed {
         Some(seed) => scenario.instantiate(seed)?,
         None => scenario.nominal(),

@@ -87,6 +87,10 @@ pub struct RunArgs {
     /// and Foxglove's schemas (depth images, the scene estimate, joint states, plans).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Scenario overlay (`orl calibrate table --out`): the graph's orl-planner and
+    /// orl-perception lay it over the scenario (`--overlay`), and so does the goal check.
+    #[arg(long)]
+    overlay: Option<PathBuf>,
 }
 
 /// Most payload bytes the recorder's writer may fall behind by before it drops messages
@@ -236,11 +240,14 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
             "{name} {v} must be a positive number"
         );
     }
-    let scenario = Scenario::load(&args.scenario)?;
+    let scenario = Scenario::load_with_overlay(&args.scenario, args.overlay.as_deref())?;
     let scene = scenario.instantiate(args.seed)?;
     let scenario_path = std::fs::canonicalize(&args.scenario)
         .with_context(|| format!("{}: cannot resolve the path", args.scenario.display()))?;
-    let (graph, graph_text) = load_graph(args)?;
+    let (mut graph, graph_text) = load_graph(args)?;
+    if let Some(overlay) = &args.overlay {
+        pass_overlay(&mut graph, overlay)?;
+    }
     let namespace = args
         .namespace
         .clone()
@@ -793,6 +800,30 @@ fn ask(
     current.observed_after_ns = observed_after_ns;
     current.set_start(start);
     ports.request.send_copy(current.clone()).map(|_| ())
+}
+
+/// Appends `--overlay FILE` to the graph's orl-planner and orl-perception: the only
+/// processes that plan or see with the scenario's tables (the simulator keeps the file's as
+/// its truth). A graph with neither would silently ignore the overlay: refused.
+fn pass_overlay(graph: &mut Graph, overlay: &Path) -> anyhow::Result<()> {
+    let path = std::fs::canonicalize(overlay)
+        .with_context(|| format!("--overlay {}: cannot resolve the path", overlay.display()))?;
+    let mut taken = 0;
+    for p in &mut graph.processes {
+        let binary = p.binary.rsplit('/').next().unwrap_or_default();
+        if binary == "orl-planner" || binary == "orl-perception" {
+            p.args
+                .extend(["--overlay".to_owned(), path.display().to_string()]);
+            taken += 1;
+        }
+    }
+    anyhow::ensure!(
+        taken > 0,
+        "--overlay {}: the graph {} runs no orl-planner or orl-perception to take it",
+        overlay.display(),
+        graph.path.display()
+    );
+    Ok(())
 }
 
 /// The planner's `--skill` value: the bundle folders, absolute, comma-separated (empty for

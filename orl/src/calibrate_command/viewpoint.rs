@@ -275,3 +275,62 @@ pub fn plan_tour(
     }
     Ok(tour)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use orl_motion::CollisionOptions;
+
+    #[test]
+    fn stations_around_the_calibration_sphere_are_free_spread_and_toured() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/calibrate-hand-eye.toml"
+        );
+        let scene = orl_scenario::Scenario::load(path).unwrap().nominal();
+        let panda = Panda::new();
+        let world = CollisionWorld::from_scene(
+            &scene,
+            &panda,
+            &CollisionOptions {
+                margin: 0.02,
+                ..CollisionOptions::default()
+            },
+        )
+        .unwrap();
+        let mount = scene.camera.mount.isometry();
+        let home = scene.robot.home;
+        let reach = Reach::new(&panda, &world, &mount, home);
+        let sphere = scene.target("sphere").unwrap();
+        let stations = sphere_stations(&reach, &scene.camera, &sphere.centre, 0.05, 12);
+        assert_eq!(stations.len(), 12);
+        for s in &stations {
+            assert!(world.is_free(&s.q), "{}", s.label);
+            // The configuration puts the camera where the station says, under the mount.
+            let camera = scene.robot.base * panda.link_poses(&s.q).hand() * mount;
+            assert!((camera.translation.vector - s.camera.translation.vector).norm() < 1e-4);
+            assert!(in_view(&scene.camera, &s.predicted, 0.55), "{}", s.label);
+        }
+        // Rotations about several axes, and no two stations alike.
+        let mut smallest = f64::INFINITY;
+        for (i, a) in stations.iter().enumerate() {
+            for b in &stations[i + 1..] {
+                smallest = smallest.min(a.camera.rotation.angle_to(&b.camera.rotation));
+            }
+        }
+        assert!(smallest.to_degrees() > 5.0, "{smallest}");
+        let tour = plan_tour(&world, &home, stations, &RrtOptions::default()).unwrap();
+        assert_eq!(tour.stations.len() + tour.dropped.len(), 12);
+        assert!(tour.stations.len() >= 10, "{:?}", tour.dropped);
+        assert_eq!(tour.paths[0].first(), Some(&home));
+        for (k, s) in tour.stations.iter().enumerate() {
+            assert_eq!(tour.paths[k].last(), Some(&s.q));
+        }
+        assert_eq!(tour.home.last(), Some(&home));
+        // An arm reaching down into the low table: refused before anything is planned.
+        let into_table = [0.0, 1.3, 0.0, -0.8, 0.0, 2.0, 0.0];
+        assert!(!world.is_free(&into_table));
+        let e = plan_tour(&world, &into_table, Vec::new(), &RrtOptions::default());
+        assert!(e.err().unwrap().to_string().contains("in collision"));
+    }
+}

@@ -30,6 +30,10 @@ struct Cli {
     /// `table_height_range`.
     #[arg(long)]
     scenario: Option<PathBuf>,
+    /// Scenario overlay (`orl calibrate table --out`) laid over --scenario: the tables'
+    /// heights as measured.
+    #[arg(long, requires = "scenario")]
+    overlay: Option<PathBuf>,
     /// Seconds between throughput log lines.
     #[arg(long, default_value_t = 5.0, value_parser = positive_seconds)]
     report_interval_s: f64,
@@ -65,7 +69,7 @@ fn resolve_config(cli: &Cli) -> Result<ServerConfig, String> {
         debug_png: cli.debug_png.clone(),
         lockstep: cli.lockstep,
         table_tops: match &cli.scenario {
-            Some(path) => Scenario::load(path)
+            Some(path) => Scenario::load_with_overlay(path, cli.overlay.as_deref())
                 .map_err(|e| format!("--scenario {}: {e}", path.display()))?
                 .nominal()
                 .table_tops_above_base(),

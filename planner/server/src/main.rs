@@ -35,6 +35,9 @@ struct Cli {
     /// process at start-up (exit 2), naming its file.
     #[arg(long = "skill")]
     skills: Vec<String>,
+    /// Scenario overlay (`orl calibrate table --out`): the tables where they were measured.
+    #[arg(long)]
+    overlay: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -56,6 +59,7 @@ fn main() -> ExitCode {
                 .filter(|s| !s.is_empty())
                 .map(PathBuf::from)
                 .collect(),
+            overlay: cli.overlay,
         };
         let summary = Planner::new(config)
             .and_then(|planner| serve(planner, stop))

@@ -54,6 +54,9 @@ pub struct PlannerConfig {
     pub estimate_wait_s: f64,
     /// Skill bundle folders whose actions join the domain.
     pub skills: Vec<PathBuf>,
+    /// A scenario overlay (`orl calibrate table`) laid over the scenario: its tables as
+    /// measured.
+    pub overlay: Option<PathBuf>,
 }
 
 impl PlannerConfig {
@@ -68,6 +71,7 @@ impl PlannerConfig {
             max_estimate_age_s: 1.0,
             estimate_wait_s: 5.0,
             skills: Vec::new(),
+            overlay: None,
         }
     }
 }
@@ -224,8 +228,8 @@ impl Planner {
         positive("time-limit", config.time_limit_s)?;
         positive("max-estimate-age", config.max_estimate_age_s)?;
         positive("estimate-wait", config.estimate_wait_s)?;
-        let scenario =
-            Scenario::load(&config.scenario).map_err(|source| PlannerError::Scenario {
+        let scenario = Scenario::load_with_overlay(&config.scenario, config.overlay.as_deref())
+            .map_err(|source| PlannerError::Scenario {
                 path: config.scenario.clone(),
                 source,
             })?;

@@ -65,12 +65,18 @@ impl OrlRun {
 
     /// Starts `orl run <args>` when the binaries its graph needs are built.
     pub fn start_built(namespace: &str, args: &[&str]) -> Self {
+        Self::start_command(namespace, &["run"], args)
+    }
+
+    /// Starts `orl <command> <args> --namespace <namespace>` (`orl run`, `orl calibrate
+    /// hand-eye`, ...) when the binaries its graph needs are built.
+    pub fn start_command(namespace: &str, command: &[&str], args: &[&str]) -> Self {
         let bin = binaries(&[("orl", "orl")]).join("orl");
         let log = std::env::temp_dir().join(format!("{namespace}_{}.log", unique()));
         let out = File::create(&log).expect("creating the run log");
         let child = Command::new(bin)
             .current_dir(workspace_root())
-            .arg("run")
+            .args(command)
             .args(args)
             .args(["--namespace", namespace])
             .env("RUST_LOG", "info")
