@@ -188,3 +188,43 @@ fn toml_array(values: &[f64]) -> String {
     let items: Vec<String> = values.iter().map(|v| format!("{v:.9}")).collect();
     format!("[{}]", items.join(", "))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_calibration_graphs_parse_and_only_the_sim_one_takes_a_mount_offset() {
+        for (text, name) in [
+            (SIM_GRAPH, "calibrate-sim.toml"),
+            (HARDWARE_GRAPH, "calibrate-hardware.toml"),
+        ] {
+            let graph = Graph::parse(text, name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            // No planner and no perception: orl calibrate is the only publisher of orl/plan.
+            let binaries: Vec<&str> = graph.processes.iter().map(|p| p.binary.as_str()).collect();
+            assert!(binaries.contains(&"orl-executive") && binaries.contains(&"orl-camera"));
+            assert!(!binaries.contains(&"orl-planner") && !binaries.contains(&"orl-perception"));
+        }
+        let offset = ["--camera-mount-offset".to_owned(), "0,0,0,0,0,0".to_owned()];
+        let mut sim = Graph::parse(SIM_GRAPH, "calibrate-sim.toml").unwrap();
+        append_sim_args(&mut sim, Backend::Sim, &offset).unwrap();
+        assert!(sim.processes[0].args.ends_with(&offset));
+        let mut hardware = Graph::parse(HARDWARE_GRAPH, "calibrate-hardware.toml").unwrap();
+        let e = append_sim_args(&mut hardware, Backend::Hardware, &offset).unwrap_err();
+        assert!(e.to_string().contains("simulation setting"), "{e}");
+        let e = append_args(&mut hardware, "orl-sim", &offset).unwrap_err();
+        assert!(e.to_string().contains("starts no orl-sim"), "{e}");
+        // The sim graph's camera poses frames from the joints, never from the simulator.
+        let camera = sim
+            .processes
+            .iter()
+            .find(|p| p.binary == "orl-camera")
+            .unwrap();
+        assert!(
+            camera
+                .args
+                .windows(2)
+                .any(|w| w == ["--pose-source", "measured"])
+        );
+    }
+}
