@@ -52,8 +52,9 @@ pub struct TableArgs {
     hand_eye: Option<PathBuf>,
 }
 
-/// Height of the camera above the top it looks at, m: the D435 sees 0.8 x 0.5 m of it.
-const VIEW_HEIGHT: f64 = 0.45;
+/// Heights of the camera above the top it looks at, tried in turn, m: from the first the
+/// D435 sees 0.8 x 0.5 m of it; the lower ones reach a high table's far sides.
+const VIEW_HEIGHTS: [f64; 3] = [0.45, 0.36, 0.28];
 /// How far inside a side the line of sight meets the top, m: the edge in view, the table
 /// filling the middle of it (perception takes the plane with most support there).
 const VIEW_INSET: f64 = 0.12;
@@ -257,17 +258,37 @@ pub fn run(args: &TableArgs, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         scenario: Some(scene.scenario.clone()),
         tables: Vec::new(),
     };
+    let mut not_measured = Vec::new();
     for ((name, seen, unreachable), table) in measured.iter().zip(&tables) {
-        anyhow::ensure!(
-            !seen.planes.is_empty(),
-            "table {name}: no view found its top (a plane within {:.0} mm of {:.3} m)",
-            TOP_WINDOW * 1e3,
-            table.top_z()
-        );
+        if seen.planes.is_empty() {
+            let why = format!(
+                "table {name}: not measured: no view found its top (a plane within {:.0} mm of \
+                 {:.3} m){}",
+                TOP_WINDOW * 1e3,
+                table.top_z(),
+                if unreachable.len() == SIDES.len() {
+                    ", no side has a reachable view"
+                } else {
+                    ""
+                }
+            );
+            // A table asked for by name must be measured; of every table, those the arm
+            // cannot see are left to the file, and said so.
+            anyhow::ensure!(args.tables.is_empty(), "{why}");
+            println!("{why}; left out of the overlay (the file's values stand)");
+            not_measured.push(name.clone());
+            continue;
+        }
         let entry = fuse(table, seen);
         print_table(table, &entry, unreachable);
         overlay.tables.push(entry);
     }
+    anyhow::ensure!(
+        !overlay.tables.is_empty(),
+        "no table of {} was measured ({})",
+        args.scenario.display(),
+        not_measured.join(", ")
+    );
     let text = format!(
         "# Scenario overlay written by `orl calibrate table {}` ({} backend): the tables as\n\
          # measured. Give it to orl run, orl-planner and orl-perception with --overlay.\n{}",
@@ -291,6 +312,35 @@ pub fn run(args: &TableArgs, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The camera at `eye` looking at `aim` with the edge (direction `along`, table frame) as
+/// near the image's long axis as the arm reaches, if it reaches any roll.
+fn edge_view(
+    reach: &Reach,
+    table: &Table,
+    along: &Vector2<f64>,
+    eye: &Point3<f64>,
+    aim: &Point3<f64>,
+) -> Option<Station> {
+    let edge_dir = table.pose.rotation * Vector3::new(along.x, along.y, 0.0);
+    let mut rolls: Vec<(f64, f64)> = [0.0, FRAC_PI_2, PI, -FRAC_PI_2]
+        .iter()
+        .map(|&roll| {
+            let c = look_at(eye, aim, roll);
+            (roll, (c.rotation * Vector3::x()).dot(&edge_dir).abs())
+        })
+        .collect();
+    rolls.sort_by(|x, y| y.1.total_cmp(&x.1));
+    rolls.into_iter().find_map(|(roll, _)| {
+        let camera = look_at(eye, aim, roll);
+        reach.configuration(&camera).map(|q| Station {
+            q,
+            camera,
+            label: String::new(),
+            predicted: Vector3::zeros(),
+        })
+    })
+}
+
 /// Up to `count` reachable views of one side, spread along it, each with its aim.
 fn side_stations(
     reach: &Reach,
@@ -309,34 +359,15 @@ fn side_stations(
         let u = (half_length - 0.15).max(0.0) * (2.0 * i as f64 / (steps - 1) as f64 - 1.0);
         let local = n * (reach_out - VIEW_INSET) + a * u;
         let aim = table.pose * Point3::new(local.x, local.y, h.z);
-        // Straight down, else leaning back from the side (the edge nearer the image's middle).
+        // Straight down, else leaning back from the side (the edge nearer the image's middle),
+        // each from the highest viewpoint the arm reaches.
         for tilt in [0.0f64, 0.3] {
             let outward = table.pose.rotation * Vector3::new(n.x, n.y, 0.0);
-            let eye = aim + (Vector3::z() * tilt.cos() - outward * tilt.sin()) * VIEW_HEIGHT;
-            let edge_dir = table.pose.rotation * Vector3::new(a.x, a.y, 0.0);
-            // The edge along the image's long axis.
-            let mut rolls: Vec<(f64, f64)> = [0.0, FRAC_PI_2, PI, -FRAC_PI_2]
-                .iter()
-                .map(|&roll| {
-                    let c = look_at(&eye, &aim, roll);
-                    (roll, (c.rotation * Vector3::x()).dot(&edge_dir).abs())
-                })
-                .collect();
-            rolls.sort_by(|x, y| y.1.total_cmp(&x.1));
-            for (roll, _) in rolls {
-                let camera = look_at(&eye, &aim, roll);
-                if let Some(q) = reach.configuration(&camera) {
-                    candidates.push((
-                        Station {
-                            q,
-                            camera,
-                            label: String::new(),
-                            predicted: Vector3::zeros(),
-                        },
-                        aim,
-                    ));
-                    break;
-                }
+            if let Some(station) = VIEW_HEIGHTS.iter().find_map(|&height| {
+                let eye = aim + (Vector3::z() * tilt.cos() - outward * tilt.sin()) * height;
+                edge_view(reach, table, &a, &eye, &aim)
+            }) {
+                candidates.push((station, aim));
             }
         }
     }

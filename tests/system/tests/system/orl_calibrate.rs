@@ -32,10 +32,31 @@ fn scratch(test: &str) -> PathBuf {
     orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), test)
 }
 
-/// Runs `orl calibrate hand-eye` with the camera mounted off by `offset` in orl-sim, checks
+/// Where the calibration cell's file puts the sphere.
+const SPHERE_XY: &str = "xy = [0.55, 0.1]";
+
+/// A copy of processes/calibrate-sim.toml in `dir` whose orl-sim builds `truth` instead of
+/// the scenario the calibration is given.
+fn graph_with_truth(dir: &Path, truth: &Path) -> PathBuf {
+    let graph =
+        std::fs::read_to_string(workspace_root().join("processes/calibrate-sim.toml")).unwrap();
+    let sim_args = r#"args = ["--scenario", "{scenario}", "--seed""#;
+    assert!(graph.contains(sim_args), "orl-sim's args changed:\n{graph}");
+    let graph = graph.replacen(
+        sim_args,
+        &format!(r#"args = ["--scenario", "{}", "--seed""#, truth.display()),
+        1,
+    );
+    let path = dir.join("calibrate-truth.toml");
+    std::fs::write(&path, graph).unwrap();
+    path
+}
+
+/// Runs `orl calibrate hand-eye` with the camera mounted off by `offset` in orl-sim (and,
+/// with `sphere_xy`, the sphere standing there instead of where the scenario says), checks
 /// the file it writes (read as orl-camera reads it) against that truth, and returns the
 /// errors (mm, degrees).
-fn hand_eye_recovers(test: &str, offset: &str) -> (f64, f64) {
+fn hand_eye_recovers(test: &str, offset: &str, sphere_xy: Option<[f64; 2]>) -> (f64, f64) {
     let _one_at_a_time = exclusive();
     binaries(&CALIBRATE);
     let ns = namespace(test);
@@ -43,21 +64,38 @@ fn hand_eye_recovers(test: &str, offset: &str) -> (f64, f64) {
     let out = dir.join("hand_eye.toml");
     let report = dir.join("report.json");
     let scenario = workspace_root().join("scenarios/calibrate-hand-eye.toml");
+    let mut args = vec![
+        scenario.display().to_string(),
+        format!("--sim-camera-mount-offset={offset}"),
+        "--out".into(),
+        out.display().to_string(),
+        "--report".into(),
+        report.display().to_string(),
+    ];
+    let mut sphere_truth = Scenario::load(&scenario).unwrap().nominal().targets[0].centre;
+    if let Some([x, y]) = sphere_xy {
+        let text = std::fs::read_to_string(&scenario).unwrap();
+        assert!(
+            text.contains(SPHERE_XY),
+            "the sphere moved in {}",
+            scenario.display()
+        );
+        let truth = dir.join("truth.toml");
+        std::fs::write(
+            &truth,
+            text.replacen(SPHERE_XY, &format!("xy = [{x}, {y}]"), 1),
+        )
+        .unwrap();
+        sphere_truth = Scenario::load(&truth).unwrap().nominal().targets[0].centre;
+        args.extend([
+            "--graph".into(),
+            graph_with_truth(&dir, &truth).display().to_string(),
+        ]);
+    }
     let monitor = ArmMonitor::start(&ns);
     let start = Instant::now();
-    let offset_arg = format!("--sim-camera-mount-offset={offset}");
-    let mut run = OrlRun::start_command(
-        &ns,
-        &["calibrate", "hand-eye"],
-        &[
-            scenario.to_str().unwrap(),
-            &offset_arg,
-            "--out",
-            out.to_str().unwrap(),
-            "--report",
-            report.to_str().unwrap(),
-        ],
-    );
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut run = OrlRun::start_command(&ns, &["calibrate", "hand-eye"], &args);
     let status = run.wait(Duration::from_secs(300));
     let wall = start.elapsed().as_secs_f64();
     let log = run.log();
@@ -89,6 +127,19 @@ fn hand_eye_recovers(test: &str, offset: &str) -> (f64, f64) {
 
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    // The sphere found where it stands, not where the file said.
+    let found_sphere: Vec<f64> = report["sphere_in_base"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let sphere_mm =
+        (nalgebra::Vector3::from_column_slice(&found_sphere) - sphere_truth.coords).norm() * 1e3;
+    assert!(
+        sphere_mm < 1.0,
+        "sphere found {sphere_mm:.2} mm off:\n{log}"
+    );
     let stations = report["stations"].as_array().unwrap();
     let used = stations
         .iter()
@@ -113,17 +164,23 @@ fn orl_calibrate_hand_eye_recovers_a_mount_a_few_millimetres_and_a_degree_off() 
     hand_eye_recovers(
         "calibrate_he_small",
         "0.004,-0.003,0.002,0.012,-0.008,0.015",
+        None,
     );
 }
 
 #[test]
 fn orl_calibrate_hand_eye_recovers_a_mount_a_decimetre_off() {
-    // 0.1 m exactly, and turned by 2°.
-    hand_eye_recovers("calibrate_he_far", "0.06,-0.048,0.064,0.02,0.01,-0.03");
+    // 0.1 m exactly and turned by 2°, and the sphere 4.2 cm from where the scenario says.
+    hand_eye_recovers(
+        "calibrate_he_far",
+        "0.06,-0.048,0.064,0.02,0.01,-0.03",
+        Some([0.58, 0.07]),
+    );
 }
 
 /// The low table where the simulator has it (the test's truth): 2 cm and 1.5 cm off in x
-/// and y, its top 1 cm lower, turned by 0.03 rad.
+/// and y, its top 1 cm lower, turned by 0.03 rad. The high table stays as the file says;
+/// both are calibrated.
 const TRUTH_TABLE: (&str, &str) = (
     "size = [1.0, 0.5, 0.15]\ncenter = [0.75, 0.0, 0.075]",
     "size = [1.0, 0.5, 0.14]\ncenter = [0.77, 0.015, 0.07]\nyaw = 0.03",
@@ -149,19 +206,7 @@ fn orl_calibrate_table_measures_a_table_the_simulator_moved() {
     );
     let truth_path = dir.join("truth.toml");
     std::fs::write(&truth_path, text.replacen(TRUTH_TABLE.0, TRUTH_TABLE.1, 1)).unwrap();
-    let graph = std::fs::read_to_string(root.join("processes/calibrate-sim.toml")).unwrap();
-    let sim_args = r#"args = ["--scenario", "{scenario}", "--seed""#;
-    assert!(graph.contains(sim_args), "orl-sim's args changed:\n{graph}");
-    let graph = graph.replacen(
-        sim_args,
-        &format!(
-            r#"args = ["--scenario", "{}", "--seed""#,
-            truth_path.display()
-        ),
-        1,
-    );
-    let graph_path = dir.join("calibrate-truth.toml");
-    std::fs::write(&graph_path, graph).unwrap();
+    let graph_path = graph_with_truth(&dir, &truth_path);
     let out = dir.join("tables.overlay.toml");
 
     let monitor = ArmMonitor::start(&ns);
@@ -171,8 +216,6 @@ fn orl_calibrate_table_measures_a_table_the_simulator_moved() {
         &["calibrate", "table"],
         &[
             nominal_path.to_str().unwrap(),
-            "--table",
-            "low_table",
             "--graph",
             graph_path.to_str().unwrap(),
             "--out",
@@ -188,56 +231,72 @@ fn orl_calibrate_table_measures_a_table_the_simulator_moved() {
     );
 
     let truth = Scenario::load(&truth_path).unwrap().nominal();
-    let truth = truth.table("low_table").unwrap();
     let overlaid = Scenario::load_with_overlay(&nominal_path, Some(&out))
         .expect("the overlay applies")
         .nominal();
-    let measured = overlaid.table("low_table").unwrap();
-    let top_mm = (measured.top_z() - truth.top_z()).abs() * 1e3;
-    let yaw_deg = (measured.pose.rotation.euler_angles().2 - truth.pose.rotation.euler_angles().2)
-        .abs()
-        .to_degrees();
-    // Every measured edge lies on the truth's side it names.
     let overlay = orl_scenario::Overlay::load(&out).unwrap();
-    let edges = &overlay.file.tables[0].measured.as_ref().unwrap().edges;
-    let yaw = truth.pose.rotation.euler_angles().2;
-    let c = truth.pose.translation.vector.xy();
-    let mut worst_edge_mm: f64 = 0.0;
-    for e in edges {
-        let (normal, half) = match e.side.as_str() {
-            "+x" => (Vector2::x(), truth.half_extents.x),
-            "-x" => (-Vector2::x(), truth.half_extents.x),
-            "+y" => (Vector2::y(), truth.half_extents.y),
-            _ => (-Vector2::y(), truth.half_extents.y),
-        };
-        let n = Rotation2::new(yaw) * normal;
-        for p in [e.start, e.end] {
-            let off = (Point2::new(p[0], p[1]).coords - c).dot(&n) - half;
-            worst_edge_mm = worst_edge_mm.max(off.abs() * 1e3);
+    assert_eq!(overlay.file.tables.len(), 2, "{log}");
+    for entry in &overlay.file.tables {
+        let truth = truth.table(&entry.name).unwrap();
+        let measured = overlaid.table(&entry.name).unwrap();
+        let top_mm = (measured.top_z() - truth.top_z()).abs() * 1e3;
+        let yaw = truth.pose.rotation.euler_angles().2;
+        let yaw_deg = (measured.pose.rotation.euler_angles().2 - yaw)
+            .abs()
+            .to_degrees();
+        // Every measured edge lies on the truth's side it names.
+        let edges = &entry.measured.as_ref().unwrap().edges;
+        let c = truth.pose.translation.vector.xy();
+        let mut worst_edge_mm: f64 = 0.0;
+        for e in edges {
+            let (normal, half) = match e.side.as_str() {
+                "+x" => (Vector2::x(), truth.half_extents.x),
+                "-x" => (-Vector2::x(), truth.half_extents.x),
+                "+y" => (Vector2::y(), truth.half_extents.y),
+                _ => (-Vector2::y(), truth.half_extents.y),
+            };
+            let n = Rotation2::new(yaw) * normal;
+            for p in [e.start, e.end] {
+                let off = (Point2::new(p[0], p[1]).coords - c).dot(&n) - half;
+                worst_edge_mm = worst_edge_mm.max(off.abs() * 1e3);
+            }
         }
+        // The centre follows from the sides seen (both sides of an axis, or one and the
+        // file's size).
+        let dc = (measured.pose.translation.vector.xy() - c).norm() * 1e3;
+        let sides: Vec<&str> = edges.iter().map(|e| e.side.as_str()).collect();
+        eprintln!(
+            "orl calibrate table, {}: top within {top_mm:.2} mm, yaw within {yaw_deg:.3}°, \
+             centre within {dc:.2} mm, sides {sides:?} within {worst_edge_mm:.2} mm",
+            entry.name
+        );
+        assert!(
+            sides.len() >= 3,
+            "{}: sides measured: {sides:?}\n{log}",
+            entry.name
+        );
+        assert!(
+            top_mm < TOP_TOLERANCE_MM,
+            "{}: top off by {top_mm:.2} mm\n{log}",
+            entry.name
+        );
+        assert!(
+            yaw_deg < YAW_TOLERANCE_DEG,
+            "{}: yaw off by {yaw_deg:.3}°\n{log}",
+            entry.name
+        );
+        assert!(
+            worst_edge_mm < EDGE_TOLERANCE_MM,
+            "{}: an edge is {worst_edge_mm:.2} mm off its side\n{log}",
+            entry.name
+        );
+        assert!(
+            dc < EDGE_TOLERANCE_MM,
+            "{}: centre off by {dc:.2} mm\n{log}",
+            entry.name
+        );
     }
-    let sides: Vec<&str> = edges.iter().map(|e| e.side.as_str()).collect();
-    eprintln!(
-        "orl calibrate table, low table moved (+20, +15) mm, 10 mm lower, turned 1.72°: top \
-         within {top_mm:.2} mm, yaw within {yaw_deg:.3}°, sides {sides:?} within \
-         {worst_edge_mm:.2} mm, in {wall:.1} s"
-    );
-    assert!(sides.len() >= 3, "sides measured: {sides:?}\n{log}");
-    assert!(
-        top_mm < TOP_TOLERANCE_MM,
-        "top off by {top_mm:.2} mm\n{log}"
-    );
-    assert!(
-        yaw_deg < YAW_TOLERANCE_DEG,
-        "yaw off by {yaw_deg:.3}°\n{log}"
-    );
-    assert!(
-        worst_edge_mm < EDGE_TOLERANCE_MM,
-        "an edge is {worst_edge_mm:.2} mm off its side\n{log}"
-    );
-    // The centre follows from the sides seen (both y sides; -x with the file's length).
-    let dc = (measured.pose.translation.vector.xy() - c).norm() * 1e3;
-    assert!(dc < EDGE_TOLERANCE_MM, "centre off by {dc:.2} mm\n{log}");
+    eprintln!("orl calibrate table of both tables: {wall:.1} s");
     monitor.record().assert_clean_run();
     let left = wait_gone(&ns, Duration::from_secs(5));
     assert!(left.is_empty(), "left running: {left:?}");
