@@ -69,10 +69,17 @@ fn resolve_config(cli: &Cli) -> Result<ServerConfig, String> {
         debug_png: cli.debug_png.clone(),
         lockstep: cli.lockstep,
         table_tops: match &cli.scenario {
-            Some(path) => Scenario::load_with_overlay(path, cli.overlay.as_deref())
-                .map_err(|e| format!("--scenario {}: {e}", path.display()))?
-                .nominal()
-                .table_tops_above_base(),
+            Some(path) => {
+                let scenario = Scenario::load_with_overlay(path, cli.overlay.as_deref())
+                    .map_err(|e| format!("--scenario {}: {e}", path.display()))?;
+                if let Some(overlay) = &scenario.overlay {
+                    info!(
+                        "table heights as measured in the overlay {}",
+                        overlay.display()
+                    );
+                }
+                scenario.nominal().table_tops_above_base()
+            }
             None => None,
         },
     };

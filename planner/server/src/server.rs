@@ -233,6 +233,9 @@ impl Planner {
                 path: config.scenario.clone(),
                 source,
             })?;
+        if let Some(overlay) = &scenario.overlay {
+            tracing::info!("tables as measured in the overlay {}", overlay.display());
+        }
         let nominal = scenario.nominal();
         let panda = match &nominal.robot.urdf {
             Some(path) => Panda::from_urdf_file(path).map_err(|source| PlannerError::Robot {

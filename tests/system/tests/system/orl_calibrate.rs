@@ -416,6 +416,56 @@ fn orl_calibrate_refuses_bad_input_before_anything_starts() {
             "{binary}: {text}"
         );
     }
+    // A good overlay: both start with it and say so.
+    let good = dir.join("good.overlay.toml");
+    std::fs::write(&good, "[[tables]]\nname = \"low_table\"\nyaw = 0.01\n").unwrap();
+    let good = good.to_str().unwrap();
+    for (binary, extra, said) in [
+        (
+            "orl-planner",
+            vec!["--scene-source", "scenario"],
+            "tables as measured in the overlay",
+        ),
+        (
+            "orl-perception",
+            vec![],
+            "table heights as measured in the overlay",
+        ),
+    ] {
+        let log_path = dir.join(format!("{binary}.log"));
+        let log = std::fs::File::create(&log_path).unwrap();
+        let mut child = std::process::Command::new(bins.join(binary))
+            .current_dir(workspace_root())
+            .args(["--scenario", "scenarios/pick-place.toml", "--overlay", good])
+            .args(["--namespace", &ns])
+            .args(extra)
+            .env("RUST_LOG", "info")
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        let text = loop {
+            let text = std::fs::read_to_string(&log_path).unwrap_or_default();
+            let exited = child.try_wait().unwrap();
+            if text.contains("ready")
+                || exited.is_some()
+                || start.elapsed() > Duration::from_secs(30)
+            {
+                break text;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        // SAFETY: kill(2) on our own child.
+        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        let status = child.wait().unwrap();
+        assert!(
+            text.contains(said) && text.contains("ready"),
+            "{binary}: {text}"
+        );
+        assert!(status.success(), "{binary} ({status}): {text}");
+    }
+    orl_test_support::clean_up(&ns);
     // orl run passes an overlay only to a graph that has a planner or perception to take it.
     let graph = dir.join("sim-only.toml");
     std::fs::write(
@@ -438,8 +488,6 @@ fn orl_calibrate_refuses_bad_input_before_anything_starts() {
         !ok && log.contains("bad.overlay.toml:1: tables[0].name"),
         "{log}"
     );
-    let good = dir.join("good.overlay.toml");
-    std::fs::write(&good, "[[tables]]\nname = \"low_table\"\nyaw = 0.01\n").unwrap();
     let (ok, log) = orl_output(
         &ns,
         &[
@@ -448,7 +496,7 @@ fn orl_calibrate_refuses_bad_input_before_anything_starts() {
             "--graph",
             graph.to_str().unwrap(),
             "--overlay",
-            good.to_str().unwrap(),
+            good,
         ],
     );
     assert!(
