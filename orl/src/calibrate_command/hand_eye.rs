@@ -107,6 +107,7 @@ struct Report {
     sphere_in_base: [f64; 3],
     rms_mm: f64,
     max_mm: f64,
+    /// The station (from 1, as printed) of the largest residual.
     max_station: usize,
     centre_spread_mm: f64,
     pairs_used: usize,
@@ -319,6 +320,13 @@ pub fn run(args: &HandEyeArgs, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
     }
     let x = solution.hand_t_camera;
     write_hand_eye(&args.out, &x, &solution, &args.scenario)?;
+    // Residuals count the stations that found the sphere; the report counts them all.
+    let max_station = reports
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.centre_in_camera.is_some())
+        .nth(solution.residuals.max_mm.1)
+        .map_or(0, |(k, _)| k + 1);
     let q = x.rotation.quaternion();
     let report = Report {
         scenario: args.scenario.display().to_string(),
@@ -333,7 +341,7 @@ pub fn run(args: &HandEyeArgs, stop: Arc<AtomicBool>) -> anyhow::Result<()> {
         sphere_in_base: solution.sphere_in_base.coords.into(),
         rms_mm: solution.residuals.rms_mm,
         max_mm: solution.residuals.max_mm.0,
-        max_station: solution.residuals.max_mm.1,
+        max_station,
         centre_spread_mm: solution.centre_spread_mm,
         pairs_used: solution.quality.pairs_used,
         axis_spread_deg: solution.quality.axis_spread_deg,
@@ -490,10 +498,7 @@ fn print_report(r: &Report, out: &Path) {
     }
     println!(
         "residuals: rms {:.3} mm, max {:.3} mm (station {}); solved from the {} estimate",
-        r.rms_mm,
-        r.max_mm,
-        r.max_station + 1,
-        r.seed
+        r.rms_mm, r.max_mm, r.max_station, r.seed
     );
     println!(
         "hand_T_camera: translation {:.5?} m, quaternion_xyzw {:.6?}; {:.2} mm and {:.3}° from \

@@ -55,10 +55,10 @@ fn home_is_free_in_every_scenario() {
                 path.display(),
                 world.contacts(&scene.robot.home)
             );
-            // Every table and object is an obstacle, and the floor.
+            // Every table, object and calibration target is an obstacle, and the floor.
             assert_eq!(
                 world.obstacles().len(),
-                scene.tables.len() + scene.objects.len() + 1
+                scene.tables.len() + scene.objects.len() + scene.targets.len() + 1
             );
             checked += 1;
         }
