@@ -38,10 +38,11 @@ pub struct StreamSettings {
     /// Distinct IK solutions returned per grasp, each valid with a clear straight approach.
     pub ik_solutions: usize,
     /// IK solutions screened (nearest the arm's configuration first) for those
-    /// `ik_solutions`: the two nearest the arm alone may both meet the table where a
-    /// solution at another q7 does not, and whether an object can be picked must not depend
-    /// on where the arm happens to be (serving seed 9: a sweep judged done from one
-    /// configuration, its pick refused from another).
+    /// `ik_solutions`. With as many as `ik_solutions`, whether an object can be picked
+    /// depends a little on where the arm is (12 to 17 of 900 cup positions on the serving
+    /// table disagreed between home and a random configuration; 0 with 16); but the
+    /// configurations 16 give made edge-push seed 3's rim grasp miss through the stack in 2
+    /// runs of 2, which the two nearest do not: kept at 2 until that is understood.
     pub ik_candidates: usize,
 }
 
@@ -58,7 +59,7 @@ impl Default for StreamSettings {
             cartesian: CartesianOptions::default(),
             object_clearance: 0.005,
             ik_solutions: 2,
-            ik_candidates: 16,
+            ik_candidates: 2,
         }
     }
 }

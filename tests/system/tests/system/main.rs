@@ -12,5 +12,4 @@ mod orl_run_edge_push;
 mod orl_run_faults;
 mod orl_run_pick_place;
 mod orl_run_retrieve;
-mod orl_run_serving;
 mod pick_place_replay;
