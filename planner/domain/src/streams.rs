@@ -37,12 +37,14 @@ pub struct StreamSettings {
     pub object_clearance: f64,
     /// Distinct IK solutions returned per grasp, each valid with a clear straight approach.
     pub ik_solutions: usize,
-    /// IK solutions screened (nearest the arm's configuration first) for those
-    /// `ik_solutions`. With as many as `ik_solutions`, whether an object can be picked
-    /// depends a little on where the arm is (12 to 17 of 900 cup positions on the serving
-    /// table disagreed between home and a random configuration; 0 with 16); but the
-    /// configurations 16 give made edge-push seed 3's rim grasp miss through the stack in 2
-    /// runs of 2, which the two nearest do not: kept at 2 until that is understood.
+    /// IK solutions screened (nearest the arm's configuration first) for `ik_solutions`
+    /// valid ones where the `ik_solutions` nearest give none. With the nearest alone, whether
+    /// an object can be picked depends on where the arm is: 12 to 17 of 900 cup positions on
+    /// the serving table disagreed between home and a random configuration (0 with 16), and
+    /// serving seed 9's sweep was judged done from one configuration, its pick refused from
+    /// another. Screening 16 always, rather than only where the nearest fail, changed which
+    /// configurations picks take, and edge-push seed 3's rim grasp then missed through the
+    /// stack in 2 runs of 2.
     pub ik_candidates: usize,
 }
 
@@ -59,7 +61,7 @@ impl Default for StreamSettings {
             cartesian: CartesianOptions::default(),
             object_clearance: 0.005,
             ik_solutions: 2,
-            ik_candidates: 2,
+            ik_candidates: 16,
         }
     }
 }
@@ -200,35 +202,41 @@ impl SceneGeometry {
     ) -> Vec<(JointVector, Trajectory)> {
         let base = self.scene.robot.base;
         let target = base.inverse() * grasp.tcp_pose(pose);
-        let candidates = self.settings.ik_candidates.max(self.settings.ik_solutions);
-        let opts = IkOptions::analytic_near(self.scene.robot.home, candidates);
-        let Ok(solutions) = self.panda.inverse_kinematics(&target, &opts) else {
-            return Vec::new();
+        let screened = |candidates: usize| -> Vec<(JointVector, Trajectory)> {
+            let opts = IkOptions::analytic_near(self.scene.robot.home, candidates);
+            let Ok(solutions) = self.panda.inverse_kinematics(&target, &opts) else {
+                return Vec::new();
+            };
+            solutions
+                .into_iter()
+                .filter(|q| self.fixed.is_valid(q))
+                .filter_map(|q| {
+                    let approach = Vector3::new(0.0, 0.0, grasp.approach);
+                    let path = approach_line(
+                        &self.fixed,
+                        &q,
+                        &approach,
+                        LineFrame::Tcp,
+                        &self.settings.cartesian,
+                    )
+                    .ok()?;
+                    let pre = *path.start()?;
+                    Some((
+                        pre,
+                        Trajectory {
+                            path: path.waypoints,
+                            carrying: Carrying::Nothing,
+                        },
+                    ))
+                })
+                .take(self.settings.ik_solutions)
+                .collect()
         };
-        solutions
-            .into_iter()
-            .filter(|q| self.fixed.is_valid(q))
-            .filter_map(|q| {
-                let approach = Vector3::new(0.0, 0.0, grasp.approach);
-                let path = approach_line(
-                    &self.fixed,
-                    &q,
-                    &approach,
-                    LineFrame::Tcp,
-                    &self.settings.cartesian,
-                )
-                .ok()?;
-                let pre = *path.start()?;
-                Some((
-                    pre,
-                    Trajectory {
-                        path: path.waypoints,
-                        carrying: Carrying::Nothing,
-                    },
-                ))
-            })
-            .take(self.settings.ik_solutions)
-            .collect()
+        let nearest = screened(self.settings.ik_solutions);
+        if !nearest.is_empty() || self.settings.ik_candidates <= self.settings.ik_solutions {
+            return nearest;
+        }
+        screened(self.settings.ik_candidates)
     }
 
     /// The predicate σ's optimism is judged by for a Pick that follows a skill, and a skill's

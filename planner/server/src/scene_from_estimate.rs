@@ -399,9 +399,24 @@ pub fn partial_scene(
     let mut scene = scenario.nominal();
     fit_tables(&mut scene, estimate.edges());
     let mut seen = Vec::new();
+    // An estimate resting on no table is no object of the task: a low table's corner, seen
+    // from a survey view behind the base, was taken for the bar in serving seed 3 and the
+    // scene refused. It is left out of the matching, so the object it would have matched
+    // is missing and looked for, and named beside the unmatched ones.
+    let mut floating = Vec::new();
     for (i, o) in estimate.objects().iter().enumerate() {
         if let Some(u) = upright(i, o)? {
-            seen.push(u);
+            let rests = scene
+                .table_under(&u.position, &u.shape)
+                .is_some_and(|(_, gap)| gap <= SUPPORT_TOLERANCE);
+            match rests {
+                true => seen.push(u),
+                false => floating.push(format!(
+                    "{} (on no table, bottom at z = {:.3})",
+                    describe(&u),
+                    u.position.z - u.shape.half_height()
+                )),
+            }
         }
     }
     // The shapes and sizes the file allows each of its objects.
@@ -445,6 +460,7 @@ pub fn partial_scene(
                 .zip(&used)
                 .filter(|(_, u)| !**u)
                 .map(|(e, _)| describe(e))
+                .chain(floating.iter().cloned())
                 .collect();
             missing.push(SceneEstimateError::MissingObject {
                 object: object.name.clone(),
@@ -863,16 +879,25 @@ mod tests {
     }
 
     #[test]
-    fn floating_objects_bad_numbers_and_stale_estimates_are_refused() {
+    fn floating_objects_are_left_out_and_bad_numbers_and_stale_estimates_refused() {
         let scenario = load("pick-place");
         let scene = scenario.nominal();
         let mut estimate = ground_truth(&scene);
         let mut cup = estimate.objects()[0];
+        // 10 cm above its table: no object of the task, so the cup is missing, and the
+        // floating estimate is named.
         cup.pose.position[2] += 0.1;
         estimate.clear();
         estimate.push_object(cup).unwrap();
         let err = scene_from_estimate(&scenario, &estimate).unwrap_err();
-        assert!(matches!(err, SceneEstimateError::NoSupport { .. }), "{err}");
+        assert!(
+            matches!(err, SceneEstimateError::MissingObject { ref object, .. } if object == "cup"),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains("on no table, bottom at z ="),
+            "{err}"
+        );
         cup.pose.position[2] = f64::NAN;
         estimate.clear();
         estimate.push_object(cup).unwrap();

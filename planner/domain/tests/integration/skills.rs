@@ -1256,6 +1256,54 @@ fn after_a_sweep_whose_effect_was_reached_the_plan_moves_the_bar_instead() {
     assert!(at("bar") < at("cup") && at("bar").is_some(), "{plan}");
 }
 
+/// Whether an object can be picked must not depend on where the arm is: serving seed 9's
+/// sweep was judged done from one configuration and its pick refused from another. Over the
+/// serving low table on a 2 cm grid, from home and from four random configurations, the cup
+/// is pickable at the same places (with the two IK solutions nearest the arm alone, 12 to
+/// 17 places of 900 disagreed, and 17 pickable places were missed from home).
+#[test]
+fn whether_a_cup_can_be_picked_does_not_depend_on_where_the_arm_is() {
+    use orl_domain::streams::{SceneGeometry, StreamSettings};
+    let base = serving_at(9, &[]);
+    let panda = Panda::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut arms = vec![base.robot.home];
+    arms.extend((0..4).map(|_| {
+        let mut q = base.robot.home;
+        for joint in q.iter_mut() {
+            *joint += rng.random_range(-0.8..0.8);
+        }
+        q
+    }));
+    let geometries: Vec<SceneGeometry> = arms
+        .iter()
+        .map(|q| {
+            let mut scene = base.clone();
+            scene.robot.home = *q;
+            SceneGeometry::new(&scene, panda.clone(), StreamSettings::default()).unwrap()
+        })
+        .collect();
+    let mut cup = base.object("cup").unwrap().pose;
+    let mut pickable = 0;
+    for i in 0..36 {
+        for j in 0..25 {
+            cup.translation.vector.x = 0.3 + 0.02 * i as f64;
+            cup.translation.vector.y = -0.24 + 0.02 * j as f64;
+            let answers: Vec<bool> = geometries
+                .iter()
+                .map(|g| g.pick_possible("cup", &cup, &[]))
+                .collect();
+            assert!(
+                answers.iter().all(|a| *a == answers[0]),
+                "the cup at {:?}: {answers:?} from {arms:?}",
+                cup.translation.vector
+            );
+            pickable += usize::from(answers[0]);
+        }
+    }
+    assert!(pickable > 450, "{pickable} of 900 pickable");
+}
+
 /// Serving's scene of `seed` with objects moved to (x, y, z, yaw): where a run left them,
 /// each standing on the table under it as the planner server puts what perception sees
 /// (its bottom on the top, `scene_from_estimate`).
