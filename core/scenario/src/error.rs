@@ -1,4 +1,4 @@
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Why a scenario file was refused. Every variant names the file, the line and the field.
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +32,19 @@ pub enum ScenarioError {
         seed: u64,
         message: String,
     },
+}
+
+impl ScenarioError {
+    /// A TOML error of `text`, read from `path`, at its line and column.
+    pub(crate) fn syntax(path: &Path, text: &str, e: &toml::de::Error) -> Self {
+        let (line, column) = e.span().map_or((0, 0), |s| line_column(text, s.start));
+        ScenarioError::Syntax {
+            path: path.to_path_buf(),
+            line,
+            column,
+            message: e.message().to_string(),
+        }
+    }
 }
 
 /// Line and column (1-based) of a byte offset in `text`.

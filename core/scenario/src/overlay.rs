@@ -123,15 +123,7 @@ impl Overlay {
     pub fn parse(text: &str, path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
         // Unknown keys are refused by the plain form; the spanned one gives the lines.
-        let syntax = |e: toml::de::Error| {
-            let (line, column) = e.span().map_or((0, 0), |s| line_column(text, s.start));
-            ScenarioError::Syntax {
-                path: path.to_path_buf(),
-                line,
-                column,
-                message: e.message().to_string(),
-            }
-        };
+        let syntax = |e: toml::de::Error| ScenarioError::syntax(path, text, &e);
         let file: OverlayFile = toml::from_str(text).map_err(syntax)?;
         let spanned: SpannedOverlay = toml::from_str(text).map_err(syntax)?;
         let lines: Vec<usize> = spanned

@@ -142,15 +142,8 @@ impl Scenario {
     /// Validates scenario text; `path` names it in errors and anchors relative paths.
     pub fn parse(text: &str, path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
-            let (line, column) = e.span().map_or((0, 0), |s| line_column(text, s.start));
-            ScenarioError::Syntax {
-                path: path.to_path_buf(),
-                line,
-                column,
-                message: e.message().to_string(),
-            }
-        })?;
+        let file: ScenarioFile =
+            toml::from_str(text).map_err(|e| ScenarioError::syntax(path, text, &e))?;
         let c = Checker { path, text };
 
         let name_span = file.name.span();
