@@ -18,25 +18,10 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use orl_domain::method::Method;
+
 use crate::run_command::Backend;
 use crate::run_command::outcome::{FailureCause, RunFailure, RunReport};
-
-/// How the runs of a bench plan. ORL is the method of the paper: skills inside the planner,
-/// Observe and refinement. The baselines (HB, SB, SRL) join as planner configurations of the
-/// same crates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    Orl,
-}
-
-impl Method {
-    fn name(self) -> &'static str {
-        match self {
-            Method::Orl => "orl",
-        }
-    }
-}
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
@@ -48,7 +33,9 @@ pub struct BenchArgs {
     scenario: Option<PathBuf>,
     #[arg(long = "scenario", value_name = "SCENARIO")]
     scenario_flag: Option<PathBuf>,
-    #[arg(long, value_enum, default_value_t = Method::Orl)]
+    /// How the runs plan: orl (the paper's method: skills inside the planner, Observe and
+    /// refinement) or hb (the heuristic baseline), each a configuration of the same planner.
+    #[arg(long, default_value = "orl")]
     method: Method,
     /// How many seeds, from --first-seed on.
     #[arg(long, default_value_t = 50)]
@@ -106,6 +93,7 @@ fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport
     }
     let status = command
         .args(["--seed", &seed.to_string()])
+        .args(["--method", args.method.name()])
         .args(["--backend", args.backend.name()])
         .args(["--time-limit", &args.time_limit.to_string()])
         .args(["--timeout", &args.timeout.to_string()])
@@ -126,6 +114,7 @@ fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport
         seed,
         args.backend.name(),
     );
+    r.method = args.method;
     r.failure = Some(
         RunFailure::new(
             FailureCause::ProcessDied,
@@ -360,7 +349,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             .scenario_file()
             .file_stem()
             .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
-        PathBuf::from("out/bench").join(stem)
+        PathBuf::from("out/bench").join(format!("{stem}-{}", args.method))
     });
     std::fs::create_dir_all(&dir)
         .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
@@ -387,7 +376,16 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         }
         let path = report_path(&dir, seed);
         let done = if !args.fresh && path.is_file() {
-            Some(read_report(&path)?).filter(settles_the_seed)
+            let r = read_report(&path)?;
+            anyhow::ensure!(
+                r.method == args.method,
+                "{}: a report of --method {}, and this bench is of --method {}: give another \
+                 --out (or --fresh to run the folder's seeds again)",
+                path.display(),
+                r.method,
+                args.method
+            );
+            Some(r).filter(settles_the_seed)
         } else {
             None
         };

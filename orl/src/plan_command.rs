@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
+use orl_domain::method::Method;
 use orl_domain::observe::end_with_observation;
 use orl_domain::plan::Motion;
 use orl_domain::skill_actions::{SkillSettings, open_skills};
@@ -50,6 +51,9 @@ pub struct PlanArgs {
     /// Plan a goal of several facts whole, not one fact at a time first.
     #[arg(long)]
     whole_goal: bool,
+    /// How skills are grounded: orl (Θ and σ, the paper's) or hb (the heuristic baseline).
+    #[arg(long, default_value = "orl")]
+    method: Method,
 }
 
 pub fn run(args: PlanArgs) -> anyhow::Result<()> {
@@ -86,6 +90,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         skills,
         skill_settings: SkillSettings {
             min_optimism: args.min_optimism,
+            method: args.method,
             ..SkillSettings::default()
         },
         goal_by_goal: !args.whole_goal,

@@ -15,6 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use orl_domain::method::Method;
 use orl_launcher::{Graph, Supervisor, SupervisorEvent};
 use orl_messages::services::{
     EXEC_EVENT, LAUNCHER_HEARTBEAT, PLAN, PLAN_REQUEST, ROBOT_STATE, SCENE_ESTIMATE,
@@ -91,6 +92,10 @@ pub struct RunArgs {
     /// orl-perception lay it over the scenario (`--overlay`), and so does the goal check.
     #[arg(long)]
     overlay: Option<PathBuf>,
+    /// How the planner grounds skills: orl (the paper's method) or hb (the heuristic
+    /// baseline: effects assumed, nothing observed or refined, no grasp re-plan).
+    #[arg(long, default_value = "orl")]
+    pub(crate) method: Method,
 }
 
 /// Most payload bytes the recorder's writer may fall behind by before it drops messages
@@ -248,6 +253,9 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
     if let Some(overlay) = &args.overlay {
         pass_overlay(&mut graph, overlay)?;
     }
+    if args.method != Method::Orl {
+        pass_method(&mut graph, args.method)?;
+    }
     let namespace = args
         .namespace
         .clone()
@@ -309,6 +317,7 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
     );
     let start = Instant::now();
     let mut report = RunReport::new(&scene.scenario, args.seed, args.backend.name());
+    report.method = args.method;
     let outcome = supervise(
         args,
         &scene,
@@ -400,6 +409,11 @@ fn supervise(
     // but a second in a row means the refinement goes round (the steps after the skill
     // cannot be refined, and the task planned again hands over to a skill done at once).
     let mut refined_into_skill = false;
+    // A method that observes nothing after a skill plans nothing again after a missed grasp.
+    let grasp_replans = match args.method.observes_effects() {
+        true => args.grasp_replans,
+        false => 0,
+    };
     let mut done_at_once = 0u32;
     // CLOCK_MONOTONIC time the arm last came to rest (0: it has not moved yet).
     let mut rest_ns = 0u64;
@@ -656,14 +670,14 @@ fn supervise(
                 // paper's refinement at its smallest).
                 ExecEventKind::BackedOut
                     if matches!(phase, Phase::Planned | Phase::Executing)
-                        && report.grasp_replans < args.grasp_replans =>
+                        && report.grasp_replans < grasp_replans =>
                 {
                     report.grasp_replans += 1;
                     tracing::warn!(
                         "executive{action}: {message}; planning again from what is seen \
                          (grasp re-plan {} of {})",
                         report.grasp_replans,
-                        args.grasp_replans
+                        grasp_replans
                     );
                     rest_ns = event.time_ns;
                     act = Some((Then::Replan, event.time_ns));
@@ -703,7 +717,7 @@ fn supervise(
                         ExecEventKind::BackedOut => format!(
                             "the executive backed out of a missed grasp after {} re-plan(s) \
                              (--grasp-replans {})",
-                            report.grasp_replans, args.grasp_replans
+                            report.grasp_replans, grasp_replans
                         ),
                         _ => "the executive's watchdog stopped the arm".to_owned(),
                     };
@@ -827,6 +841,24 @@ fn pass_overlay(graph: &mut Graph, overlay: &Path) -> anyhow::Result<()> {
         overlay.display(),
         graph.path.display()
     );
+    Ok(())
+}
+
+/// Gives the graph's orl-planner `--method`.
+fn pass_method(graph: &mut Graph, method: Method) -> anyhow::Result<()> {
+    let planner = graph
+        .processes
+        .iter_mut()
+        .find(|p| p.binary.rsplit('/').next() == Some("orl-planner"));
+    let Some(planner) = planner else {
+        anyhow::bail!(
+            "--method {method}: the graph {} runs no orl-planner to take it",
+            graph.path.display()
+        );
+    };
+    planner
+        .args
+        .extend(["--method".to_owned(), method.name().to_owned()]);
     Ok(())
 }
 

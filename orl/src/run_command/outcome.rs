@@ -1,6 +1,7 @@
 //! What a run did, as `orl run --report` writes it and `orl bench` tallies it: the outcome and
 //! its cause, the time of each phase, and the simulation backend's lost ticks.
 
+use orl_domain::method::Method;
 use orl_drivers::sim_client::protocol::SimStatus;
 use orl_messages::ExecFault;
 use serde::{Deserialize, Serialize};
@@ -147,6 +148,9 @@ pub struct RunReport {
     pub scenario: String,
     pub seed: u64,
     pub backend: String,
+    /// The planning method (`orl bench --method`).
+    #[serde(default)]
+    pub method: Method,
     /// `None`: the goal was reached.
     pub failure: Option<RunFailure>,
     /// Whole run, start-up to the stopped graph, s.
@@ -252,6 +256,7 @@ impl RunReport {
             scenario: scenario.to_owned(),
             seed,
             backend: backend.to_owned(),
+            method: Method::Orl,
             failure: None,
             wall_s: 0.0,
             start_up_s: None,

@@ -6,6 +6,8 @@
 //! It joins the generic planner to the robot model and the scene. It must never depend on the
 //! simulator, drivers or IPC: plans are checked in the simulator by tests, not here.
 
+pub mod heuristic;
+pub mod method;
 pub mod observe;
 pub mod placement;
 pub mod plan;

@@ -198,7 +198,7 @@ fn extent_along(shape: &Shape, dir: Vector2<f64>) -> Option<f64> {
 }
 
 /// Half extents, along the surface's axes, of the footprint of `shape` turned by `yaw`.
-fn footprint_half_extents(shape: &Shape, yaw: f64) -> [f64; 2] {
+pub(crate) fn footprint_half_extents(shape: &Shape, yaw: f64) -> [f64; 2] {
     match *shape {
         Shape::Cuboid { half_extents: e } => {
             let (s, c) = yaw.sin_cos();

@@ -34,12 +34,15 @@ use orl_pddlstream::pddl::{Formula, PredicateDecl, TypedName, parse_domain, pars
 use orl_pddlstream::stream::{Fact, StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
 use orl_scenario::{SceneInstance, Shape};
 use orl_skills::{
-    Discriminator, DiscriminatorInput, ObjectState, ObservationKind, PlanningSpec, Policy,
-    SkillBundle, SkillError, SkillManifest, SubGoalGenerator,
+    Discriminator, DiscriminatorInput, MotionSpec, ObjectState, ObservationKind, PlanningSpec,
+    Policy, SkillBundle, SkillError, SkillManifest, SubGoalGenerator,
 };
 
-use crate::skill_step::SkillStepError;
-use crate::streams::SceneGeometry;
+use crate::heuristic::{edge_pushes, table_under};
+use crate::method::Method;
+use crate::placement::Overhang;
+use crate::skill_step::{SkillStepError, push_motions};
+use crate::streams::{CENTRE_ON_TABLE, SceneGeometry, rim_overhang_needed};
 use crate::values::ObjectPose;
 
 /// A skill the planner can use: its manifest, Θ and σ.
@@ -422,6 +425,8 @@ pub struct SkillSettings {
     pub min_optimism: f64,
     /// Most substitutions one state yields (best first).
     pub max_sub_goals: usize,
+    /// How the skills are grounded: Θ and σ (ORL) or HB's heuristic.
+    pub method: Method,
 }
 
 impl Default for SkillSettings {
@@ -429,6 +434,7 @@ impl Default for SkillSettings {
         Self {
             min_optimism: 0.0,
             max_sub_goals: 3,
+            method: Method::Orl,
         }
     }
 }
@@ -763,14 +769,17 @@ pub fn skill_streams(
                     poses,
                     vector,
                 };
-                // Θ verifies the precondition; only then does σ look for sub-goals.
-                let accepted = s
-                    .accepts_in(&g.scene, &state.objects, &state.poses)
+                // Θ verifies the precondition; only then does σ look for sub-goals. HB has
+                // neither: its heuristic alone decides.
+                let accepted = settings.method == Method::Hb
+                    || s.accepts_in(&g.scene, &state.objects, &state.poses)
                     .unwrap_or_else(|e| {
                         tracing::warn!(skill = s.name(), error = %e, "Θ could not be asked; the state is refused");
                         false
                     });
-                let ranked = if accepted {
+                let ranked = if settings.method == Method::Hb {
+                    heuristic_sub_goals(&g, &s, &state)
+                } else if accepted {
                     s.rank_sub_goals(
                         &state.vector,
                         settings.min_optimism,
@@ -828,6 +837,74 @@ pub fn skill_streams(
         );
     }
     map
+}
+
+/// HB's grounding of a skill on `state`: for EdgePush, the heuristic pushes (one per side the
+/// plate can be pushed over, nearest first: the sampler's whole sequence) that the arm can
+/// make, each its push line as x_g and the pose it is assumed to leave as the effect, η 1
+/// (HB takes its effects as certain). No other skill has a heuristic: none.
+fn heuristic_sub_goals(
+    geometry: &SceneGeometry,
+    skill: &PlanningSkill,
+    state: &SkillState,
+) -> Vec<RankedSubGoal> {
+    let Some(MotionSpec::EdgePush(motion)) = &skill.manifest.motion else {
+        return Vec::new();
+    };
+    let target = skill.spec.target_index;
+    let Some(object) = geometry.scene.object(&state.objects[target]) else {
+        return Vec::new();
+    };
+    let pose = state.poses[target];
+    let Some(table) = table_under(&geometry.surfaces, &object.shape, &pose) else {
+        return Vec::new();
+    };
+    // The room a placement by the rim has (`SceneGeometry::rim_overhang`).
+    let room = Overhang {
+        min: rim_overhang_needed(&geometry.settings.hand),
+        centre_inside: CENTRE_ON_TABLE,
+    };
+    // The push is a motion of the plan like any other: one the arm cannot make from home
+    // and back (no IK above its start, a line out of reach, no transit) is not offered. The
+    // scene is the state's: the skill's objects where the state has them.
+    let mut scene = geometry.scene.clone();
+    for (name, p) in state.objects.iter().zip(&state.poses) {
+        if let Some(o) = scene.objects.iter_mut().find(|o| &o.name == name) {
+            o.pose = *p;
+        }
+    }
+    let home = scene.robot.home;
+    let top_z = table.frame.translation.z;
+    let target_name = &state.objects[target];
+    edge_pushes(table, &object.shape, &pose, motion, &room)
+        .into_iter()
+        .filter(|push| {
+            push_motions(
+                &scene,
+                &geometry.panda,
+                motion,
+                target_name,
+                top_z,
+                push.from,
+                push.to,
+                &home,
+                &home,
+                0,
+            )
+            .is_ok()
+        })
+        .map(|push| {
+            let mut poses = state.poses.clone();
+            poses[target] = push.effect;
+            RankedSubGoal {
+                sub_goal: push.line(),
+                effect: skill.state_of(&poses),
+                optimism: 1.0,
+                success_rate: 1.0,
+                distance: 0.0,
+            }
+        })
+        .collect()
 }
 
 /// The next action's predicate on one effect state: some grasp of the target object, where

@@ -57,6 +57,11 @@ pub enum SkillStepError {
     },
     #[error("collision scene: {0}")]
     World(#[from] orl_motion::WorldError),
+    #[error(
+        "skill `{skill}`: a planned push is its line, 4 numbers (from x, y, to x, y); the call \
+         carries {given}"
+    )]
+    PlannedLine { skill: String, given: usize },
 }
 
 /// One motion of a step, as the executive runs it.
@@ -241,12 +246,109 @@ pub fn plan_skill_step(
         [centre.x, centre.y],
         object.shape.footprint_radius(),
     );
+    let motions = push_motions(
+        scene,
+        panda,
+        motion,
+        target,
+        table.top_z(),
+        from,
+        to,
+        start,
+        home,
+        seed,
+    )?;
+    Ok(SkillStep::Motion {
+        action,
+        push: (from, to),
+        motions,
+    })
+}
+
+/// HB's step of a push it planned (the skill call's `line`, `[from x, from y, to x, to y]`
+/// of the pusher's centre, world frame): the push carried out once, where it was planned,
+/// then taken as done without a look (HB assumes its effects). The same motions as a
+/// learned push's: only where the line comes from differs.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_planned_push(
+    scene: &SceneInstance,
+    panda: &Panda,
+    skill: &PlanningSkill,
+    objects: &[String],
+    line: &[f64],
+    start: &JointVector,
+    home: &JointVector,
+    step: u32,
+    seed: u64,
+) -> Result<SkillStep, SkillStepError> {
+    let Some(MotionSpec::EdgePush(motion)) = &skill.manifest.motion else {
+        return Err(SkillStepError::NoMotion(skill.name().to_string()));
+    };
+    if objects.len() != skill.spec.objects {
+        return Err(SkillStepError::Arguments {
+            skill: skill.name().to_string(),
+            expected: skill.spec.objects,
+            given: objects.len(),
+        });
+    }
+    let &[fx, fy, tx, ty] = line else {
+        return Err(SkillStepError::PlannedLine {
+            skill: skill.name().to_string(),
+            given: line.len(),
+        });
+    };
+    if step > 0 {
+        return Ok(SkillStep::Done);
+    }
+    let target = &objects[skill.spec.target_index];
+    let object = scene
+        .object(target)
+        .ok_or_else(|| SkillStepError::UnknownObject(target.clone()))?;
+    let table = scene
+        .table(&object.support)
+        .ok_or_else(|| SkillStepError::NotOnATable(target.clone()))?;
+    let (from, to) = ([fx, fy], [tx, ty]);
+    let motions = push_motions(
+        scene,
+        panda,
+        motion,
+        target,
+        table.top_z(),
+        from,
+        to,
+        start,
+        home,
+        seed,
+    )?;
+    Ok(SkillStep::Motion {
+        action: Vec::new(),
+        push: (from, to),
+        motions,
+    })
+}
+
+/// The motions of one push of the pusher's centre from `from` to `to` (world frame, in the
+/// plane of a table top at height `top_z`) on the object `target` of `scene`, from `start`
+/// back to `home`: the motion the training environment's arm mode makes.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn push_motions(
+    scene: &SceneInstance,
+    panda: &Panda,
+    motion: &EdgePushMotion,
+    target: &str,
+    top_z: f64,
+    from: [f64; 2],
+    to: [f64; 2],
+    start: &JointVector,
+    home: &JointVector,
+    seed: u64,
+) -> Result<Vec<StepMotion>, SkillStepError> {
     let unreachable = |reason: String| SkillStepError::Unreachable {
         start: from,
         end: to,
         reason,
     };
-    let z = table.top_z() + motion.tcp_height();
+    let z = top_z + motion.tcp_height();
     let home_yaw = yaw_of(&(scene.robot.base * panda.tcp_pose(home)));
     let nearest = EdgePushMotion::hand_yaw((to[1] - from[1]).atan2(to[0] - from[0]), home_yaw);
     let line = Vector3::new(to[0] - from[0], to[1] - from[1], 0.0);
@@ -380,11 +482,7 @@ pub fn plan_skill_step(
                 min_duration_s: 0.0,
             },
         ];
-        return Ok(SkillStep::Motion {
-            action,
-            push: (from, to),
-            motions,
-        });
+        return Ok(motions);
     }
     Err(unreachable(first_failure.unwrap_or_else(|| {
         format!(

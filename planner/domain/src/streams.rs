@@ -79,7 +79,7 @@ pub fn rim_overhang_needed(hand: &HandGeometry) -> f64 {
 /// stays on the table with 20 times perception's p95 position error to spare (0.6 mm,
 /// docs/figures.md), and the smallest plate the edge-push scenario draws (6 cm half extent)
 /// can still overhang by the fingers' 4.5 cm.
-const CENTRE_ON_TABLE: f64 = 0.015;
+pub(crate) const CENTRE_ON_TABLE: f64 = 0.015;
 
 /// What every stream of one scene shares.
 pub struct SceneGeometry {

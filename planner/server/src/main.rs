@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use orl_domain::method::Method;
 use orl_planner_server::{Planner, PlannerConfig, SceneSource, serve};
 use orl_process::{ProcessArgs, ProcessError};
 
@@ -38,6 +39,11 @@ struct Cli {
     /// Scenario overlay (`orl calibrate table --out`): the tables where they were measured.
     #[arg(long)]
     overlay: Option<PathBuf>,
+    /// How skills are grounded: orl (Θ, σ, Observe and refinement: the paper's) or hb (the
+    /// heuristic baseline: EdgePush pushed toward the nearest side, effects assumed, nothing
+    /// observed or refined).
+    #[arg(long, default_value = "orl")]
+    method: Method,
 }
 
 fn main() -> ExitCode {
@@ -60,6 +66,7 @@ fn main() -> ExitCode {
                 .map(PathBuf::from)
                 .collect(),
             overlay: cli.overlay,
+            method: cli.method,
         };
         let summary = Planner::new(config)
             .and_then(|planner| serve(planner, stop))

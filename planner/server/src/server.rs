@@ -11,16 +11,17 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use orl_domain::method::Method;
 use orl_domain::observe::end_with_observation;
 use orl_domain::plan::{Motion, Plan};
 use orl_domain::refine::{Observation, Refinement, after_observes, refine};
-use orl_domain::skill_actions::{PlanningSkill, open_skills};
-use orl_domain::skill_step::{SkillStep, SkillStepError, plan_skill_step};
+use orl_domain::skill_actions::{PlanningSkill, SkillSettings, open_skills};
+use orl_domain::skill_step::{SkillStep, SkillStepError, plan_planned_push, plan_skill_step};
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
 use orl_domain::survey::{camera_pose, survey_step};
 use orl_messages::services::{PLAN, PLAN_REQUEST, SCENE_ESTIMATE};
 use orl_messages::{Ipc, PlanOutcome, PlanRequest, RequestKind, SceneEstimate};
-use orl_pddlstream::stream::PlanStatus;
+use orl_pddlstream::stream::{PlanStatus, PlannerStats};
 use orl_robot_model::Panda;
 use orl_scenario::{Fact, Scenario, ScenarioError, SceneInstance};
 
@@ -57,6 +58,9 @@ pub struct PlannerConfig {
     /// A scenario overlay (`orl calibrate table`) laid over the scenario: its tables as
     /// measured.
     pub overlay: Option<PathBuf>,
+    /// How skills are grounded and whether their effects are observed: the paper's method
+    /// or one of its baselines.
+    pub method: Method,
 }
 
 impl PlannerConfig {
@@ -72,6 +76,7 @@ impl PlannerConfig {
             estimate_wait_s: 5.0,
             skills: Vec::new(),
             overlay: None,
+            method: Method::Orl,
         }
     }
 }
@@ -349,6 +354,10 @@ impl Planner {
             seed: request.seed,
             max_time: self.time_limit(request),
             skills: self.skills.clone(),
+            skill_settings: SkillSettings {
+                method: self.config.method,
+                ..SkillSettings::default()
+            },
             ..PlanningOptions::default()
         }
     }
@@ -476,6 +485,23 @@ impl Planner {
     /// ones.
     pub fn answer(&self, job: &Job, session: &mut Session) -> Result<Reply, RequestError> {
         let request = &job.request;
+        // A method that does not observe its skills' effects carries on with the plan as it
+        // was made: no look, no refinement.
+        if request.kind == RequestKind::Refine
+            && !self.config.method.observes_effects()
+            && let Some(previous) = session.pending.take()
+        {
+            let plan = as_planned(&previous);
+            tracing::info!(
+                "request {}: {} does not observe a skill's effect: the {} steps after it run as \
+                 planned",
+                request.sequence,
+                self.config.method,
+                plan.steps.len()
+            );
+            session.pending = hands_over(&plan).then(|| plan.clone());
+            return Ok(Reply::Plan(plan));
+        }
         let scene = match self.look(job, session)? {
             Seen::Scene(scene) => *scene,
             Seen::Survey(plan) => return Ok(Reply::Survey(plan)),
@@ -514,17 +540,32 @@ impl Planner {
         // The step starts where the arm is (the request's start, in the scene's
         // home) and ends at the scenario's home, where the camera sees the table.
         let home = self.scenario.nominal().robot.home;
-        let step = plan_skill_step(
-            &scene,
-            &self.panda,
-            skill,
-            &objects,
-            call.goal(),
-            &scene.robot.home,
-            &home,
-            call.step,
-            request.seed.wrapping_add(u64::from(call.step)),
-        )?;
+        let seed = request.seed.wrapping_add(u64::from(call.step));
+        let step = match self.config.method {
+            Method::Orl => plan_skill_step(
+                &scene,
+                &self.panda,
+                skill,
+                &objects,
+                call.goal(),
+                &scene.robot.home,
+                &home,
+                call.step,
+                seed,
+            )?,
+            // HB's x_g is the push it planned.
+            Method::Hb => plan_planned_push(
+                &scene,
+                &self.panda,
+                skill,
+                &objects,
+                call.goal(),
+                &scene.robot.home,
+                &home,
+                call.step,
+                seed,
+            )?,
+        };
         match &step {
             SkillStep::Done => tracing::info!(
                 "request {}: skill {name} on {objects:?}: effect reached after {} step(s)",
@@ -553,6 +594,7 @@ impl Planner {
         scene: SceneInstance,
         previous: &Plan,
     ) -> Result<Plan, RequestError> {
+        let started = Instant::now();
         let options = self.options(&job.request);
         let skill = previous
             .steps
@@ -609,7 +651,31 @@ impl Planner {
         if matches!(refined.how, Refinement::Task { .. }) {
             self.end_observed(&scene, &mut plan, &options);
         }
+        // The time is this request's, not the task plan's it came from.
+        plan.stats = PlannerStats {
+            total_seconds: started.elapsed().as_secs_f64(),
+            ..PlannerStats::default()
+        };
         Ok(plan)
+    }
+}
+
+/// What follows the first skill of `previous` and its observes, as it was planned.
+fn as_planned(previous: &Plan) -> Plan {
+    let skill = previous
+        .steps
+        .iter()
+        .position(|s| matches!(s.motion, Motion::Skill(_)))
+        .unwrap_or(0);
+    let observe = previous.steps[skill..]
+        .iter()
+        .position(|s| matches!(s.motion, Motion::Observe))
+        .map_or(previous.steps.len(), |i| skill + i);
+    Plan {
+        steps: after_observes(previous, observe).to_vec(),
+        // Nothing was planned for it.
+        stats: PlannerStats::default(),
+        ..previous.clone()
     }
 }
 

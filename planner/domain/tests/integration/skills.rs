@@ -8,7 +8,7 @@ use std::sync::Arc;
 use orl_domain::plan::Motion;
 use orl_domain::problem::ManipulationProblem;
 use orl_domain::skill_actions::{
-    PlanningSkill, SkillLoadError, add_skills, open_skills, skill_target_facts,
+    PlanningSkill, SkillLoadError, SkillSettings, add_skills, open_skills, skill_target_facts,
 };
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
 use orl_grasps::HandGeometry;
@@ -1308,7 +1308,13 @@ fn whether_a_cup_can_be_picked_does_not_depend_on_where_the_arm_is() {
 /// each standing on the table under it as the planner server puts what perception sees
 /// (its bottom on the top, `scene_from_estimate`).
 fn serving_at(seed: u64, poses: &[(&str, [f64; 4])]) -> orl_scenario::SceneInstance {
-    let mut scene = Scenario::load(orl_test_support::scenario("serving"))
+    scene_at("serving", seed, poses)
+}
+
+/// Scenario `name` drawn with `seed`, the objects named moved to `[x, y, z, yaw]` (z snapped
+/// to the top of the table under them).
+fn scene_at(name: &str, seed: u64, poses: &[(&str, [f64; 4])]) -> orl_scenario::SceneInstance {
+    let mut scene = Scenario::load(orl_test_support::scenario(name))
         .unwrap()
         .instantiate(seed)
         .unwrap();
@@ -1334,4 +1340,95 @@ fn sweep_objects(skill: &PlanningSkill) -> Vec<String> {
     let mut objects = vec!["bar".to_string(); skill.spec.objects];
     objects[skill.spec.target_index] = "cup".to_string();
     objects
+}
+
+#[test]
+fn hb_pushes_the_plate_toward_its_nearest_side_assumes_the_effect_and_carries_the_planned_line_out()
+{
+    use orl_domain::method::Method;
+    use orl_domain::skill_step::{SkillStep, SkillStepError, plan_planned_push};
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    let skill =
+        Arc::new(PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}")));
+    let panda = Panda::new();
+    // 10 cm from the low table's +y side, farther from the others.
+    let scene = scene_at("edge-push", 1, &[("plate", [0.45, 0.15, 0.0, 0.3])]);
+    let options = PlanningOptions {
+        seed: 1,
+        skills: vec![skill.clone()],
+        skill_settings: SkillSettings {
+            method: Method::Hb,
+            ..SkillSettings::default()
+        },
+        ..PlanningOptions::default()
+    };
+    let plan = plan_scene(&scene, &panda, &options).unwrap_or_else(|e| panic!("{e}"));
+    let actions: Vec<&str> = plan.steps.iter().map(|s| s.action.as_str()).collect();
+    let pushes = actions.iter().filter(|a| **a == "edgepush").count();
+    assert_eq!(pushes, 1, "{plan}");
+    let at = actions.iter().position(|a| *a == "edgepush").unwrap();
+    let call = skill_call(&plan, at).clone();
+    assert_eq!(call.optimism, 1.0, "HB takes its effect as certain");
+    let &[fx, fy, tx, ty] = call.sub_goal.as_slice() else {
+        panic!("x_g is the push line: {:?}", call.sub_goal)
+    };
+    // Along the outward normal of the table's +y side (the table is turned by its seed).
+    let table = scene.table("low_table").unwrap();
+    let normal = table.pose.rotation * nalgebra::Vector3::y();
+    let line = nalgebra::Vector3::new(tx - fx, ty - fy, 0.0);
+    assert!(
+        line.normalize().dot(&normal) > 1.0 - 1e-9,
+        "{line} against {normal}"
+    );
+    // The observe puts the plate where HB assumed it: moved along the normal, yaw kept, the
+    // rim past the side by the middle of what a placement by the rim may have (4.5 cm for
+    // the fingers, and as far as keeps the centre 1.5 cm in).
+    assert!(
+        matches!(plan.steps[at + 1].motion, Motion::Observe),
+        "{actions:?}"
+    );
+    let before = scene.object("plate").unwrap().pose;
+    let after = plan.steps[at + 1].object_isometry().unwrap();
+    let moved = after.translation.vector - before.translation.vector;
+    assert!(moved.cross(&normal).norm() < 1e-9, "{moved}");
+    assert!((after.rotation.angle_to(&before.rotation)).abs() < 1e-9);
+    let local = table.pose.inverse() * after;
+    // Half the footprint across the side (the scenario draws a disc or a box).
+    let across = match scene.object("plate").unwrap().shape {
+        orl_scenario::Shape::Cylinder { radius, .. } => radius,
+        orl_scenario::Shape::Cuboid { half_extents: e } => {
+            let (sin, cos) = local.rotation.euler_angles().2.sin_cos();
+            sin.abs() * e.x + cos.abs() * e.y
+        }
+    };
+    let past = local.translation.y + across - table.half_extents.y;
+    let middle = 0.5 * (0.045 + across - 0.015);
+    assert!((past - middle).abs() < 1e-6, "{past} against {middle}");
+    let pick = plan.steps[at + 2..].iter().find(|s| s.action == "pick");
+    assert_eq!(
+        pick.map(|p| p.object_pose),
+        Some(plan.steps[at + 1].object_pose)
+    );
+
+    // Carried out: the planned line once, then done without a look.
+    let objects = ["plate".to_string()];
+    let home = scene.robot.home;
+    let step = |line: &[f64], n| {
+        plan_planned_push(&scene, &panda, &skill, &objects, line, &home, &home, n, 1)
+    };
+    match step(&call.sub_goal, 0) {
+        Ok(SkillStep::Motion { push, motions, .. }) => {
+            assert_eq!(push, ([fx, fy], [tx, ty]));
+            let names: Vec<&str> = motions.iter().map(|m| m.name).collect();
+            assert!(names.contains(&"skill_push"), "{names:?}");
+        }
+        other => panic!("the planned push is made: {other:?}"),
+    }
+    assert_eq!(step(&call.sub_goal, 1).unwrap(), SkillStep::Done);
+    assert!(matches!(
+        step(&call.sub_goal[..3], 0),
+        Err(SkillStepError::PlannedLine { given: 3, .. })
+    ));
 }

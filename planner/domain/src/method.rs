@@ -1,0 +1,80 @@
+//! The planning methods the paper compares (section IV), as configurations of this one
+//! planner rather than copies of it: how a skill's action is grounded, and whether execution
+//! observes its effect and refines what follows.
+
+use std::fmt;
+use std::str::FromStr;
+
+/// How a plan is made and carried out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The paper's: Θ verifies a skill's precondition, σ proposes sub-goals ranked by
+    /// optimism, the effect is `Around` until observed, and what follows a skill is refined
+    /// from what is seen after it.
+    #[default]
+    Orl,
+    /// Heuristic-based TAMP: every action deterministic. EdgePush is a push along the
+    /// outward normal of the plate's nearest table side, far enough for the rim to overhang
+    /// by what an edge grasp needs, and its effect is assumed to be that translated pose.
+    /// Retrieve has no heuristic, so no Retrieve is ever grounded. Execution carries the
+    /// planned push out once, as planned, and the rest of the plan after it: no policy, no
+    /// observation, no refinement, no re-plan.
+    Hb,
+}
+
+impl Method {
+    pub const ALL: [Method; 2] = [Method::Orl, Method::Hb];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Orl => "orl",
+            Method::Hb => "hb",
+        }
+    }
+
+    /// Whether execution looks at a skill's effect and plans what follows from what it saw
+    /// (and plans again after a missed grasp).
+    pub fn observes_effects(self) -> bool {
+        match self {
+            Method::Orl => true,
+            Method::Hb => false,
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method `{0}` (known: orl, hb)")]
+pub struct UnknownMethod(pub String);
+
+impl FromStr for Method {
+    type Err = UnknownMethod;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| UnknownMethod(s.to_owned()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_method_reads_back_from_its_name_and_others_are_refused() {
+        for m in Method::ALL {
+            assert_eq!(m.name().parse::<Method>(), Ok(m));
+            assert_eq!(m.name().to_uppercase().parse::<Method>(), Ok(m));
+        }
+        let e = "srl2".parse::<Method>().unwrap_err();
+        assert_eq!(e.to_string(), "unknown method `srl2` (known: orl, hb)");
+    }
+}
