@@ -34,7 +34,8 @@ pub struct BenchArgs {
     #[arg(long = "scenario", value_name = "SCENARIO")]
     scenario_flag: Option<PathBuf>,
     /// How the runs plan: orl (the paper's method: skills inside the planner, Observe and
-    /// refinement) or hb (the heuristic baseline), each a configuration of the same planner.
+    /// refinement), hb (the heuristic baseline) or srl (TAMP without skills, which are tried
+    /// in turn wherever it finds no plan), each a configuration of the same planner.
     #[arg(long, default_value = "orl")]
     method: Method,
     /// How many seeds, from --first-seed on.

@@ -51,7 +51,8 @@ pub struct PlanArgs {
     /// Plan a goal of several facts whole, not one fact at a time first.
     #[arg(long)]
     whole_goal: bool,
-    /// How skills are grounded: orl (Θ and σ, the paper's) or hb (the heuristic baseline).
+    /// How skills are grounded: orl (Θ and σ, the paper's), hb (the heuristic baseline) or
+    /// srl (no skill in the plan: SRL tries its skills in execution, where this finds none).
     #[arg(long, default_value = "orl")]
     method: Method,
 }
@@ -78,7 +79,8 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         "--min-optimism {} must lie in [0, 1]",
         args.min_optimism
     );
-    let skills = if args.no_skills {
+    // SRL's TAMP plans without skills (it tries them in execution, where this finds none).
+    let skills = if args.no_skills || args.method == Method::Srl {
         Vec::new()
     } else {
         open_skills(&args.skills).context("loading the skills (--skill)")?

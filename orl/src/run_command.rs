@@ -92,8 +92,9 @@ pub struct RunArgs {
     /// orl-perception lay it over the scenario (`--overlay`), and so does the goal check.
     #[arg(long)]
     overlay: Option<PathBuf>,
-    /// How the planner grounds skills: orl (the paper's method) or hb (the heuristic
-    /// baseline: effects assumed, nothing observed or refined, no grasp re-plan).
+    /// How the planner grounds skills: orl (the paper's method), hb (the heuristic baseline:
+    /// effects assumed, nothing observed or refined, no grasp re-plan) or srl (TAMP without
+    /// skills, which are tried in turn wherever it finds no plan).
     #[arg(long, default_value = "orl")]
     pub(crate) method: Method,
 }

@@ -21,15 +21,21 @@ pub enum Method {
     /// planned push out once, as planned, and the rest of the plan after it: no policy, no
     /// observation, no refinement, no re-plan.
     Hb,
+    /// Synergistic RL: TAMP over pick, place and motions alone. Where it finds no plan, the
+    /// skills are tried without discrimination (every skill on every object it could take,
+    /// in turn; no Θ, no σ), π run closed loop from what is seen until its effect is reached
+    /// or its steps are spent, and the task planned again from what is seen after it.
+    Srl,
 }
 
 impl Method {
-    pub const ALL: [Method; 2] = [Method::Orl, Method::Hb];
+    pub const ALL: [Method; 3] = [Method::Orl, Method::Hb, Method::Srl];
 
     pub fn name(self) -> &'static str {
         match self {
             Method::Orl => "orl",
             Method::Hb => "hb",
+            Method::Srl => "srl",
         }
     }
 
@@ -37,7 +43,7 @@ impl Method {
     /// (and plans again after a missed grasp).
     pub fn observes_effects(self) -> bool {
         match self {
-            Method::Orl => true,
+            Method::Orl | Method::Srl => true,
             Method::Hb => false,
         }
     }
@@ -50,7 +56,7 @@ impl fmt::Display for Method {
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method `{0}` (known: orl, hb)")]
+#[error("unknown method `{0}` (known: orl, hb, srl)")]
 pub struct UnknownMethod(pub String);
 
 impl FromStr for Method {
@@ -75,6 +81,6 @@ mod tests {
             assert_eq!(m.name().to_uppercase().parse::<Method>(), Ok(m));
         }
         let e = "srl2".parse::<Method>().unwrap_err();
-        assert_eq!(e.to_string(), "unknown method `srl2` (known: orl, hb)");
+        assert_eq!(e.to_string(), "unknown method `srl2` (known: orl, hb, srl)");
     }
 }

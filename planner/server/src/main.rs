@@ -39,9 +39,10 @@ struct Cli {
     /// Scenario overlay (`orl calibrate table --out`): the tables where they were measured.
     #[arg(long)]
     overlay: Option<PathBuf>,
-    /// How skills are grounded: orl (Θ, σ, Observe and refinement: the paper's) or hb (the
+    /// How skills are grounded: orl (Θ, σ, Observe and refinement: the paper's), hb (the
     /// heuristic baseline: EdgePush pushed toward the nearest side, effects assumed, nothing
-    /// observed or refined).
+    /// observed or refined) or srl (TAMP without skills; where it finds no plan, each skill
+    /// tried in turn on each object it could take, and the task planned again).
     #[arg(long, default_value = "orl")]
     method: Method,
 }

@@ -13,9 +13,9 @@ use std::time::{Duration, Instant};
 
 use orl_domain::method::Method;
 use orl_domain::observe::end_with_observation;
-use orl_domain::plan::{Motion, Plan};
+use orl_domain::plan::{Motion, Plan, PlanStep, SkillCall};
 use orl_domain::refine::{Observation, Refinement, after_observes, refine};
-use orl_domain::skill_actions::{PlanningSkill, SkillSettings, open_skills};
+use orl_domain::skill_actions::{PlanningSkill, SkillSettings, open_skills, skill_target_facts};
 use orl_domain::skill_step::{SkillStep, SkillStepError, plan_planned_push, plan_skill_step};
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
 use orl_domain::survey::{camera_pose, survey_step};
@@ -23,7 +23,7 @@ use orl_messages::services::{PLAN, PLAN_REQUEST, SCENE_ESTIMATE};
 use orl_messages::{Ipc, PlanOutcome, PlanRequest, RequestKind, SceneEstimate};
 use orl_pddlstream::stream::{PlanStatus, PlannerStats};
 use orl_robot_model::Panda;
-use orl_scenario::{Fact, Scenario, ScenarioError, SceneInstance};
+use orl_scenario::{Fact, ObjectRole, Scenario, ScenarioError, SceneInstance};
 
 use crate::plan_message::{PlanMessageError, write_plan, write_step};
 use crate::scene_from_estimate::{
@@ -353,7 +353,11 @@ impl Planner {
         PlanningOptions {
             seed: request.seed,
             max_time: self.time_limit(request),
-            skills: self.skills.clone(),
+            // SRL's TAMP knows pick, place and motions alone; its skills are tried outside it.
+            skills: match self.config.method {
+                Method::Srl => Vec::new(),
+                Method::Orl | Method::Hb => self.skills.clone(),
+            },
             skill_settings: SkillSettings {
                 method: self.config.method,
                 ..SkillSettings::default()
@@ -506,6 +510,11 @@ impl Planner {
             Seen::Scene(scene) => *scene,
             Seen::Survey(plan) => return Ok(Reply::Survey(plan)),
         };
+        if self.config.method == Method::Srl && request.kind != RequestKind::SkillStep {
+            let plan = self.srl_plan(job, scene, session)?;
+            session.note_places(&plan);
+            return Ok(Reply::Plan(plan));
+        }
         let plan = match request.kind {
             RequestKind::SkillStep => return self.skill_step(job, scene).map(Reply::Step),
             RequestKind::Task => self.plan_in(job, scene)?,
@@ -541,8 +550,8 @@ impl Planner {
         // home) and ends at the scenario's home, where the camera sees the table.
         let home = self.scenario.nominal().robot.home;
         let seed = request.seed.wrapping_add(u64::from(call.step));
-        let step = match self.config.method {
-            Method::Orl => plan_skill_step(
+        let closed_loop = || {
+            plan_skill_step(
                 &scene,
                 &self.panda,
                 skill,
@@ -552,7 +561,19 @@ impl Planner {
                 &home,
                 call.step,
                 seed,
-            )?,
+            )
+        };
+        let step = match self.config.method {
+            Method::Orl => closed_loop()?,
+            // A trial of SRL's ends when its steps are spent; the task is then planned again
+            // from what it left.
+            Method::Srl => match closed_loop() {
+                Err(e @ SkillStepError::OutOfSteps { .. }) => {
+                    tracing::info!("request {}: SRL's trial ends: {e}", request.sequence);
+                    SkillStep::Done
+                }
+                other => other?,
+            },
             // HB's x_g is the push it planned.
             Method::Hb => plan_planned_push(
                 &scene,
@@ -584,6 +605,70 @@ impl Planner {
             ),
         }
         Ok(step)
+    }
+
+    /// SRL's answer to a task or refinement request: TAMP without skills from what is seen,
+    /// within what is left of the run's planning budget; where it finds no plan, the next of
+    /// its skill trials (a plan that hands over to it at once).
+    fn srl_plan(
+        &self,
+        job: &Job,
+        scene: SceneInstance,
+        session: &mut Session,
+    ) -> Result<Plan, RequestError> {
+        let started = Instant::now();
+        let mut options = self.options(&job.request);
+        options.max_time = options
+            .max_time
+            .saturating_sub(Duration::from_secs_f64(session.srl_planning_s));
+        let planned = plan_scene(&scene, &self.panda, &options);
+        session.srl_planning_s += started.elapsed().as_secs_f64();
+        let failed = match planned {
+            Ok(mut plan) => {
+                self.end_observed(&scene, &mut plan, &options);
+                return Ok(plan);
+            }
+            Err(e @ PlanningError::NotSolved { .. }) if !options.max_time.is_zero() => e,
+            Err(e) => return Err(e.into()),
+        };
+        let trials = srl_trials(&scene, &self.skills);
+        let Some(call) = session.next_trial(&trials) else {
+            tracing::info!(
+                "request {}: SRL found no plan, and each of its {} skill trial(s) was made \
+                 {SRL_ROUNDS} time(s)",
+                job.request.sequence,
+                trials.len()
+            );
+            return Err(failed.into());
+        };
+        tracing::info!(
+            "request {}: SRL found no plan ({failed}); it tries the skill {} on {:?}",
+            job.request.sequence,
+            call.skill,
+            call.objects
+        );
+        let target = self
+            .skills
+            .iter()
+            .find(|s| s.name() == call.skill)
+            .map(|s| call.objects[s.spec.target_index].clone());
+        Ok(Plan {
+            scenario: scene.scenario.clone(),
+            seed: Some(job.request.seed),
+            steps: vec![PlanStep {
+                action: call.skill.to_lowercase(),
+                args: call.objects.clone(),
+                object: target,
+                object_pose: None,
+                grasp: None,
+                motion: Motion::Skill(call),
+            }],
+            cost: 0.0,
+            stats: PlannerStats {
+                total_seconds: started.elapsed().as_secs_f64(),
+                ..PlannerStats::default()
+            },
+        })
     }
 
     /// After the skill `previous` handed over to, and its observe: the steps that followed
@@ -679,6 +764,60 @@ fn as_planned(previous: &Plan) -> Plan {
     }
 }
 
+/// How many times SRL makes each of its skill trials in one run before it gives up.
+const SRL_ROUNDS: usize = 2;
+
+/// SRL's skill trials in `scene`: every skill on every object it could take (a target of the
+/// sizes it was trained on, with a tool of the scene where it needs one), in the order the
+/// skills were loaded. Without σ, a policy steered by a goal is given its goal space's centre.
+fn srl_trials(scene: &SceneInstance, skills: &[Arc<PlanningSkill>]) -> Vec<SkillCall> {
+    let mut trials = Vec::new();
+    for skill in skills {
+        let spec = &skill.spec;
+        let goal: Vec<f64> = match spec.steered {
+            true => {
+                let space = &skill.manifest.spaces.goal;
+                space
+                    .low()
+                    .iter()
+                    .zip(space.high())
+                    .map(|(lo, hi)| 0.5 * (lo + hi))
+                    .collect()
+            }
+            false => Vec::new(),
+        };
+        let targets: Vec<String> = skill_target_facts(scene, std::slice::from_ref(skill), &[])
+            .iter()
+            .filter_map(|f| f.args.first().and_then(|v| v.as_name()).map(str::to_owned))
+            .collect();
+        for target in targets {
+            let with: Vec<Vec<String>> = match spec.objects {
+                1 => vec![vec![target.clone()]],
+                2 => scene
+                    .objects
+                    .iter()
+                    .filter(|o| o.role == ObjectRole::Tool && o.name != target)
+                    .map(|tool| {
+                        let mut objects = vec![tool.name.clone(); 2];
+                        objects[spec.target_index] = target.clone();
+                        objects
+                    })
+                    .collect(),
+                _ => Vec::new(),
+            };
+            trials.extend(with.into_iter().map(|objects| SkillCall {
+                skill: skill.name().to_owned(),
+                objects,
+                initial_state: Vec::new(),
+                sub_goal: goal.clone(),
+                expected_effect: Vec::new(),
+                optimism: 0.0,
+            }));
+        }
+    }
+    trials
+}
+
 /// Task plans tried from the observed scene when the refined motions fail.
 const MAX_TASK_TRIES: usize = 2;
 
@@ -729,9 +868,30 @@ pub struct Session {
     /// skill, which the executive carries out before the next request): a survey looks for
     /// such an object on the table it was put on, not on the one the scenario starts it on.
     pub placed: Vec<(String, nalgebra::Isometry3<f64>)>,
+    /// SRL: the skill trials made so far in this run, and its planning time so far, s.
+    pub srl_tried: Vec<SkillCall>,
+    pub srl_planning_s: f64,
 }
 
 impl Session {
+    /// The first of `trials` made fewer than [`SRL_ROUNDS`] times, which is then counted
+    /// made; the same (skill, objects) in another scene is the same trial.
+    fn next_trial(&mut self, trials: &[SkillCall]) -> Option<SkillCall> {
+        let made = |t: &SkillCall| {
+            self.srl_tried
+                .iter()
+                .filter(|d| d.skill == t.skill && d.objects == t.objects)
+                .count()
+        };
+        let least = trials.iter().map(made).min()?;
+        if least >= SRL_ROUNDS {
+            return None;
+        }
+        let next = trials.iter().find(|t| made(t) == least)?.clone();
+        self.srl_tried.push(next.clone());
+        Some(next)
+    }
+
     /// Notes the places of `plan` that run before its first skill.
     fn note_places(&mut self, plan: &Plan) {
         for step in plan
@@ -978,6 +1138,48 @@ fn publish(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn srl_tries_every_skill_on_every_object_it_could_take_twice_then_gives_up() {
+        if !orl_test_support::onnxruntime() {
+            return;
+        }
+        let root = orl_test_support::workspace_root();
+        let skills = open_skills(&[
+            root.join("models/edge-push"),
+            root.join("models/retrieve-sweep"),
+        ])
+        .unwrap();
+        let scene = Scenario::load(orl_test_support::scenario("serving"))
+            .unwrap()
+            .instantiate(1)
+            .unwrap();
+        let trials = srl_trials(&scene, &skills);
+        let named: Vec<(&str, Vec<&str>)> = trials
+            .iter()
+            .map(|t| {
+                let objects = t.objects.iter().map(String::as_str).collect();
+                (t.skill.as_str(), objects)
+            })
+            .collect();
+        // The plate for EdgePush (the cup is too small for it); the cup with the bar, the
+        // scene's one tool, for Retrieve (the plate is too large for it).
+        assert_eq!(
+            named,
+            [
+                ("edgepush", vec!["plate"]),
+                ("retrieve", vec!["bar", "cup"])
+            ]
+        );
+        // No σ: the steered policy gets its goal space's centre, the other none.
+        assert!(trials[0].sub_goal.is_empty());
+        assert_eq!(trials[1].sub_goal, [0.6, 0.0]);
+        let mut session = Session::default();
+        let order: Vec<String> = std::iter::from_fn(|| session.next_trial(&trials))
+            .map(|t| t.skill)
+            .collect();
+        assert_eq!(order, ["edgepush", "retrieve", "edgepush", "retrieve"]);
+    }
 
     fn planner(source: SceneSource) -> Planner {
         let path = concat!(
