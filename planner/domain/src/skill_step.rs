@@ -17,7 +17,7 @@ use orl_motion::{
     rrt_connect,
 };
 use orl_robot_model::{IkOptions, JointVector, Panda};
-use orl_scenario::SceneInstance;
+use orl_scenario::{Object, SceneInstance, Table};
 use orl_skills::{EdgePushMotion, MotionSpec, SkillError};
 
 use crate::skill_actions::{PlanningSkill, yaw_of};
@@ -174,12 +174,7 @@ pub fn plan_skill_step(
         });
     }
     let target = &objects[skill.spec.target_index];
-    let object = scene
-        .object(target)
-        .ok_or_else(|| SkillStepError::UnknownObject(target.clone()))?;
-    let table = scene
-        .table(&object.support)
-        .ok_or_else(|| SkillStepError::NotOnATable(target.clone()))?;
+    let (object, table) = seen_on_its_table(scene, target)?;
 
     // The effect: what η judged in planning, now on the object where it is seen, among
     // every other object where it is seen but the skill's own tool. A sweep ends with the
@@ -265,6 +260,20 @@ pub fn plan_skill_step(
     })
 }
 
+/// The object `target` as perception sees it in `scene`, and the table it stands on.
+fn seen_on_its_table<'a>(
+    scene: &'a SceneInstance,
+    target: &str,
+) -> Result<(&'a Object, &'a Table), SkillStepError> {
+    let object = scene
+        .object(target)
+        .ok_or_else(|| SkillStepError::UnknownObject(target.to_string()))?;
+    let table = scene
+        .table(&object.support)
+        .ok_or_else(|| SkillStepError::NotOnATable(target.to_string()))?;
+    Ok((object, table))
+}
+
 /// HB's step of a push it planned (the skill call's `line`, `[from x, from y, to x, to y]`
 /// of the pusher's centre, world frame): the push carried out once, where it was planned,
 /// then taken as done without a look (HB assumes its effects). The same motions as a
@@ -301,12 +310,7 @@ pub fn plan_planned_push(
         return Ok(SkillStep::Done);
     }
     let target = &objects[skill.spec.target_index];
-    let object = scene
-        .object(target)
-        .ok_or_else(|| SkillStepError::UnknownObject(target.clone()))?;
-    let table = scene
-        .table(&object.support)
-        .ok_or_else(|| SkillStepError::NotOnATable(target.clone()))?;
+    let (_, table) = seen_on_its_table(scene, target)?;
     let (from, to) = ([fx, fy], [tx, ty]);
     let motions = push_motions(
         scene,

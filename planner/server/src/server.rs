@@ -549,43 +549,29 @@ impl Planner {
         // The step starts where the arm is (the request's start, in the scene's
         // home) and ends at the scenario's home, where the camera sees the table.
         let home = self.scenario.nominal().robot.home;
-        let seed = request.seed.wrapping_add(u64::from(call.step));
-        let closed_loop = || {
-            plan_skill_step(
-                &scene,
-                &self.panda,
-                skill,
-                &objects,
-                call.goal(),
-                &scene.robot.home,
-                &home,
-                call.step,
-                seed,
-            )
+        // HB's x_g is the push it planned; the others' is π's goal, run closed loop.
+        let plan_step = match self.config.method {
+            Method::Hb => plan_planned_push,
+            Method::Orl | Method::Srl => plan_skill_step,
         };
-        let step = match self.config.method {
-            Method::Orl => closed_loop()?,
+        let step = match plan_step(
+            &scene,
+            &self.panda,
+            skill,
+            &objects,
+            call.goal(),
+            &scene.robot.home,
+            &home,
+            call.step,
+            request.seed.wrapping_add(u64::from(call.step)),
+        ) {
             // A trial of SRL's ends when its steps are spent; the task is then planned again
             // from what it left.
-            Method::Srl => match closed_loop() {
-                Err(e @ SkillStepError::OutOfSteps { .. }) => {
-                    tracing::info!("request {}: SRL's trial ends: {e}", request.sequence);
-                    SkillStep::Done
-                }
-                other => other?,
-            },
-            // HB's x_g is the push it planned.
-            Method::Hb => plan_planned_push(
-                &scene,
-                &self.panda,
-                skill,
-                &objects,
-                call.goal(),
-                &scene.robot.home,
-                &home,
-                call.step,
-                seed,
-            )?,
+            Err(e @ SkillStepError::OutOfSteps { .. }) if self.config.method == Method::Srl => {
+                tracing::info!("request {}: SRL's trial ends: {e}", request.sequence);
+                SkillStep::Done
+            }
+            other => other?,
         };
         match &step {
             SkillStep::Done => tracing::info!(
@@ -681,16 +667,7 @@ impl Planner {
     ) -> Result<Plan, RequestError> {
         let started = Instant::now();
         let options = self.options(&job.request);
-        let skill = previous
-            .steps
-            .iter()
-            .position(|s| matches!(s.motion, Motion::Skill(_)))
-            .unwrap_or(0);
-        let observe = previous.steps[skill..]
-            .iter()
-            .position(|s| matches!(s.motion, Motion::Observe))
-            .map_or(previous.steps.len(), |i| skill + i);
-        let following = after_observes(previous, observe);
+        let (skill, following) = after_the_skill(previous);
         let observation = Observation {
             poses: scene
                 .objects
@@ -745,8 +722,9 @@ impl Planner {
     }
 }
 
-/// What follows the first skill of `previous` and its observes, as it was planned.
-fn as_planned(previous: &Plan) -> Plan {
+/// The index of the first skill step of `previous` (0 if none) and the steps after its
+/// observes: what a refinement grounds again, or HB runs as planned.
+fn after_the_skill(previous: &Plan) -> (usize, &[PlanStep]) {
     let skill = previous
         .steps
         .iter()
@@ -756,8 +734,13 @@ fn as_planned(previous: &Plan) -> Plan {
         .iter()
         .position(|s| matches!(s.motion, Motion::Observe))
         .map_or(previous.steps.len(), |i| skill + i);
+    (skill, after_observes(previous, observe))
+}
+
+/// What follows the first skill of `previous` and its observes, as it was planned.
+fn as_planned(previous: &Plan) -> Plan {
     Plan {
-        steps: after_observes(previous, observe).to_vec(),
+        steps: after_the_skill(previous).1.to_vec(),
         // Nothing was planned for it.
         stats: PlannerStats::default(),
         ..previous.clone()
