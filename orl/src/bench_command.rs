@@ -23,8 +23,19 @@ use orl_domain::method::Method;
 use crate::run_command::Backend;
 use crate::run_command::outcome::{FailureCause, RunFailure, RunReport};
 
+pub mod report;
+
+#[derive(clap::Subcommand)]
+pub enum BenchCommand {
+    /// The comparison of the methods (the paper's Figs. 8 to 10) from bench folders: three
+    /// PNG figures and a Markdown report with the tables, the machine and the date.
+    Report(report::ReportArgs),
+}
+
 #[derive(clap::Args)]
 pub struct BenchArgs {
+    #[command(subcommand)]
+    command: Option<BenchCommand>,
     /// Scenario file (or give it as --scenario).
     #[arg(
         required_unless_present = "scenario_flag",
@@ -34,8 +45,9 @@ pub struct BenchArgs {
     #[arg(long = "scenario", value_name = "SCENARIO")]
     scenario_flag: Option<PathBuf>,
     /// How the runs plan: orl (the paper's method: skills inside the planner, Observe and
-    /// refinement), hb (the heuristic baseline) or srl (TAMP without skills, which are tried
-    /// in turn wherever it finds no plan), each a configuration of the same planner.
+    /// refinement), hb (the heuristic baseline), sb (uniformly sampled skill actions, their
+    /// effects simulated) or srl (TAMP without skills, which are tried in turn wherever it
+    /// finds no plan), each a configuration of the same planner.
     #[arg(long, default_value = "orl")]
     method: Method,
     /// How many seeds, from --first-seed on.
@@ -116,6 +128,7 @@ fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport
         args.backend.name(),
     );
     r.method = args.method;
+    r.time_limit_s = Some(args.time_limit);
     r.failure = Some(
         RunFailure::new(
             FailureCause::ProcessDied,
@@ -341,6 +354,9 @@ impl BenchArgs {
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    if let Some(BenchCommand::Report(report)) = args.command {
+        return report::run(report);
+    }
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
     // Bad input is refused here, before any run starts.
     let scenario = orl_scenario::Scenario::load(args.scenario_file())?;

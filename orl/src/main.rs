@@ -44,6 +44,8 @@ enum Command {
     Replay(replay_command::ReplayArgs),
     /// Run a scenario over many seeds through all processes (each an `orl run`) and tally the
     /// outcomes by cause: reports, logs and a summary in out/bench/<scenario>; resumable.
+    /// `orl bench report` draws the comparison of the methods from bench folders.
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Bench(bench_command::BenchArgs),
     /// Train a skill and write its bundle: SAC, ONNX export, evaluation, sub-goal data, the
     /// state discriminator, its heatmap, the optimism check and a report.

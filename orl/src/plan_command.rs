@@ -51,8 +51,10 @@ pub struct PlanArgs {
     /// Plan a goal of several facts whole, not one fact at a time first.
     #[arg(long)]
     whole_goal: bool,
-    /// How skills are grounded: orl (Θ and σ, the paper's), hb (the heuristic baseline) or
-    /// srl (no skill in the plan: SRL tries its skills in execution, where this finds none).
+    /// How skills are grounded: orl (Θ and σ, the paper's), hb (the heuristic baseline), sb
+    /// (uniform samples of the action space, each one's effect simulated in the skill's
+    /// cell) or srl (no skill in the plan: SRL tries its skills in execution, where this
+    /// finds none).
     #[arg(long, default_value = "orl")]
     method: Method,
 }
@@ -85,6 +87,14 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     } else {
         open_skills(&args.skills).context("loading the skills (--skill)")?
     };
+    // SB finds a sampled action's effect by simulating it in the cell the skill was trained in.
+    let simulator = match args.method {
+        Method::Sb => Some(
+            orl_forward_sim::CellSimulator::shared(&scenario, &skills)
+                .context("SB's simulator (--method sb)")?,
+        ),
+        Method::Orl | Method::Hb | Method::Srl => None,
+    };
     let options = PlanningOptions {
         seed: args.seed.unwrap_or(0),
         search,
@@ -93,6 +103,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         skill_settings: SkillSettings {
             min_optimism: args.min_optimism,
             method: args.method,
+            simulator,
             ..SkillSettings::default()
         },
         goal_by_goal: !args.whole_goal,

@@ -93,8 +93,9 @@ pub struct RunArgs {
     #[arg(long)]
     overlay: Option<PathBuf>,
     /// How the planner grounds skills: orl (the paper's method), hb (the heuristic baseline:
-    /// effects assumed, nothing observed or refined, no grasp re-plan) or srl (TAMP without
-    /// skills, which are tried in turn wherever it finds no plan).
+    /// effects assumed, nothing observed or refined, no grasp re-plan), sb (sampled actions,
+    /// their effects simulated in planning and assumed in execution, as HB's) or srl (TAMP
+    /// without skills, which are tried in turn wherever it finds no plan).
     #[arg(long, default_value = "orl")]
     pub(crate) method: Method,
 }
@@ -319,6 +320,7 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
     let start = Instant::now();
     let mut report = RunReport::new(&scene.scenario, args.seed, args.backend.name());
     report.method = args.method;
+    report.time_limit_s = Some(args.time_limit);
     let outcome = supervise(
         args,
         &scene,
@@ -533,6 +535,12 @@ fn supervise(
             let planned = matches!(plan.outcome, PlanOutcome::Solved | PlanOutcome::Done);
             if current.kind == RequestKind::Task && planned && report.first_plan_s.is_none() {
                 report.first_plan_s = Some(plan.planning_time_s);
+                report.first_plan_split = Some(outcome::TimeSplit {
+                    search_s: plan.search_s,
+                    streams_s: plan.streams_s,
+                    skill_streams_s: plan.skill_streams_s,
+                });
+                report.predicted_success = Some(plan.predicted_success);
             }
             match plan.outcome {
                 PlanOutcome::Solved => {

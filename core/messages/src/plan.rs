@@ -267,6 +267,16 @@ pub struct Plan {
     pub time_ns: u64,
     /// Solver time, s.
     pub planning_time_s: f64,
+    /// Of a task plan's solver time: the symbolic side (optimistic instantiation, grounding,
+    /// search), s.
+    pub search_s: f64,
+    /// ... the streams (samplers and tests), s.
+    pub streams_s: f64,
+    /// ... of which the skills' streams (Θ and σ; HB's heuristic; SB's simulations), s.
+    pub skill_streams_s: f64,
+    /// The product of the η of every skill call of the whole task plan (1 with none): the
+    /// execution success the plan predicts; 0 where no plan was found.
+    pub predicted_success: f64,
     pub outcome: PlanOutcome,
     /// The skill the plan hands over to once its actions are done (none when empty): what
     /// follows it is planned again from what is seen after it.
@@ -315,6 +325,10 @@ impl Plan {
         self.outcome = PlanOutcome::Empty;
         self.skill = SkillCall::default();
         self.reason = Reason::new();
+        self.search_s = 0.0;
+        self.streams_s = 0.0;
+        self.skill_streams_s = 0.0;
+        self.predicted_success = 0.0;
     }
 
     /// Sets [`Self::reason`], cut at a character boundary to what it holds.

@@ -151,6 +151,9 @@ pub struct RunReport {
     /// The planning method (`orl bench --method`).
     #[serde(default)]
     pub method: Method,
+    /// The planner's time budget per request (`--time-limit`), s.
+    #[serde(default)]
+    pub time_limit_s: Option<f64>,
     /// `None`: the goal was reached.
     pub failure: Option<RunFailure>,
     /// Whole run, start-up to the stopped graph, s.
@@ -164,6 +167,13 @@ pub struct RunReport {
     /// `orl bench` counts as plan success).
     #[serde(default)]
     pub first_plan_s: Option<f64>,
+    /// Where the first task plan's time went.
+    #[serde(default)]
+    pub first_plan_split: Option<TimeSplit>,
+    /// The execution success the first task plan predicts (the product of its skill calls'
+    /// η; 1 with none), set when one was found.
+    #[serde(default)]
+    pub predicted_success: Option<f64>,
     pub plan_actions: Option<usize>,
     /// From the plan's arrival to the executive's Finished, roughly, s.
     pub execution_s: Option<f64>,
@@ -187,6 +197,17 @@ pub struct RunReport {
     /// What `--record` wrote.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<RecordingReport>,
+}
+
+/// A plan's solver time by where it went, s.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TimeSplit {
+    /// Optimistic instantiation, grounding and search.
+    pub search_s: f64,
+    /// Every stream (samplers and tests).
+    pub streams_s: f64,
+    /// Of the streams: the skills' (Θ and σ; HB's heuristic; SB's simulations).
+    pub skill_streams_s: f64,
 }
 
 /// The recording of a run: its file and, per topic, what was written and what was lost.
@@ -257,11 +278,14 @@ impl RunReport {
             seed,
             backend: backend.to_owned(),
             method: Method::Orl,
+            time_limit_s: None,
             failure: None,
             wall_s: 0.0,
             start_up_s: None,
             planning_time_s: None,
             first_plan_s: None,
+            first_plan_split: None,
+            predicted_success: None,
             plan_actions: None,
             execution_s: None,
             ticks_lost: None,

@@ -13,6 +13,7 @@ pub mod placement;
 pub mod plan;
 pub mod problem;
 pub mod refine;
+pub mod sampled;
 pub mod skill_actions;
 pub mod skill_step;
 pub mod solve;

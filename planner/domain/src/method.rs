@@ -21,6 +21,13 @@ pub enum Method {
     /// planned push out once, as planned, and the rest of the plan after it: no policy, no
     /// observation, no refinement, no re-plan.
     Hb,
+    /// Sampling-based TAMP: every action deterministic, a skill's action grounded by a
+    /// uniform sample of its action space (and of its goal space, for a steered skill) whose
+    /// effect is found by simulating it in the cell from the state the plan reaches (the
+    /// training environment's rapier cell, the hand within the Panda's reach); no Θ, no σ,
+    /// no policy. Execution carries the sampled action out once and the rest of the plan
+    /// after it, as HB does.
+    Sb,
     /// Synergistic RL: TAMP over pick, place and motions alone. Where it finds no plan, the
     /// skills are tried without discrimination (every skill on every object it could take,
     /// in turn; no Θ, no σ), π run closed loop from what is seen until its effect is reached
@@ -29,12 +36,13 @@ pub enum Method {
 }
 
 impl Method {
-    pub const ALL: [Method; 3] = [Method::Orl, Method::Hb, Method::Srl];
+    pub const ALL: [Method; 4] = [Method::Orl, Method::Hb, Method::Sb, Method::Srl];
 
     pub fn name(self) -> &'static str {
         match self {
             Method::Orl => "orl",
             Method::Hb => "hb",
+            Method::Sb => "sb",
             Method::Srl => "srl",
         }
     }
@@ -44,7 +52,7 @@ impl Method {
     pub fn observes_effects(self) -> bool {
         match self {
             Method::Orl | Method::Srl => true,
-            Method::Hb => false,
+            Method::Hb | Method::Sb => false,
         }
     }
 }
@@ -56,7 +64,7 @@ impl fmt::Display for Method {
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method `{0}` (known: orl, hb, srl)")]
+#[error("unknown method `{0}` (known: orl, hb, sb, srl)")]
 pub struct UnknownMethod(pub String);
 
 impl FromStr for Method {
@@ -81,6 +89,9 @@ mod tests {
             assert_eq!(m.name().to_uppercase().parse::<Method>(), Ok(m));
         }
         let e = "srl2".parse::<Method>().unwrap_err();
-        assert_eq!(e.to_string(), "unknown method `srl2` (known: orl, hb, srl)");
+        assert_eq!(
+            e.to_string(),
+            "unknown method `srl2` (known: orl, hb, sb, srl)"
+        );
     }
 }

@@ -34,13 +34,14 @@ use orl_pddlstream::pddl::{Formula, PredicateDecl, TypedName, parse_domain, pars
 use orl_pddlstream::stream::{Fact, StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
 use orl_scenario::{SceneInstance, Shape};
 use orl_skills::{
-    Discriminator, DiscriminatorInput, MotionSpec, ObjectState, ObservationKind, PlanningSpec,
-    Policy, SkillBundle, SkillError, SkillManifest, SubGoalGenerator,
+    Discriminator, DiscriminatorInput, EdgePushMotion, MotionSpec, ObjectState, ObservationKind,
+    PlanningSpec, Policy, SkillBundle, SkillError, SkillManifest, SubGoalGenerator,
 };
 
 use crate::heuristic::{edge_pushes, table_under};
 use crate::method::Method;
 use crate::placement::Overhang;
+use crate::sampled::{SB_BATCHES, SharedSimulator, sampled_sub_goals};
 use crate::skill_step::{SkillStepError, push_motions};
 use crate::streams::{CENTRE_ON_TABLE, SceneGeometry, rim_overhang_needed};
 use crate::values::ObjectPose;
@@ -415,6 +416,16 @@ pub struct SkillEffect {
     pub optimism: f64,
 }
 
+/// One skill state's substitutions as the stream hands them out.
+struct Cursor {
+    state: SkillState,
+    ranked: Vec<RankedSubGoal>,
+    /// Substitutions handed out so far.
+    next: usize,
+    /// SB: batches of samples drawn so far.
+    batches: usize,
+}
+
 /// Settings of the skill streams.
 #[derive(Debug, Clone)]
 pub struct SkillSettings {
@@ -425,8 +436,10 @@ pub struct SkillSettings {
     pub min_optimism: f64,
     /// Most substitutions one state yields (best first).
     pub max_sub_goals: usize,
-    /// How the skills are grounded: Θ and σ (ORL) or HB's heuristic.
+    /// How the skills are grounded: Θ and σ (ORL), HB's heuristic or SB's samples.
     pub method: Method,
+    /// What finds an SB sample's effect; SB grounds no skill without one.
+    pub simulator: Option<SharedSimulator>,
 }
 
 impl Default for SkillSettings {
@@ -435,6 +448,7 @@ impl Default for SkillSettings {
             min_optimism: 0.0,
             max_sub_goals: 3,
             method: Method::Orl,
+            simulator: None,
         }
     }
 }
@@ -675,7 +689,7 @@ pub fn add_skills(
 
 /// The pose an effect state gives object `i`: its x, y and yaw; its height and tilt as when
 /// the state was taken (the skills slide objects on their table).
-fn effect_pose(state: &SkillState, effect: &[f64], i: usize) -> Isometry3<f64> {
+pub(crate) fn effect_pose(state: &SkillState, effect: &[f64], i: usize) -> Isometry3<f64> {
     let before = state.poses[i];
     let (x, y, yaw) = (effect[3 * i], effect[3 * i + 1], effect[3 * i + 2]);
     Isometry3::from_parts(
@@ -749,9 +763,9 @@ pub fn skill_streams(
         let s = skill.clone();
         let g = geometry.clone();
         let settings = settings.clone();
-        // Each state's ranked substitutions, and how many have been handed out.
-        let mut cursors: HashMap<Vec<u64>, (SkillState, Vec<RankedSubGoal>, usize)> =
-            HashMap::new();
+        // Each state's ranked substitutions, how many have been handed out, and (SB) how
+        // many batches of samples have been drawn for it.
+        let mut cursors: HashMap<Vec<u64>, Cursor> = HashMap::new();
         map = map.stream(&format!("{name}-sub-goal"), move |inputs: &[Value]| {
             let objects: Vec<String> = (0..n).map(|i| name_of(&inputs[2 * i]).into()).collect();
             if (1..n).any(|i| objects[..i].contains(&objects[i])) {
@@ -762,33 +776,34 @@ pub fn skill_streams(
                 .collect();
             let vector = s.state_of(&poses);
             let key: Vec<u64> = vector.iter().map(|x| x.to_bits()).collect();
-            let (state, ranked, next) = cursors.entry(key).or_insert_with(|| {
+            let cursor = cursors.entry(key).or_insert_with(|| {
                 let state = SkillState {
                     skill: s.name().to_string(),
                     objects,
                     poses,
                     vector,
                 };
-                // Θ verifies the precondition; only then does σ look for sub-goals. HB has
-                // neither: its heuristic alone decides.
-                let accepted = settings.method == Method::Hb
+                // Θ verifies the precondition; only then does σ look for sub-goals. HB and
+                // SB have neither: HB's heuristic alone decides, and SB samples as it is
+                // asked for more (below).
+                let accepted = matches!(settings.method, Method::Hb | Method::Sb)
                     || s.accepts_in(&g.scene, &state.objects, &state.poses)
                     .unwrap_or_else(|e| {
                         tracing::warn!(skill = s.name(), error = %e, "Θ could not be asked; the state is refused");
                         false
                     });
-                let ranked = if settings.method == Method::Hb {
-                    heuristic_sub_goals(&g, &s, &state)
-                } else if accepted {
-                    s.rank_sub_goals(
-                        &state.vector,
-                        settings.min_optimism,
-                        settings.max_sub_goals,
-                        |effect| next_pick_possible(&g, &state, effect, target),
-                    )
-                    .unwrap_or_default()
-                } else {
-                    Vec::new()
+                let ranked = match settings.method {
+                    Method::Hb => heuristic_sub_goals(&g, &s, &state),
+                    Method::Sb => Vec::new(),
+                    Method::Orl | Method::Srl if accepted => s
+                        .rank_sub_goals(
+                            &state.vector,
+                            settings.min_optimism,
+                            settings.max_sub_goals,
+                            |effect| next_pick_possible(&g, &state, effect, target),
+                        )
+                        .unwrap_or_default(),
+                    Method::Orl | Method::Srl => Vec::new(),
                 };
                 tracing::debug!(
                     skill = s.name(),
@@ -799,12 +814,33 @@ pub fn skill_streams(
                     best_optimism = ranked.first().map(|r| r.optimism),
                     "skill sub-goals"
                 );
-                (state, ranked, 0)
+                Cursor {
+                    state,
+                    ranked,
+                    next: 0,
+                    batches: 0,
+                }
             });
-            let Some(kappa) = ranked.get(*next) else {
-                return StreamResult::exhausted();
+            let sampling = settings.method == Method::Sb;
+            if sampling && cursor.next == cursor.ranked.len() && cursor.batches < SB_BATCHES {
+                let Some(simulator) = &settings.simulator else {
+                    tracing::warn!(skill = s.name(), "SB has no simulator to find effects with");
+                    return StreamResult::exhausted();
+                };
+                let found =
+                    sampled_sub_goals(&g, &s, &cursor.state, simulator.0.as_ref(), cursor.batches);
+                cursor.batches += 1;
+                cursor.ranked.extend(found);
+            }
+            let Some(kappa) = cursor.ranked.get(cursor.next) else {
+                return if sampling && cursor.batches < SB_BATCHES {
+                    StreamResult::none()
+                } else {
+                    StreamResult::exhausted()
+                };
             };
-            *next += 1;
+            cursor.next += 1;
+            let state = &cursor.state;
             let mut out = vec![
                 Value::custom(state.clone()),
                 Value::custom(SkillEffect {
@@ -820,10 +856,11 @@ pub fn skill_streams(
             out.extend(
                 (0..n).map(|i| Value::custom(ObjectPose(effect_pose(state, &kappa.effect, i)))),
             );
-            if *next == ranked.len() {
-                StreamResult::last(vec![out])
-            } else {
+            let more = cursor.next < cursor.ranked.len() || (sampling && cursor.batches < SB_BATCHES);
+            if more {
                 StreamResult::some(vec![out])
+            } else {
+                StreamResult::last(vec![out])
             }
         });
         map = map.info(
@@ -864,34 +901,20 @@ fn heuristic_sub_goals(
         min: rim_overhang_needed(&geometry.settings.hand),
         centre_inside: CENTRE_ON_TABLE,
     };
-    // The push is a motion of the plan like any other: one the arm cannot make from home
-    // and back (no IK above its start, a line out of reach, no transit) is not offered. The
-    // scene is the state's: the skill's objects where the state has them.
-    let mut scene = geometry.scene.clone();
-    for (name, p) in state.objects.iter().zip(&state.poses) {
-        if let Some(o) = scene.objects.iter_mut().find(|o| &o.name == name) {
-            o.pose = *p;
-        }
-    }
-    let home = scene.robot.home;
-    let top_z = table.frame.translation.z;
+    let scene = scene_in_state(geometry, state);
     let target_name = &state.objects[target];
     edge_pushes(table, &object.shape, &pose, motion, &room)
         .into_iter()
         .filter(|push| {
-            push_motions(
+            arm_can_push(
                 &scene,
-                &geometry.panda,
+                geometry,
                 motion,
                 target_name,
-                top_z,
+                table.frame.translation.z,
                 push.from,
                 push.to,
-                &home,
-                &home,
-                0,
             )
-            .is_ok()
         })
         .map(|push| {
             let mut poses = state.poses.clone();
@@ -907,10 +930,52 @@ fn heuristic_sub_goals(
         .collect()
 }
 
+/// The scene as `state` has it: the skill's objects at the state's poses, the others where
+/// the scene estimate has them.
+pub(crate) fn scene_in_state(geometry: &SceneGeometry, state: &SkillState) -> SceneInstance {
+    let mut scene = geometry.scene.clone();
+    for (name, p) in state.objects.iter().zip(&state.poses) {
+        if let Some(o) = scene.objects.iter_mut().find(|o| &o.name == name) {
+            o.pose = *p;
+        }
+    }
+    scene
+}
+
+/// Whether the arm can make the push of the pusher's centre from `from` to `to` on a table
+/// top at `top_z` in `scene`, from home and back: IK above its start, the descent, push and
+/// lift lines, and both transits. A push is a motion of the plan like any other, and a
+/// grounding that offers one the arm cannot make only moves the failure into execution.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn arm_can_push(
+    scene: &SceneInstance,
+    geometry: &SceneGeometry,
+    motion: &EdgePushMotion,
+    target: &str,
+    top_z: f64,
+    from: [f64; 2],
+    to: [f64; 2],
+) -> bool {
+    let home = scene.robot.home;
+    push_motions(
+        scene,
+        &geometry.panda,
+        motion,
+        target,
+        top_z,
+        from,
+        to,
+        &home,
+        &home,
+        0,
+    )
+    .is_ok()
+}
+
 /// The next action's predicate on one effect state: some grasp of the target object, where
 /// the effect state puts it, has an IK solution with a straight approach clear of the fixed
 /// scene and of the skill's other objects where the same effect state puts them.
-fn next_pick_possible(
+pub(crate) fn next_pick_possible(
     geometry: &SceneGeometry,
     state: &SkillState,
     effect: &[f64],

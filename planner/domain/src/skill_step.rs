@@ -20,6 +20,7 @@ use orl_robot_model::{IkOptions, JointVector, Panda};
 use orl_scenario::{Object, SceneInstance, Table};
 use orl_skills::{EdgePushMotion, MotionSpec, SkillError};
 
+use crate::sampled::split_sample;
 use crate::skill_actions::{PlanningSkill, yaw_of};
 use crate::streams::{SceneGeometry, StreamSettings};
 
@@ -62,6 +63,15 @@ pub enum SkillStepError {
          carries {given}"
     )]
     PlannedLine { skill: String, given: usize },
+    #[error(
+        "skill `{skill}`: a sampled action is {expected} numbers (the goal's, if steered, then \
+         the action's); the call carries {given}"
+    )]
+    SampledAction {
+        skill: String,
+        expected: usize,
+        given: usize,
+    },
 }
 
 /// One motion of a step, as the executive runs it.
@@ -329,6 +339,83 @@ pub fn plan_planned_push(
         push: (from, to),
         motions,
     })
+}
+
+/// SB's step of an action it sampled (the skill call's `x_g`: the goal, for a steered skill,
+/// then the action): the action carried out once from what is seen, as π's action would be,
+/// then taken as done without a look (SB takes the simulated effect as certain).
+#[allow(clippy::too_many_arguments)]
+pub fn plan_sampled_action(
+    scene: &SceneInstance,
+    panda: &Panda,
+    skill: &PlanningSkill,
+    objects: &[String],
+    x_g: &[f64],
+    start: &JointVector,
+    home: &JointVector,
+    step: u32,
+    seed: u64,
+) -> Result<SkillStep, SkillStepError> {
+    let Some(spec) = &skill.manifest.motion else {
+        return Err(SkillStepError::NoMotion(skill.name().to_string()));
+    };
+    if objects.len() != skill.spec.objects {
+        return Err(SkillStepError::Arguments {
+            skill: skill.name().to_string(),
+            expected: skill.spec.objects,
+            given: objects.len(),
+        });
+    }
+    let (goal, action) = split_sample(skill, x_g);
+    let goal_len = if skill.spec.steered { 2 } else { 0 };
+    let expected = goal_len + skill.manifest.spaces.action.low().len();
+    if x_g.len() != expected {
+        return Err(SkillStepError::SampledAction {
+            skill: skill.name().to_string(),
+            expected,
+            given: x_g.len(),
+        });
+    }
+    if step > 0 {
+        return Ok(SkillStep::Done);
+    }
+    let action: Vec<f32> = action.iter().map(|&a| a as f32).collect();
+    let target = &objects[skill.spec.target_index];
+    let (object, table) = seen_on_its_table(scene, target)?;
+    match spec {
+        MotionSpec::Sweep(m) => {
+            let tool = &objects[1 - skill.spec.target_index];
+            let goal = goal.map(Vec::from).unwrap_or_default();
+            crate::sweep_step::plan_sweep(
+                scene, panda, m, tool, target, &goal, action, start, home, seed,
+            )
+        }
+        MotionSpec::EdgePush(m) => {
+            let centre = object.pose.translation.vector;
+            let (from, to) = m.push_line(
+                &action,
+                [centre.x, centre.y],
+                object.shape.footprint_radius(),
+            );
+            let motions = push_motions(
+                scene,
+                panda,
+                m,
+                target,
+                table.top_z(),
+                from,
+                to,
+                start,
+                home,
+                seed,
+            )?;
+            Ok(SkillStep::Motion {
+                action,
+                push: (from, to),
+                motions,
+            })
+        }
+    }
 }
 
 /// The motions of one push of the pusher's centre from `from` to `to` (world frame, in the

@@ -41,8 +41,10 @@ struct Cli {
     overlay: Option<PathBuf>,
     /// How skills are grounded: orl (Θ, σ, Observe and refinement: the paper's), hb (the
     /// heuristic baseline: EdgePush pushed toward the nearest side, effects assumed, nothing
-    /// observed or refined) or srl (TAMP without skills; where it finds no plan, each skill
-    /// tried in turn on each object it could take, and the task planned again).
+    /// observed or refined), sb (uniform samples of each skill's action space, each one's
+    /// effect found by simulating it in the skill's rapier cell, then assumed as HB's) or
+    /// srl (TAMP without skills; where it finds no plan, each skill tried in turn on each
+    /// object it could take, and the task planned again).
     #[arg(long, default_value = "orl")]
     method: Method,
 }

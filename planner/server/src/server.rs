@@ -15,10 +15,14 @@ use orl_domain::method::Method;
 use orl_domain::observe::end_with_observation;
 use orl_domain::plan::{Motion, Plan, PlanStep, SkillCall};
 use orl_domain::refine::{Observation, Refinement, after_observes, refine};
+use orl_domain::sampled::SharedSimulator;
 use orl_domain::skill_actions::{PlanningSkill, SkillSettings, open_skills, skill_target_facts};
-use orl_domain::skill_step::{SkillStep, SkillStepError, plan_planned_push, plan_skill_step};
+use orl_domain::skill_step::{
+    SkillStep, SkillStepError, plan_planned_push, plan_sampled_action, plan_skill_step,
+};
 use orl_domain::solve::{PlanningError, PlanningOptions, plan_scene};
 use orl_domain::survey::{camera_pose, survey_step};
+use orl_forward_sim::CellSimulator;
 use orl_messages::services::{PLAN, PLAN_REQUEST, SCENE_ESTIMATE};
 use orl_messages::{Ipc, PlanOutcome, PlanRequest, RequestKind, SceneEstimate};
 use orl_pddlstream::stream::{PlanStatus, PlannerStats};
@@ -102,6 +106,8 @@ pub enum PlannerError {
         value: f64,
         reason: &'static str,
     },
+    #[error("SB's simulator: {0}")]
+    Simulator(#[from] orl_forward_sim::ForwardSimError),
     #[error(transparent)]
     Ipc(#[from] orl_messages::IpcError),
     #[error("the planning thread died")]
@@ -117,6 +123,7 @@ impl PlannerError {
                 | PlannerError::Skill(_)
                 | PlannerError::Robot { .. }
                 | PlannerError::Setting { .. }
+                | PlannerError::Simulator(_)
         )
     }
 }
@@ -214,6 +221,8 @@ pub struct Planner {
     scenario: Scenario,
     panda: Panda,
     skills: Vec<Arc<PlanningSkill>>,
+    /// SB's effect model; only `--method sb` builds one.
+    simulator: Option<SharedSimulator>,
 }
 
 impl Planner {
@@ -254,11 +263,16 @@ impl Planner {
         for s in &skills {
             tracing::info!(skill = s.name(), bundle = %s.manifest.dir.display(), "skill loaded");
         }
+        let simulator = match config.method {
+            Method::Sb => Some(CellSimulator::shared(&scenario, &skills)?),
+            Method::Orl | Method::Hb | Method::Srl => None,
+        };
         Ok(Self {
             config,
             scenario,
             panda,
             skills,
+            simulator,
         })
     }
 
@@ -356,10 +370,11 @@ impl Planner {
             // SRL's TAMP knows pick, place and motions alone; its skills are tried outside it.
             skills: match self.config.method {
                 Method::Srl => Vec::new(),
-                Method::Orl | Method::Hb => self.skills.clone(),
+                Method::Orl | Method::Hb | Method::Sb => self.skills.clone(),
             },
             skill_settings: SkillSettings {
                 method: self.config.method,
+                simulator: self.simulator.clone(),
                 ..SkillSettings::default()
             },
             ..PlanningOptions::default()
@@ -549,9 +564,11 @@ impl Planner {
         // The step starts where the arm is (the request's start, in the scene's
         // home) and ends at the scenario's home, where the camera sees the table.
         let home = self.scenario.nominal().robot.home;
-        // HB's x_g is the push it planned; the others' is π's goal, run closed loop.
+        // HB's x_g is the push it planned, SB's the action it sampled; the others' is π's
+        // goal, run closed loop.
         let plan_step = match self.config.method {
             Method::Hb => plan_planned_push,
+            Method::Sb => plan_sampled_action,
             Method::Orl | Method::Srl => plan_skill_step,
         };
         let step = match plan_step(
@@ -1069,7 +1086,26 @@ fn publish(
     let request = &answer.request;
     let written = answer.result.and_then(|reply| match reply {
         Reply::Plan(plan) => write_plan(&plan, msg)
-            .map(|()| plan.stats.total_seconds)
+            .map(|()| {
+                let st = &plan.stats;
+                msg.search_s = st.search_seconds;
+                msg.streams_s = st.sample_seconds;
+                msg.skill_streams_s = st
+                    .streams
+                    .iter()
+                    .filter(|(name, _)| name.ends_with("-sub-goal"))
+                    .map(|(_, s)| s.seconds)
+                    .sum();
+                msg.predicted_success = plan
+                    .steps
+                    .iter()
+                    .filter_map(|s| match &s.motion {
+                        orl_domain::plan::Motion::Skill(call) => Some(call.optimism),
+                        _ => None,
+                    })
+                    .product();
+                st.total_seconds
+            })
             .map_err(RequestError::from),
         Reply::Survey(plan) => write_plan(&plan, msg)
             .map(|()| {

@@ -177,6 +177,30 @@ pub fn onnxruntime() -> bool {
     true
 }
 
+/// Scenario `name` drawn with `seed`, the objects named moved to `[x, y, z, yaw]` (z snapped
+/// to the top of the table under them).
+pub fn scene_at(name: &str, seed: u64, poses: &[(&str, [f64; 4])]) -> orl_scenario::SceneInstance {
+    let mut scene = orl_scenario::Scenario::load(scenario(name))
+        .unwrap()
+        .instantiate(seed)
+        .unwrap();
+    for (name, [x, y, z, yaw]) in poses {
+        let shape = scene.object(name).unwrap().shape;
+        let centre = nalgebra::Vector3::new(*x, *y, *z);
+        let (table, top) = scene
+            .table_under(&centre, &shape)
+            .map(|(t, _)| (t.name.clone(), t.top_z()))
+            .unwrap_or_else(|| panic!("{name} at {centre:?} is over no table"));
+        let o = scene.objects.iter_mut().find(|o| o.name == *name).unwrap();
+        o.support = table;
+        o.pose = nalgebra::Isometry3::new(
+            nalgebra::Vector3::new(*x, *y, top + shape.half_height()),
+            nalgebra::Vector3::z() * *yaw,
+        );
+    }
+    scene
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

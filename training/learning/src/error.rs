@@ -67,3 +67,12 @@ impl TrainError {
         }
     }
 }
+
+impl From<orl_plot::PlotError> for TrainError {
+    fn from(e: orl_plot::PlotError) -> Self {
+        TrainError::Plot {
+            path: e.path,
+            message: e.message,
+        }
+    }
+}

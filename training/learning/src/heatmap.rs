@@ -3,11 +3,11 @@
 
 use std::path::Path;
 
-use plotters::prelude::*;
+use orl_plot::plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::TrainError;
-use crate::plot::{FONT, font_available};
+use orl_plot::{FONT, font_available};
 
 /// A scalar field sampled at cell centres of a regular grid over `[x0, x1] x [y0, y1]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -363,13 +363,7 @@ pub fn plot_heatmap(
         .map_err(|e| plot_err(out, e))?;
         root.present().map_err(|e| plot_err(out, e))?;
     }
-    let file = std::fs::File::create(out).map_err(|e| TrainError::io(out, e))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| plot_err(out, e))?;
-    w.write_image_data(&rgb).map_err(|e| plot_err(out, e))?;
-    w.finish().map_err(|e| plot_err(out, e))
+    orl_plot::save_png(out, size, &rgb).map_err(TrainError::from)
 }
 
 #[cfg(test)]

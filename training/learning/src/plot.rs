@@ -1,49 +1,15 @@
-//! PNG plots of learning and loss curves (plotters' bitmap backend, encoded with `png`).
-//!
-//! Text needs a TrueType font: `ORL_PLOT_FONT` names one, else DejaVu Sans or Liberation
-//! Sans is looked for in the usual system folders. Without any, the plots are drawn without
-//! captions and tick labels rather than failing the run.
+//! PNG plots of learning and loss curves (`orl-plot`: plotters' bitmap backend, one font,
+//! encoded with `png`).
 
 use std::path::Path;
-use std::sync::OnceLock;
 
-use plotters::prelude::*;
+use orl_plot::plotters::prelude::*;
+use orl_plot::{COLORS, FONT, font_available};
 
 use crate::TrainError;
 use crate::run::EpisodeRecord;
 
 const SIZE: (u32, u32) = (1200, 450);
-pub(crate) const FONT: &str = "sans-serif";
-const CANDIDATES: [&str; 4] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-];
-
-/// Registers a font once (`ORL_PLOT_FONT`, else a system one); true when text can be drawn.
-pub(crate) fn font_available() -> bool {
-    static AVAILABLE: OnceLock<bool> = OnceLock::new();
-    *AVAILABLE.get_or_init(|| {
-        let env = std::env::var("ORL_PLOT_FONT").ok();
-        env.iter()
-            .map(String::as_str)
-            .chain(CANDIDATES)
-            .filter_map(|p| std::fs::read(p).ok())
-            .any(|bytes| {
-                // The registry keeps &'static data: one font, leaked once per process.
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                plotters::style::register_font(FONT, FontStyle::Normal, bytes).is_ok()
-            })
-    })
-}
-
-const COLORS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-];
 
 /// Moving average over the last `window` values.
 fn moving_average(v: &[f32], window: usize) -> Vec<f32> {
@@ -67,18 +33,12 @@ fn plot_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
 }
 
 fn save_png(path: &Path, rgb: &[u8]) -> Result<(), TrainError> {
-    let file = std::fs::File::create(path).map_err(|e| TrainError::io(path, e))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), SIZE.0, SIZE.1);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| plot_err(path, e))?;
-    w.write_image_data(rgb).map_err(|e| plot_err(path, e))?;
-    w.finish().map_err(|e| plot_err(path, e))
+    orl_plot::save_png(path, SIZE, rgb).map_err(TrainError::from)
 }
 
 /// One panel: `series` of (label, points), drawn as lines.
 fn panel<DB: DrawingBackend>(
-    area: &DrawingArea<DB, plotters::coord::Shift>,
+    area: &DrawingArea<DB, orl_plot::plotters::coord::Shift>,
     title: &str,
     x_label: &str,
     y_label: &str,

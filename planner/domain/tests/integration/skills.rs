@@ -1308,31 +1308,7 @@ fn whether_a_cup_can_be_picked_does_not_depend_on_where_the_arm_is() {
 /// each standing on the table under it as the planner server puts what perception sees
 /// (its bottom on the top, `scene_from_estimate`).
 fn serving_at(seed: u64, poses: &[(&str, [f64; 4])]) -> orl_scenario::SceneInstance {
-    scene_at("serving", seed, poses)
-}
-
-/// Scenario `name` drawn with `seed`, the objects named moved to `[x, y, z, yaw]` (z snapped
-/// to the top of the table under them).
-fn scene_at(name: &str, seed: u64, poses: &[(&str, [f64; 4])]) -> orl_scenario::SceneInstance {
-    let mut scene = Scenario::load(orl_test_support::scenario(name))
-        .unwrap()
-        .instantiate(seed)
-        .unwrap();
-    for (name, [x, y, z, yaw]) in poses {
-        let shape = scene.object(name).unwrap().shape;
-        let centre = nalgebra::Vector3::new(*x, *y, *z);
-        let (table, top) = scene
-            .table_under(&centre, &shape)
-            .map(|(t, _)| (t.name.clone(), t.top_z()))
-            .unwrap_or_else(|| panic!("{name} at {centre:?} is over no table"));
-        let o = scene.objects.iter_mut().find(|o| o.name == *name).unwrap();
-        o.support = table;
-        o.pose = nalgebra::Isometry3::new(
-            nalgebra::Vector3::new(*x, *y, top + shape.half_height()),
-            nalgebra::Vector3::z() * *yaw,
-        );
-    }
-    scene
+    orl_test_support::scene_at("serving", seed, poses)
 }
 
 /// A sweep's objects in its call's order: the cup its target, the bar the other.
@@ -1354,7 +1330,7 @@ fn hb_pushes_the_plate_toward_its_nearest_side_assumes_the_effect_and_carries_th
         Arc::new(PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}")));
     let panda = Panda::new();
     // 10 cm from the low table's +y side, farther from the others.
-    let scene = scene_at("edge-push", 1, &[("plate", [0.45, 0.15, 0.0, 0.3])]);
+    let scene = orl_test_support::scene_at("edge-push", 1, &[("plate", [0.45, 0.15, 0.0, 0.3])]);
     let options = PlanningOptions {
         seed: 1,
         skills: vec![skill.clone()],

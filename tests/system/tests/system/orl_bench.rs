@@ -1,7 +1,7 @@
 //! `orl bench` through every process on several seeds of pick-place, as CI runs it: each seed
 //! an `orl run` of its own that reaches the goal, its report and log written, the tally in
-//! summary.json with orl-sim's lost ticks and runs.csv, and a second call that runs nothing
-//! again.
+//! summary.json with orl-sim's lost ticks and runs.csv, a second call that runs nothing
+//! again, and `orl bench report` drawing the comparison from the folder.
 
 use std::path::Path;
 use std::process::Command;
@@ -86,6 +86,19 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
             report["planning_time_s"].as_f64().is_some_and(|t| t > 0.0),
             "{report}"
         );
+        // The first plan's time by where it went, and what it predicts: no skill, so 1.
+        let split = &report["first_plan_split"];
+        assert!(
+            split["search_s"].as_f64().is_some_and(|t| t > 0.0),
+            "{report}"
+        );
+        assert!(
+            split["streams_s"].as_f64().is_some_and(|t| t > 0.0),
+            "{report}"
+        );
+        assert_eq!(split["skill_streams_s"], 0.0, "{report}");
+        assert_eq!(report["predicted_success"], 1.0, "{report}");
+        assert_eq!(report["time_limit_s"], 150.0, "{report}");
     }
     assert!(
         stdout.contains(&format!("{} of {} runs reached the goal", SEEDS.1, SEEDS.1)),
@@ -97,6 +110,34 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
     assert!(again.status.success(), "{stdout}");
     assert!(stdout.contains("0 seed(s) run now"), "{stdout}");
     assert_eq!(json(&out.join("summary.json")), summary);
+    // The comparison drawn from the folder: the tables and the three figures.
+    let md = out.join("comparison.md");
+    let report = Command::new(stack_binaries().join("orl"))
+        .current_dir(workspace_root())
+        .args(["bench", "report"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&md)
+        .output()
+        .expect("starting orl bench report");
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let text = std::fs::read_to_string(&md).expect("comparison.md");
+    assert!(
+        text.contains(&format!("| pick-place | 1.00 ({0}/{0}) |", SEEDS.1)),
+        "{text}"
+    );
+    for png in [
+        "planning_time.png",
+        "planning_success.png",
+        "execution_success.png",
+    ] {
+        let bytes = std::fs::read(out.join("comparison").join(png)).expect(png);
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
     // Every process of every run stopped with it.
     for seed in SEEDS.0..SEEDS.0 + SEEDS.1 {
         let left = wait_gone(

@@ -413,15 +413,20 @@ impl EdgePushEnv {
     /// What an action means for the pusher, as the bundle's `[motion]` table writes it and
     /// the stack carries it out.
     pub fn motion(&self) -> EdgePushMotion {
+        Self::motion_of(&self.config)
+    }
+
+    /// [`EdgePushEnv::motion`] of an environment with settings `config`.
+    pub fn motion_of(config: &EdgePushConfig) -> EdgePushMotion {
         EdgePushMotion {
-            push_radius: self.config.push_radius,
-            max_push: self.config.max_push,
+            push_radius: config.push_radius,
+            max_push: config.max_push,
             start_clearance: START_CLEARANCE,
             pusher_half_extents: PUSHER_HALF_EXTENTS,
             push_gap: PUSH_GAP,
-            speed: self.config.speed.linear,
-            ramp: self.config.speed.ramp,
-            max_steps: self.config.max_steps,
+            speed: config.speed.linear,
+            ramp: config.speed.ramp,
+            max_steps: config.max_steps,
         }
     }
 
