@@ -49,8 +49,11 @@ pub struct Cell {
     pub planned: usize,
     /// Runs that reached the goal.
     pub reached: usize,
-    /// First-plan times of the planned runs, s, sorted.
+    /// Planner time over the whole run (task plan, skill steps, refinements, SRL's plans
+    /// after each trial) of the runs whose first plan was found, s, sorted.
     pub times: Vec<f64>,
+    /// The first task plan's time of those runs, s, sorted.
+    pub first_times: Vec<f64>,
     /// Means over the planned runs that report them: search, streams, skill streams, s.
     pub split: Option<[f64; 3]>,
     /// Mean of the first plans' predicted execution success.
@@ -60,14 +63,23 @@ pub struct Cell {
     pub limits: Vec<f64>,
 }
 
+/// Nearest-rank quantile `q` of sorted `v`.
+fn quantile(v: &[f64], q: f64) -> Option<f64> {
+    let n = v.len();
+    (n > 0).then(|| v[((q * n as f64).ceil() as usize).clamp(1, n) - 1])
+}
+
 fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
 impl Cell {
     fn of(problem: &str, method: Method, reports: &[&RunReport]) -> Self {
-        let mut times: Vec<f64> = reports.iter().filter_map(|r| r.first_plan_s).collect();
+        let planned = || reports.iter().filter(|r| r.first_plan_s.is_some());
+        let mut times: Vec<f64> = planned().filter_map(|r| r.planning_time_s).collect();
         times.sort_by(f64::total_cmp);
+        let mut first_times: Vec<f64> = planned().filter_map(|r| r.first_plan_s).collect();
+        first_times.sort_by(f64::total_cmp);
         let splits: Vec<[f64; 3]> = reports
             .iter()
             .filter_map(|r| r.first_plan_split)
@@ -89,9 +101,10 @@ impl Cell {
             problem: problem.to_owned(),
             method,
             runs: reports.len(),
-            planned: reports.iter().filter(|r| r.first_plan_s.is_some()).count(),
+            planned: planned().count(),
             reached: reports.iter().filter(|r| r.succeeded()).count(),
             times,
+            first_times,
             split,
             predicted: mean(&predicted),
             seeds,
@@ -107,7 +120,7 @@ impl Cell {
         self.reached as f64 / self.runs.max(1) as f64
     }
 
-    /// Mean and (sample) standard deviation of the first-plan times.
+    /// Mean and (sample) standard deviation of the planning times.
     pub fn time_mean_sd(&self) -> Option<(f64, f64)> {
         let m = mean(&self.times)?;
         let n = self.times.len();
@@ -119,10 +132,14 @@ impl Cell {
         Some((m, var.sqrt()))
     }
 
-    /// Nearest-rank quantile `q` of the first-plan times.
+    /// Nearest-rank quantile `q` of the planning times.
     pub fn time_quantile(&self, q: f64) -> Option<f64> {
-        let n = self.times.len();
-        (n > 0).then(|| self.times[((q * n as f64).ceil() as usize).clamp(1, n) - 1])
+        quantile(&self.times, q)
+    }
+
+    /// Median of the first task plans' times.
+    pub fn first_plan_median(&self) -> Option<f64> {
+        quantile(&self.first_times, 0.5)
     }
 }
 
@@ -283,18 +300,25 @@ pub fn markdown(cells: &[Cell], note: Option<&str>, figures: &Path, command: &st
     );
     table(
         &mut out,
-        "Planning time of the first plan, s: mean ± sd (median, p95), planned runs only",
+        "Planning time per run, s: mean ± sd (median, p95; median of the first plan alone), \
+         runs that found a plan",
         "problem",
         &|c| match (
             c.time_mean_sd(),
             c.time_quantile(0.5),
             c.time_quantile(0.95),
+            c.first_plan_median(),
         ) {
-            (Some((m, sd)), Some(p50), Some(p95)) => {
-                format!("{m:.2} ± {sd:.2} ({p50:.2}, {p95:.2})")
+            (Some((m, sd)), Some(p50), Some(p95), Some(first)) => {
+                format!("{m:.2} ± {sd:.2} ({p50:.2}, {p95:.2}; {first:.3})")
             }
             _ => "no plan".into(),
         },
+    );
+    out.push_str(
+        "\nA run's planning time is the planner's over the whole run: the task plan, each \
+         skill step, each refinement, and for SRL each plan after a skill trial (its first \
+         reply is often the trial itself, planned in milliseconds).\n",
     );
     let _ = writeln!(out, "\n![planning time]({})", png("planning_time.png"));
     table(
@@ -302,7 +326,7 @@ pub fn markdown(cells: &[Cell], note: Option<&str>, figures: &Path, command: &st
         "Where the first plan's time went, s (means: search / all streams / skill streams)",
         "problem",
         &|c| match c.split {
-            Some([s, st, sk]) => format!("{s:.2} / {st:.2} / {sk:.2}"),
+            Some([s, st, sk]) => format!("{s:.3} / {st:.3} / {sk:.3}"),
             None => "no plan".into(),
         },
     );
@@ -417,6 +441,8 @@ fn bars(
             let mut rects = Vec::new();
             let mut whiskers = Vec::new();
             let mut crosses = Vec::new();
+            // Each bar's value over it: a method's seconds may be a thousandth of another's.
+            let mut values = Vec::new();
             for (i, p) in problems.iter().enumerate() {
                 let Some(c) = find(cells, p, *m) else {
                     continue;
@@ -426,6 +452,7 @@ fn bars(
                 match value(c) {
                     Some(v) => {
                         rects.push(Rectangle::new([(x0, 0.0), (x1, v)], color.filled()));
+                        values.push(((x0, v + top * 0.01), format_value(v)));
                         if let Some(e) = error(c) {
                             let xm = 0.5 * (x0 + x1);
                             whiskers.push(PathElement::new(
@@ -456,6 +483,15 @@ fn bars(
             chart
                 .draw_series(crosses)
                 .map_err(|e| PlotError::at(path, e))?;
+            if text {
+                chart
+                    .draw_series(
+                        values
+                            .into_iter()
+                            .map(|(at, v)| Text::new(v, at, (FONT, 12).into_font())),
+                    )
+                    .map_err(|e| PlotError::at(path, e))?;
+            }
         }
         if text {
             chart
@@ -472,13 +508,23 @@ fn bars(
     save_png(path, SIZE, &rgb)
 }
 
+/// Three significant digits, without an exponent for the values of these figures.
+fn format_value(v: f64) -> String {
+    match v.abs() {
+        a if a >= 100.0 => format!("{v:.0}"),
+        a if a >= 10.0 => format!("{v:.1}"),
+        a if a >= 1.0 => format!("{v:.2}"),
+        _ => format!("{v:.3}"),
+    }
+}
+
 /// Writes the three figures into `dir`.
 pub fn figures(cells: &[Cell], dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     bars(
         &dir.join("planning_time.png"),
         cells,
-        "Planning time of the first plan (mean, sd)",
+        "Planning time per run (mean, sd)",
         "s",
         &|c| c.time_mean_sd().map(|(m, _)| m),
         &|c| c.time_mean_sd().map(|(_, sd)| sd),
@@ -570,6 +616,7 @@ mod tests {
         r.method = method;
         r.time_limit_s = Some(150.0);
         r.first_plan_s = plan;
+        r.planning_time_s = plan.map(|t| t + 0.5);
         if let Some(t) = plan {
             r.first_plan_split = Some(TimeSplit {
                 search_s: 0.5 * t,
@@ -627,8 +674,9 @@ mod tests {
         assert!((s.planning_ratio() - 2.0 / 3.0).abs() < 1e-12);
         assert!((s.execution_ratio() - 1.0 / 3.0).abs() < 1e-12);
         let (m, sd) = s.time_mean_sd().unwrap();
-        assert!((m - 2.0).abs() < 1e-12 && (sd - 2f64.sqrt()).abs() < 1e-12);
-        assert_eq!(s.time_quantile(0.95), Some(3.0));
+        assert!((m - 2.5).abs() < 1e-12 && (sd - 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(s.time_quantile(0.95), Some(3.5));
+        assert_eq!(s.first_plan_median(), Some(1.0));
         assert_eq!(s.split, Some([1.0, 1.0, 0.1]));
         assert_eq!(s.predicted, Some(0.8));
         assert_eq!(cells[0].time_mean_sd(), None);

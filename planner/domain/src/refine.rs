@@ -118,6 +118,28 @@ pub fn refine(
     Err(RefineError { failures })
 }
 
+/// What HB and SB run after a skill (they observe nothing): `following`, the steps as they
+/// were planned, with their motions grounded again from `configuration`, where the arm is (a
+/// skill's steps end at home, not where the plan left the arm before the skill: after a
+/// survey, the survey's viewpoint), among the objects where `assumed` has them (the scene the
+/// plan expects after the skill; nothing is looked at).
+pub fn from_where_the_arm_is(
+    assumed: &SceneInstance,
+    panda: &Panda,
+    following: &[PlanStep],
+    configuration: JointVector,
+    options: &PlanningOptions,
+) -> Result<Vec<PlanStep>, RefineError> {
+    let observation = Observation {
+        poses: Vec::new(),
+        configuration,
+    };
+    let now = observed_scene(assumed, &observation);
+    refine_motions(&now, panda, following, &observation, options).map_err(|cause| RefineError {
+        failures: vec![format!("motions from where the arm is: {cause}")],
+    })
+}
+
 /// The same actions with their configurations and motions grounded again.
 fn refine_motions(
     now: &SceneInstance,

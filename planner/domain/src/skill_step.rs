@@ -245,6 +245,25 @@ pub fn plan_skill_step(
     };
 
     let action = skill.act_in(scene, objects, goal)?;
+    action_push(
+        scene, panda, motion, object, table, action, start, home, seed,
+    )
+}
+
+/// The step of the push `action` asks for on `object` (standing on `table`, as it is seen),
+/// from `start` back to `home`.
+#[allow(clippy::too_many_arguments)]
+fn action_push(
+    scene: &SceneInstance,
+    panda: &Panda,
+    motion: &EdgePushMotion,
+    object: &Object,
+    table: &Table,
+    action: Vec<f32>,
+    start: &JointVector,
+    home: &JointVector,
+    seed: u64,
+) -> Result<SkillStep, SkillStepError> {
     let centre = object.pose.translation.vector;
     let (from, to) = motion.push_line(
         &action,
@@ -255,7 +274,7 @@ pub fn plan_skill_step(
         scene,
         panda,
         motion,
-        target,
+        &object.name,
         table.top_z(),
         from,
         to,
@@ -391,29 +410,7 @@ pub fn plan_sampled_action(
             )
         }
         MotionSpec::EdgePush(m) => {
-            let centre = object.pose.translation.vector;
-            let (from, to) = m.push_line(
-                &action,
-                [centre.x, centre.y],
-                object.shape.footprint_radius(),
-            );
-            let motions = push_motions(
-                scene,
-                panda,
-                m,
-                target,
-                table.top_z(),
-                from,
-                to,
-                start,
-                home,
-                seed,
-            )?;
-            Ok(SkillStep::Motion {
-                action,
-                push: (from, to),
-                motions,
-            })
+            action_push(scene, panda, m, object, table, action, start, home, seed)
         }
     }
 }

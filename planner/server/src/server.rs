@@ -14,7 +14,9 @@ use std::time::{Duration, Instant};
 use orl_domain::method::Method;
 use orl_domain::observe::end_with_observation;
 use orl_domain::plan::{Motion, Plan, PlanStep, SkillCall};
-use orl_domain::refine::{Observation, Refinement, after_observes, refine};
+use orl_domain::refine::{
+    Observation, RefineError, Refinement, after_observes, from_where_the_arm_is, refine,
+};
 use orl_domain::sampled::SharedSimulator;
 use orl_domain::skill_actions::{PlanningSkill, SkillSettings, open_skills, skill_target_facts};
 use orl_domain::skill_step::{
@@ -510,7 +512,7 @@ impl Planner {
             && !self.config.method.observes_effects()
             && let Some(previous) = session.pending.take()
         {
-            let plan = as_planned(&previous);
+            let (plan, assumed) = self.as_planned(job, &previous, session.pending_scene.take())?;
             tracing::info!(
                 "request {}: {} does not observe a skill's effect: the {} steps after it run as \
                  planned",
@@ -519,6 +521,7 @@ impl Planner {
                 plan.steps.len()
             );
             session.pending = hands_over(&plan).then(|| plan.clone());
+            session.pending_scene = assumed;
             return Ok(Reply::Plan(plan));
         }
         let scene = match self.look(job, session)? {
@@ -530,6 +533,8 @@ impl Planner {
             session.note_places(&plan);
             return Ok(Reply::Plan(plan));
         }
+        // What HB's and SB's rest of the plan is assumed to start from.
+        let planned_in = (!self.config.method.observes_effects()).then(|| scene.clone());
         let plan = match request.kind {
             RequestKind::SkillStep => return self.skill_step(job, scene).map(Reply::Step),
             RequestKind::Task => self.plan_in(job, scene)?,
@@ -546,8 +551,50 @@ impl Planner {
             },
         };
         session.pending = hands_over(&plan).then(|| plan.clone());
+        session.pending_scene = planned_in.filter(|_| session.pending.is_some());
         session.note_places(&plan);
         Ok(Reply::Plan(plan))
+    }
+
+    /// HB's and SB's answer to a refinement: what follows the skill as planned, its motions
+    /// grounded again from where the arm is now among the objects where the plan assumes
+    /// them (`planned_in`: the scene the plan was made in); and that assumed scene, for the
+    /// next skill's refinement. Without the scene (a plan from before it was kept), the steps
+    /// exactly as planned.
+    fn as_planned(
+        &self,
+        job: &Job,
+        previous: &Plan,
+        planned_in: Option<SceneInstance>,
+    ) -> Result<(Plan, Option<SceneInstance>), RequestError> {
+        let Some(scene) = planned_in else {
+            return Ok((as_planned(previous), None));
+        };
+        let started = Instant::now();
+        let (_, following) = after_the_skill(previous);
+        let done = Plan {
+            steps: previous.steps[..previous.steps.len() - following.len()].to_vec(),
+            ..previous.clone()
+        };
+        let assumed = done.scene_after(&scene).map_err(|e| RefineError {
+            failures: vec![format!("the scene the plan assumes after the skill: {e}")],
+        })?;
+        let start = job
+            .request
+            .start()
+            .unwrap_or(self.scenario.nominal().robot.home);
+        let options = self.options(&job.request);
+        let steps = from_where_the_arm_is(&assumed, &self.panda, following, start, &options)?;
+        let plan = Plan {
+            steps,
+            // Only its motions were planned for it.
+            stats: PlannerStats {
+                total_seconds: started.elapsed().as_secs_f64(),
+                ..PlannerStats::default()
+            },
+            ..previous.clone()
+        };
+        Ok((plan, Some(assumed)))
     }
 
     /// The next step of the skill a [`RequestKind::SkillStep`] names, from the scene seen now.
@@ -862,6 +909,9 @@ pub struct Session {
     /// The last task plan that handed over to a skill: a refinement grounds what followed
     /// that skill again.
     pub pending: Option<Plan>,
+    /// HB and SB: the scene `pending` was planned in (or, after a skill, the scene it
+    /// assumes then), from which its motions after a skill are grounded again.
+    pub pending_scene: Option<SceneInstance>,
     /// The survey under way (none once the task is planned).
     pub survey: Option<Survey>,
     /// Where this run's plans have put objects down (the places before each hand-over to a

@@ -1408,3 +1408,70 @@ fn hb_pushes_the_plate_toward_its_nearest_side_assumes_the_effect_and_carries_th
         Err(SkillStepError::PlannedLine { given: 3, .. })
     ));
 }
+
+#[test]
+fn hb_runs_what_follows_its_push_from_where_the_arm_is_not_from_where_the_plan_began() {
+    use orl_domain::method::Method;
+    use orl_domain::refine::{after_observes, from_where_the_arm_is};
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    let skill =
+        Arc::new(PlanningSkill::open(&bundle_dir("edge-push")).unwrap_or_else(|e| panic!("{e}")));
+    let panda = Panda::new();
+    let mut scene =
+        orl_test_support::scene_at("edge-push", 1, &[("plate", [0.45, 0.15, 0.0, 0.3])]);
+    // The task planned after a survey: from the survey's viewpoint, not from home. The push
+    // ends at home, where the plan's next motion does not start.
+    let home = scene.robot.home;
+    let mut away = home;
+    away[0] = -0.6;
+    scene.robot.home = away;
+    let options = PlanningOptions {
+        seed: 1,
+        skills: vec![skill],
+        skill_settings: SkillSettings {
+            method: Method::Hb,
+            ..SkillSettings::default()
+        },
+        ..PlanningOptions::default()
+    };
+    let plan = plan_scene(&scene, &panda, &options).unwrap_or_else(|e| panic!("{e}"));
+    let at = plan
+        .steps
+        .iter()
+        .position(|s| s.action == "edgepush")
+        .unwrap_or_else(|| panic!("{plan}"));
+    let following = after_observes(&plan, at + 1);
+    let first_start = |steps: &[orl_domain::plan::PlanStep]| match &steps[0].motion {
+        Motion::Path { path } => path[0],
+        other => panic!("{} first: {other:?}", steps[0].action),
+    };
+    assert!(orl_motion::joint_distance(&first_start(following), &away) < 1e-9);
+    let done = orl_domain::plan::Plan {
+        steps: plan.steps[..plan.steps.len() - following.len()].to_vec(),
+        ..plan.clone()
+    };
+    let assumed = done.scene_after(&scene).unwrap_or_else(|e| panic!("{e}"));
+    let steps = from_where_the_arm_is(&assumed, &panda, following, home, &options)
+        .unwrap_or_else(|e| panic!("{e}"));
+    // The same actions on the same objects, the first motion from home.
+    let names = |s: &[orl_domain::plan::PlanStep]| {
+        s.iter()
+            .map(|s| (s.action.clone(), s.object.clone()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(names(&steps), names(following));
+    assert!(orl_motion::joint_distance(&first_start(&steps), &home) < 1e-9);
+    // The pick where HB assumed the plate, as planned (to the round-off of the pose's
+    // passage through the scene).
+    let pick = |s: &[orl_domain::plan::PlanStep]| {
+        s.iter()
+            .find(|s| s.action == "pick")
+            .and_then(|p| p.object_isometry())
+            .unwrap()
+    };
+    let (a, b) = (pick(&steps), pick(following));
+    assert!((a.translation.vector - b.translation.vector).norm() < 1e-12);
+    assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
+}
