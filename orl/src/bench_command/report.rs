@@ -326,7 +326,9 @@ pub fn markdown(cells: &[Cell], note: Option<&str>, figures: &Path, command: &st
         "Where the first plan's time went, s (means: search / all streams / skill streams)",
         "problem",
         &|c| match c.split {
-            Some([s, st, sk]) => format!("{s:.3} / {st:.3} / {sk:.3}"),
+            // SRL's first reply hands over to a skill trial: nothing was planned for it.
+            _ if c.method == Method::Srl => "n/a".into(),
+            Some([s, st, sk]) => format!("{:.3} / {:.3} / {:.3}", s + 0.0, st + 0.0, sk.max(0.0)),
             None => "no plan".into(),
         },
     );
@@ -340,6 +342,7 @@ pub fn markdown(cells: &[Cell], note: Option<&str>, figures: &Path, command: &st
         "Predicted against measured execution success (planned runs)",
         "problem",
         &|c| match c.predicted {
+            _ if c.method == Method::Srl => "n/a".into(),
             Some(p) => format!(
                 "{p:.2} predicted, {:.2} reached",
                 c.reached as f64 / c.planned.max(1) as f64
@@ -349,8 +352,8 @@ pub fn markdown(cells: &[Cell], note: Option<&str>, figures: &Path, command: &st
     );
     out.push_str(
         "\nPredicted: the mean over runs of the product of the η of the first plan's skill \
-         calls (HB and SB take every effect as certain: 1). Reached: goal reached among the \
-         runs that found a plan.\n",
+         calls (HB and SB take every effect as certain: 1; SRL plans no skill: n/a). Reached: \
+         goal reached among the runs that found a plan.\n",
     );
     out
 }
@@ -582,8 +585,17 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         .parent()
         .and_then(|p| figures_dir.strip_prefix(p).ok())
         .map_or(figures_dir.clone(), Path::to_path_buf);
-    let command: Vec<String> = std::env::args().collect();
-    let command = format!("orl {}", command[1..].join(" "));
+    // The command as given, the note (printed below it) left out.
+    let mut words = std::env::args().skip(1);
+    let mut command = String::from("orl");
+    while let Some(w) = words.next() {
+        if w == "--note" {
+            words.next();
+            command += " --note …";
+        } else if !w.starts_with("--note=") {
+            command = command + " " + &w;
+        }
+    }
     let text = markdown(&cells, args.note.as_deref(), &relative, &command);
     if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)

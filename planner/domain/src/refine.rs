@@ -170,7 +170,13 @@ fn refine_motions(
                 out.extend(following[i..].iter().cloned());
                 return Ok(out);
             }
-            (Motion::Path { .. }, "move_free" | "move_holding") => {
+            // A motion to a pick or place: grounded with the approach it leads to. (One to a
+            // skill's start is any other path, below: the skill starts where the arm is.)
+            (Motion::Path { .. }, "move_free" | "move_holding")
+                if following
+                    .get(i + 1)
+                    .is_none_or(|n| matches!(n.motion, Motion::Approach { .. })) =>
+            {
                 let Some(next) = following.get(i + 1) else {
                     return Err(format!("step {i} ({}) ends the plan", step.action));
                 };
