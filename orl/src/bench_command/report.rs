@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use orl_domain::method::Method;
 use orl_plot::plotters::prelude::*;
+use orl_plot::plotters::style::text_anchor::{HPos, Pos, VPos};
 use orl_plot::{COLORS, FONT, PlotError, font_available, save_png};
 
 use crate::run_command::outcome::RunReport;
@@ -401,7 +402,8 @@ fn bars(
         .filter_map(|c| value(c).map(|v| v + error(c).unwrap_or(0.0)))
         .fold(0.0f64, f64::max)
         .max(1e-3)
-        * 1.1;
+        // Room above the tallest bar for its value and the legend.
+        * 1.3;
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
@@ -439,6 +441,11 @@ fn bars(
         }
         mesh.draw().map_err(|e| PlotError::at(path, e))?;
         let width = 0.8 / methods.len().max(1) as f64;
+        // A value stands on its bar.
+        let label_style = (FONT, 12)
+            .into_font()
+            .into_text_style(&root)
+            .pos(Pos::new(HPos::Left, VPos::Bottom));
         for (k, m) in methods.iter().enumerate() {
             let color = COLORS[k % COLORS.len()];
             let mut rects = Vec::new();
@@ -491,7 +498,7 @@ fn bars(
                     .draw_series(
                         values
                             .into_iter()
-                            .map(|(at, v)| Text::new(v, at, (FONT, 12).into_font())),
+                            .map(|(at, v)| Text::new(v, at, label_style.clone())),
                     )
                     .map_err(|e| PlotError::at(path, e))?;
             }
