@@ -87,6 +87,26 @@ pub(crate) fn sampled_sub_goals(
     }
     batch.hash(&mut hasher);
     let mut rng = ChaCha8Rng::seed_from_u64(hasher.finish());
+    // A push's frame: where the target stands and the top it stands on, the same for every
+    // sample. A target on no table gets no push.
+    let push = match &skill.manifest.motion {
+        Some(MotionSpec::EdgePush(motion)) => {
+            let before = state.poses[target];
+            let Some(object) = scene.object(&state.objects[target]) else {
+                return Vec::new();
+            };
+            let Some(table) = table_under(&geometry.surfaces, &object.shape, &before) else {
+                return Vec::new();
+            };
+            Some((
+                motion,
+                object,
+                before.translation.vector,
+                table.frame.translation.z,
+            ))
+        }
+        Some(MotionSpec::Sweep(_)) | None => None,
+    };
     let action_space = &skill.manifest.spaces.action;
     let goal_space = &skill.manifest.spaces.goal;
     let mut found = Vec::new();
@@ -118,21 +138,12 @@ pub(crate) fn sampled_sub_goals(
             }
         };
         let effect = skill.state_of(&poses);
-        if let Some(MotionSpec::EdgePush(motion)) = &skill.manifest.motion {
-            let before = state.poses[target];
-            let Some(object) = scene.object(&state.objects[target]) else {
-                continue;
-            };
-            let Some(table) = table_under(&geometry.surfaces, &object.shape, &before) else {
-                continue;
-            };
-            let centre = before.translation.vector;
+        if let Some((motion, object, centre, top_z)) = push {
             let (from, to) = motion.push_line(
                 &action32,
                 [centre.x, centre.y],
                 object.shape.footprint_radius(),
             );
-            let top_z = table.frame.translation.z;
             if !arm_can_push(&scene, geometry, motion, &object.name, top_z, from, to) {
                 continue;
             }

@@ -426,6 +426,13 @@ struct Cursor {
     batches: usize,
 }
 
+impl Cursor {
+    /// Whether SB may still draw a batch of samples for this state.
+    fn may_sample(&self, method: Method) -> bool {
+        method == Method::Sb && self.batches < SB_BATCHES
+    }
+}
+
 /// Settings of the skill streams.
 #[derive(Debug, Clone)]
 pub struct SkillSettings {
@@ -821,8 +828,7 @@ pub fn skill_streams(
                     batches: 0,
                 }
             });
-            let sampling = settings.method == Method::Sb;
-            if sampling && cursor.next == cursor.ranked.len() && cursor.batches < SB_BATCHES {
+            if cursor.next == cursor.ranked.len() && cursor.may_sample(settings.method) {
                 let Some(simulator) = &settings.simulator else {
                     tracing::warn!(skill = s.name(), "SB has no simulator to find effects with");
                     return StreamResult::exhausted();
@@ -833,7 +839,7 @@ pub fn skill_streams(
                 cursor.ranked.extend(found);
             }
             let Some(kappa) = cursor.ranked.get(cursor.next) else {
-                return if sampling && cursor.batches < SB_BATCHES {
+                return if cursor.may_sample(settings.method) {
                     StreamResult::none()
                 } else {
                     StreamResult::exhausted()
@@ -856,7 +862,7 @@ pub fn skill_streams(
             out.extend(
                 (0..n).map(|i| Value::custom(ObjectPose(effect_pose(state, &kappa.effect, i)))),
             );
-            let more = cursor.next < cursor.ranked.len() || (sampling && cursor.batches < SB_BATCHES);
+            let more = cursor.next < cursor.ranked.len() || cursor.may_sample(settings.method);
             if more {
                 StreamResult::some(vec![out])
             } else {

@@ -169,20 +169,11 @@ pub fn plan_skill_step(
     step: u32,
     seed: u64,
 ) -> Result<SkillStep, SkillStepError> {
-    let Some(spec) = &skill.manifest.motion else {
-        return Err(SkillStepError::NoMotion(skill.name().to_string()));
-    };
+    let spec = motion_of_call(skill, objects)?;
     let max_steps = match spec {
         MotionSpec::EdgePush(m) => m.max_steps,
         MotionSpec::Sweep(m) => m.max_steps,
     };
-    if objects.len() != skill.spec.objects {
-        return Err(SkillStepError::Arguments {
-            skill: skill.name().to_string(),
-            expected: skill.spec.objects,
-            given: objects.len(),
-        });
-    }
     let target = &objects[skill.spec.target_index];
     let (object, table) = seen_on_its_table(scene, target)?;
 
@@ -289,6 +280,25 @@ fn action_push(
     })
 }
 
+/// The motion `skill` is carried out with, for a call on `objects`: refused where its bundle
+/// has no `[motion]` table or the call names the wrong number of objects.
+fn motion_of_call<'a>(
+    skill: &'a PlanningSkill,
+    objects: &[String],
+) -> Result<&'a MotionSpec, SkillStepError> {
+    let Some(spec) = &skill.manifest.motion else {
+        return Err(SkillStepError::NoMotion(skill.name().to_string()));
+    };
+    if objects.len() != skill.spec.objects {
+        return Err(SkillStepError::Arguments {
+            skill: skill.name().to_string(),
+            expected: skill.spec.objects,
+            given: objects.len(),
+        });
+    }
+    Ok(spec)
+}
+
 /// The object `target` as perception sees it in `scene`, and the table it stands on.
 fn seen_on_its_table<'a>(
     scene: &'a SceneInstance,
@@ -319,16 +329,9 @@ pub fn plan_planned_push(
     step: u32,
     seed: u64,
 ) -> Result<SkillStep, SkillStepError> {
-    let Some(MotionSpec::EdgePush(motion)) = &skill.manifest.motion else {
+    let MotionSpec::EdgePush(motion) = motion_of_call(skill, objects)? else {
         return Err(SkillStepError::NoMotion(skill.name().to_string()));
     };
-    if objects.len() != skill.spec.objects {
-        return Err(SkillStepError::Arguments {
-            skill: skill.name().to_string(),
-            expected: skill.spec.objects,
-            given: objects.len(),
-        });
-    }
     let &[fx, fy, tx, ty] = line else {
         return Err(SkillStepError::PlannedLine {
             skill: skill.name().to_string(),
@@ -375,16 +378,7 @@ pub fn plan_sampled_action(
     step: u32,
     seed: u64,
 ) -> Result<SkillStep, SkillStepError> {
-    let Some(spec) = &skill.manifest.motion else {
-        return Err(SkillStepError::NoMotion(skill.name().to_string()));
-    };
-    if objects.len() != skill.spec.objects {
-        return Err(SkillStepError::Arguments {
-            skill: skill.name().to_string(),
-            expected: skill.spec.objects,
-            given: objects.len(),
-        });
-    }
+    let spec = motion_of_call(skill, objects)?;
     let (goal, action) = split_sample(skill, x_g);
     let goal_len = if skill.spec.steered { 2 } else { 0 };
     let expected = goal_len + skill.manifest.spaces.action.low().len();

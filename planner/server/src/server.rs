@@ -558,18 +558,17 @@ impl Planner {
 
     /// HB's and SB's answer to a refinement: what follows the skill as planned, its motions
     /// grounded again from where the arm is now among the objects where the plan assumes
-    /// them (`planned_in`: the scene the plan was made in); and that assumed scene, for the
-    /// next skill's refinement. Without the scene (a plan from before it was kept), the steps
-    /// exactly as planned.
+    /// them (`planned_in`: the scene the plan was made in, kept with it in the session); and
+    /// that assumed scene, for the next skill's refinement.
     fn as_planned(
         &self,
         job: &Job,
         previous: &Plan,
         planned_in: Option<SceneInstance>,
     ) -> Result<(Plan, Option<SceneInstance>), RequestError> {
-        let Some(scene) = planned_in else {
-            return Ok((as_planned(previous), None));
-        };
+        let scene = planned_in.ok_or_else(|| RefineError {
+            failures: vec!["no scene kept with the plan to carry on".into()],
+        })?;
         let started = Instant::now();
         let (_, following) = after_the_skill(previous);
         let done = Plan {
@@ -799,16 +798,6 @@ fn after_the_skill(previous: &Plan) -> (usize, &[PlanStep]) {
         .position(|s| matches!(s.motion, Motion::Observe))
         .map_or(previous.steps.len(), |i| skill + i);
     (skill, after_observes(previous, observe))
-}
-
-/// What follows the first skill of `previous` and its observes, as it was planned.
-fn as_planned(previous: &Plan) -> Plan {
-    Plan {
-        steps: after_the_skill(previous).1.to_vec(),
-        // Nothing was planned for it.
-        stats: PlannerStats::default(),
-        ..previous.clone()
-    }
 }
 
 /// How many times SRL makes each of its skill trials in one run before it gives up.
