@@ -2,9 +2,11 @@
 //! roles and goal there are; the estimate says where each object is and how big it is.
 //!
 //! Each scenario object is matched to one estimated object of a compatible shape (the file's
-//! shape, or any shape its randomisation may draw, of a size it may have), cheapest pair first, where the cost is the
-//! distance in the table plane from the object's place in the file plus the difference in size,
-//! weighted (so that a bar and a cup, both boxes, do not swap when the run has moved them). The matched object is
+//! shape, or any shape its randomisation may draw, of a size it may have), cheapest pair first,
+//! where the cost is the distance in the table plane from where the object was last known to be
+//! (seen, or put down by a plan of the run; the file's place before either) plus the difference
+//! in size, weighted (so that a bar and a cup, both boxes, do not swap when the run has moved
+//! them, and two cups of one size do not swap once one has left the view). The matched object is
 //! then set down upright on the table under it: the planner's support test wants objects
 //! resting exactly on a surface, and every object of a scenario rests on a table.
 
@@ -275,8 +277,8 @@ fn size_signature(shape: &Shape) -> [f64; 3] {
 /// perception measures to a few millimetres: a centimetre of size outweighs 10 cm of place.
 const SIZE_WEIGHT: f64 = 10.0;
 
-fn match_cost(file_pose: &Isometry3<f64>, file_shape: &Shape, estimate: &Upright) -> f64 {
-    let t = file_pose.translation.vector;
+fn match_cost(known_pose: &Isometry3<f64>, file_shape: &Shape, estimate: &Upright) -> f64 {
+    let t = known_pose.translation.vector;
     let dxy = (t.xy() - estimate.position.xy()).norm();
     let (a, b) = (size_signature(file_shape), size_signature(&estimate.shape));
     dxy + SIZE_WEIGHT * a.iter().zip(&b).map(|(p, q)| (p - q).abs()).sum::<f64>()
@@ -382,7 +384,23 @@ pub fn scene_from_estimate(
     scenario: &Scenario,
     estimate: &SceneEstimate,
 ) -> Result<SceneInstance, SceneEstimateError> {
-    let (scene, mut missing) = partial_scene(scenario, estimate)?;
+    scene_from_estimate_knowing(scenario, estimate, &[])
+}
+
+/// Where a run last knew objects to be, by name: seen, or put down by one of its plans since.
+pub type KnownPlaces = [(String, Isometry3<f64>)];
+
+/// [`scene_from_estimate`], each object matched near where `known` has it rather than near
+/// its place in the file. Two cups of one size are told apart only by place: in
+/// multi-retrieve seeds 1 and 2 the first cup, placed on the back table out of the view, took
+/// the second cup's sweep-moved estimate (nearer its place in the file), and the second was
+/// looked for in vain.
+pub fn scene_from_estimate_knowing(
+    scenario: &Scenario,
+    estimate: &SceneEstimate,
+    known: &KnownPlaces,
+) -> Result<SceneInstance, SceneEstimateError> {
+    let (scene, mut missing) = partial_scene(scenario, estimate, known)?;
     match missing.is_empty() {
         true => Ok(scene),
         false => Err(missing.swap_remove(0)),
@@ -395,6 +413,7 @@ pub fn scene_from_estimate(
 pub fn partial_scene(
     scenario: &Scenario,
     estimate: &SceneEstimate,
+    known: &KnownPlaces,
 ) -> Result<(SceneInstance, Vec<SceneEstimateError>), SceneEstimateError> {
     let mut scene = scenario.nominal();
     fit_tables(&mut scene, estimate.edges());
@@ -434,9 +453,13 @@ pub fn partial_scene(
     // Every compatible (file object, estimate) pair, cheapest first; each side used once.
     let mut pairs = Vec::new();
     for (oi, (object, (kinds, sizes))) in scene.objects.iter().zip(&allowed).enumerate() {
+        let last_known = known
+            .iter()
+            .find(|(name, _)| *name == object.name)
+            .map_or(&object.pose, |(_, pose)| pose);
         for (ei, e) in seen.iter().enumerate() {
             if kinds.contains(&kind_of_shape(&e.shape)) && sizes.admits(&e.shape) {
-                pairs.push((match_cost(&object.pose, &object.shape, e), oi, ei));
+                pairs.push((match_cost(last_known, &object.shape, e), oi, ei));
             }
         }
     }
@@ -814,7 +837,7 @@ mod tests {
         };
         // The estimate lists the file's objects (plate, bar, cup) in reverse.
         let (first, second) = (view(&[1, 2]), view(&[0, 1]));
-        let (partial, missing) = partial_scene(&scenario, &first).unwrap();
+        let (partial, missing) = partial_scene(&scenario, &first, &[]).unwrap();
         assert_eq!(missing.len(), 1);
         assert!(missing[0].to_string().contains("`cup`"), "{}", missing[0]);
         assert_eq!(partial.objects.len(), 2);
@@ -876,6 +899,42 @@ mod tests {
         }
         let got = scene_from_estimate(&scenario, &ground_truth(&scene)).unwrap();
         assert_same_objects(&got, &scene, 1e-6);
+    }
+
+    #[test]
+    fn a_cup_out_of_view_does_not_take_the_other_cups_estimate() {
+        // Multi-retrieve seed 2 through the stack: cup1 placed on the back table, out of the
+        // view; cup2 swept to (0.565, 0.103), nearer cup1's place in the file than its own.
+        let scenario = load("multi-retrieve");
+        let mut scene = scenario.nominal();
+        let cup2 = scene.objects.iter_mut().find(|o| o.name == "cup2").unwrap();
+        cup2.pose.translation.vector.x = 0.565;
+        cup2.pose.translation.vector.y = 0.103;
+        let mut in_view = scene.clone();
+        in_view.objects.retain(|o| o.name != "cup1");
+        let estimate = ground_truth(&in_view);
+        // With the file's places alone, cup1 takes it.
+        let (taken, _) = partial_scene(&scenario, &estimate, &[]).unwrap();
+        assert!(taken.object("cup2").is_none());
+        // Knowing where the run left cup1 (and saw cup2 before its sweep), cup2 keeps it.
+        let known = [
+            (
+                "cup1".to_owned(),
+                Isometry3::translation(-0.354, -0.096, 0.18),
+            ),
+            (
+                "cup2".to_owned(),
+                Isometry3::translation(0.852, -0.219, 0.18),
+            ),
+        ];
+        let (partial, missing) = partial_scene(&scenario, &estimate, &known).unwrap();
+        let got = partial.object("cup2").unwrap().pose.translation.vector;
+        assert!((got.xy() - Vector3::new(0.565, 0.103, 0.0).xy()).norm() < 1e-6);
+        assert_eq!(missing.len(), 1);
+        assert!(
+            matches!(&missing[0], SceneEstimateError::MissingObject { object, .. } if object == "cup1"),
+            "{missing:?}"
+        );
     }
 
     #[test]

@@ -33,7 +33,8 @@ use orl_scenario::{Fact, ObjectRole, Scenario, ScenarioError, SceneInstance};
 
 use crate::plan_message::{PlanMessageError, write_plan, write_step};
 use crate::scene_from_estimate::{
-    SceneEstimateError, check_estimate_age, merge_views, partial_scene, scene_from_estimate,
+    KnownPlaces, SceneEstimateError, check_estimate_age, merge_views, partial_scene,
+    scene_from_estimate_knowing,
 };
 
 /// Where the scene of a request comes from.
@@ -299,14 +300,16 @@ impl Planner {
 
     /// The scene a request is planned in, with the request's goal if it names one.
     pub fn scene(&self, job: &Job) -> Result<SceneInstance, RequestError> {
-        self.scene_seen(job, job.estimate.as_deref())
+        self.scene_seen(job, job.estimate.as_deref(), &[])
     }
 
-    /// [`Planner::scene`] from `estimate` (the job's, or what a survey saw with it).
+    /// [`Planner::scene`] from `estimate` (the job's, or what a survey saw with it), its
+    /// objects matched near where the run last knew them.
     fn scene_seen(
         &self,
         job: &Job,
         estimate: Option<&SceneEstimate>,
+        known: &KnownPlaces,
     ) -> Result<SceneInstance, RequestError> {
         let request = &job.request;
         if request.scenario.as_str() != self.scenario.name {
@@ -321,7 +324,7 @@ impl Planner {
                 let estimate = estimate.ok_or(RequestError::NoEstimate)?;
                 let latest = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
                 check_estimate_age(latest, job.received_ns, self.config.max_estimate_age_s)?;
-                let scene = scene_from_estimate(&self.scenario, estimate)?;
+                let scene = scene_from_estimate_knowing(&self.scenario, estimate, known)?;
                 for t in &scene.tables {
                     let c = t.pose.translation.vector;
                     tracing::info!(
@@ -419,7 +422,7 @@ impl Planner {
             Some(survey) => Box::new(merge_views(&survey.seen, now)),
             None => Box::new(now.clone()),
         };
-        let (partial, mut missing) = partial_scene(&self.scenario, &seen)?;
+        let (partial, mut missing) = partial_scene(&self.scenario, &seen, &session.known)?;
         if missing.is_empty() {
             if session.survey.take().is_some() {
                 tracing::info!(
@@ -427,9 +430,9 @@ impl Planner {
                     job.request.sequence
                 );
             }
-            return self
-                .scene_seen(job, Some(&seen))
-                .map(|s| Seen::Scene(Box::new(s)));
+            let scene = self.scene_seen(job, Some(&seen), &session.known)?;
+            session.note_seen(&scene);
+            return Ok(Seen::Scene(Box::new(scene)));
         }
         let nominal = self.scenario.nominal();
         let mut tables: Vec<&str> = Vec::new();
@@ -441,14 +444,14 @@ impl Planner {
                 && let Some(o) = nominal.object(object)
             {
                 object_radius = object_radius.max(o.shape.footprint_radius());
-                // Where to look, likeliest first: the table a plan of this run put it on,
-                // then the one it starts on (a plan cut short, a grasp that held nothing in
-                // serving seed 5, never put it down where it was to go).
-                let placed = session
-                    .placed(object)
+                // Where to look, likeliest first: the table it was last seen on or a plan of
+                // this run put it on, then the one it starts on (a plan cut short, a grasp
+                // that held nothing in serving seed 5, never put it down where it was to go).
+                let last = session
+                    .last_known(object)
                     .and_then(|pose| nominal.table_under(&pose.translation.vector, &o.shape))
                     .map(|(t, _)| t.name.as_str());
-                for table in placed.into_iter().chain([o.support.as_str()]) {
+                for table in last.into_iter().chain([o.support.as_str()]) {
                     if !tables.contains(&table) {
                         tables.push(table);
                     }
@@ -903,10 +906,11 @@ pub struct Session {
     pub pending_scene: Option<SceneInstance>,
     /// The survey under way (none once the task is planned).
     pub survey: Option<Survey>,
-    /// Where this run's plans have put objects down (the places before each hand-over to a
-    /// skill, which the executive carries out before the next request): a survey looks for
-    /// such an object on the table it was put on, not on the one the scenario starts it on.
-    pub placed: Vec<(String, nalgebra::Isometry3<f64>)>,
+    /// Where the run last knew each object to be: seen in a whole scene, or put down by a
+    /// plan since (the places before each hand-over to a skill, which the executive carries
+    /// out before the next request). An estimate is matched near these places, and a survey
+    /// looks for a missing object on the table it was last known on first.
+    pub known: Vec<(String, nalgebra::Isometry3<f64>)>,
     /// SRL: the skill trials made so far in this run, and its planning time so far, s.
     pub srl_tried: Vec<SkillCall>,
     pub srl_planning_s: f64,
@@ -931,6 +935,19 @@ impl Session {
         Some(next)
     }
 
+    /// Notes where `object` is now known to be.
+    fn note(&mut self, object: &str, pose: nalgebra::Isometry3<f64>) {
+        self.known.retain(|(o, _)| o != object);
+        self.known.push((object.to_owned(), pose));
+    }
+
+    /// Notes where every object of a scene seen whole is.
+    fn note_seen(&mut self, scene: &SceneInstance) {
+        for o in &scene.objects {
+            self.note(&o.name, o.pose);
+        }
+    }
+
     /// Notes the places of `plan` that run before its first skill.
     fn note_places(&mut self, plan: &Plan) {
         for step in plan
@@ -941,15 +958,14 @@ impl Session {
             if step.action == "place"
                 && let (Some(object), Some(pose)) = (&step.object, step.object_isometry())
             {
-                self.placed.retain(|(o, _)| o != object);
-                self.placed.push((object.clone(), pose));
+                self.note(object, pose);
             }
         }
     }
 
-    /// Where a plan of this run last put `object` down, if one did.
-    fn placed(&self, object: &str) -> Option<&nalgebra::Isometry3<f64>> {
-        self.placed
+    /// Where the run last knew `object` to be, if it has seen it or put it down.
+    fn last_known(&self, object: &str) -> Option<&nalgebra::Isometry3<f64>> {
+        self.known
             .iter()
             .find(|(o, _)| o == object)
             .map(|(_, pose)| pose)
@@ -1430,7 +1446,7 @@ mod tests {
             .clone();
         assert_ne!(back, "low_table");
         let mut session = Session {
-            placed: vec![("cup".into(), on_back_table)],
+            known: vec![("cup".into(), on_back_table)],
             ..Session::default()
         };
         // There first; then, no view showing more of it, on the table it started on too.
