@@ -142,10 +142,15 @@ pub const OBSERVE_ACTION: &str = "observe";
 /// The objects the goal of `scene` puts on `table` (its `on` facts), where `scene` has them
 /// when they stand there.
 fn goal_objects_on<'s>(scene: &'s SceneInstance, table: &str) -> Vec<&'s orl_scenario::Object> {
+    // A goal surface is a table or a region of one (multi-retrieve's cups go to a region of
+    // the back table, and the first cup placed had been left out of the view of the second).
+    let on_table = |surface: &String| {
+        surface == table || scene.region(surface).is_some_and(|r| r.table == table)
+    };
     scene
         .goal
         .iter()
-        .filter(|f| f.predicate == "on" && f.args.get(1).is_some_and(|t| t == table))
+        .filter(|f| f.predicate == "on" && f.args.get(1).is_some_and(on_table))
         .filter_map(|f| f.args.first().and_then(|o| scene.object(o)))
         .filter(|o| o.support == table)
         .collect()
@@ -494,5 +499,30 @@ mod tests {
             crate::survey::table_in_sight(&after, &camera).map(|t| t.name.as_str()),
             Some("high_table")
         );
+    }
+
+    #[test]
+    fn a_goal_region_counts_for_its_table_in_what_the_closing_view_shows() {
+        // Multi-retrieve's goal puts both cups in a region of the back table. In seed 5
+        // through the stack the closing view was aimed at the second cup alone (a region was
+        // not taken for its table), and the goal check missed the first, 0.26 m from it.
+        let path = format!(
+            "{}/../../scenarios/multi-retrieve.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let scenario = Scenario::load(path).unwrap();
+        let mut scene = scenario.nominal();
+        let back = scene.table("back_table").unwrap().top_z();
+        for (name, y) in [("cup1", -0.156), ("cup2", 0.096)] {
+            let o = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
+            o.pose = Isometry3::translation(-0.45, y, back + 0.03);
+            o.support = "back_table".into();
+        }
+        let names: Vec<&str> = goal_objects_on(&scene, "back_table")
+            .iter()
+            .map(|o| o.name.as_str())
+            .collect();
+        assert_eq!(names, ["cup1", "cup2"]);
+        assert!(goal_objects_on(&scene, "low_table").is_empty());
     }
 }

@@ -187,6 +187,28 @@ fn describe(u: &Upright) -> String {
     format!("{size} at ({:.3}, {:.3}, {:.3})", p.x, p.y, p.z)
 }
 
+/// Every object of `estimate` as people read it, with its confidence ("a box ... at (...),
+/// 0.93; ..."): what a view (or views merged) gave the matching.
+pub fn describe_estimate(estimate: &SceneEstimate) -> String {
+    let objects: Vec<String> = estimate
+        .objects()
+        .iter()
+        .enumerate()
+        .map(|(i, o)| match upright(i, o) {
+            Ok(Some(u)) => format!("{}, {:.2}", describe(&u), o.confidence),
+            Ok(None) => format!(
+                "a {:?} at {:?}, {:.2}",
+                o.shape, o.pose.position, o.confidence
+            ),
+            Err(e) => e.to_string(),
+        })
+        .collect();
+    match objects.is_empty() {
+        true => "no object".into(),
+        false => objects.join("; "),
+    }
+}
+
 /// An estimated object in the planner's terms: upright frame, shape in that frame.
 #[derive(Debug, Clone, Copy)]
 struct Upright {

@@ -33,8 +33,8 @@ use orl_scenario::{Fact, ObjectRole, Scenario, ScenarioError, SceneInstance};
 
 use crate::plan_message::{PlanMessageError, write_plan, write_step};
 use crate::scene_from_estimate::{
-    KnownPlaces, SceneEstimateError, check_estimate_age, merge_views, partial_scene,
-    scene_from_estimate_knowing,
+    KnownPlaces, SceneEstimateError, check_estimate_age, describe_estimate, merge_views,
+    partial_scene, scene_from_estimate_knowing,
 };
 
 /// Where the scene of a request comes from.
@@ -422,6 +422,12 @@ impl Planner {
             Some(survey) => Box::new(merge_views(&survey.seen, now)),
             None => Box::new(now.clone()),
         };
+        tracing::debug!(
+            "request {}: seen in {} view(s): {}",
+            job.request.sequence,
+            session.survey.as_ref().map_or(1, |s| s.cameras.len() + 1),
+            describe_estimate(&seen)
+        );
         let (partial, mut missing) = partial_scene(&self.scenario, &seen, &session.known)?;
         if missing.is_empty() {
             if session.survey.take().is_some() {
@@ -488,10 +494,21 @@ impl Planner {
         }) else {
             return Err(not_found(missing.swap_remove(0), cameras.len()));
         };
+        let also: Vec<&str> = missing[1..]
+            .iter()
+            .filter_map(|m| match m {
+                SceneEstimateError::MissingObject { object, .. } => Some(object.as_str()),
+                _ => None,
+            })
+            .collect();
         tracing::info!(
-            "request {}: {}; survey view {} of {}",
+            "request {}: {}{}; survey view {} of {}",
             job.request.sequence,
             missing[0],
+            match also.is_empty() {
+                true => String::new(),
+                false => format!(" (not seen either: {})", also.join(", ")),
+            },
             cameras.len() + 1,
             looked.join(", ")
         );
