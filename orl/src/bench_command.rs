@@ -23,6 +23,7 @@ use orl_domain::method::Method;
 use crate::run_command::Backend;
 use crate::run_command::outcome::{FailureCause, RunFailure, RunReport};
 
+pub mod compare;
 pub mod report;
 
 #[derive(clap::Subcommand)]
@@ -30,6 +31,9 @@ pub enum BenchCommand {
     /// The comparison of the methods (the paper's Figs. 8 to 10) from bench folders: three
     /// PNG figures and a Markdown report with the tables, the machine and the date.
     Report(report::ReportArgs),
+    /// The whole comparison in one command: each of the paper's problems with each method
+    /// (an `orl bench` into out/bench/<problem>-<method>, resumable), then `orl bench report`.
+    Compare(compare::CompareArgs),
 }
 
 #[derive(clap::Args)]
@@ -353,10 +357,29 @@ impl BenchArgs {
     }
 }
 
-pub fn run(args: BenchArgs) -> anyhow::Result<()> {
-    if let Some(BenchCommand::Report(report)) = args.command {
-        return report::run(report);
+pub fn run(mut args: BenchArgs) -> anyhow::Result<()> {
+    let command = match args.command.take() {
+        Some(BenchCommand::Report(report)) => return report::run(report),
+        Some(BenchCommand::Compare(compare)) => Some(compare),
+        None => None,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        // Ctrl-C reaches the running `orl run` too (same process group), which stops its graph
+        // in order; the bench then stops before the next seed.
+        let stop = Arc::clone(&stop);
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("installing the SIGINT/SIGTERM handler")?;
     }
+    match command {
+        Some(compare) => compare::run(compare, &stop),
+        None => bench(&args, &stop),
+    }
+}
+
+/// Runs the seeds of one bench that have no report yet, then tallies every report of its
+/// folder; stops before the next seed once `stop` is set.
+fn bench(args: &BenchArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
     // Bad input is refused here, before any run starts.
     let scenario = orl_scenario::Scenario::load(args.scenario_file())?;
@@ -370,14 +393,6 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     });
     std::fs::create_dir_all(&dir)
         .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        // Ctrl-C reaches the running `orl run` too (same process group), which stops its graph
-        // in order; the bench then stops before the next seed.
-        let stop = Arc::clone(&stop);
-        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
-            .context("installing the SIGINT/SIGTERM handler")?;
-    }
     let seeds: Vec<u64> = (args.first_seed..args.first_seed + args.seeds).collect();
     let bar = ProgressBar::new(seeds.len() as u64);
     bar.set_style(
@@ -410,7 +425,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             r
         } else {
             ran += 1;
-            let r = run_seed(&args, &dir, seed)?;
+            let r = run_seed(args, &dir, seed)?;
             match &r.failure {
                 None => bar.println(format!("seed {seed}: goal reached in {:.0} s", r.wall_s)),
                 Some(f) => bar.println(format!("seed {seed}: {}: {}", f.cause.name(), f.message)),

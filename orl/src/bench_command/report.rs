@@ -24,17 +24,17 @@ use crate::run_command::outcome::RunReport;
 #[derive(clap::Args)]
 pub struct ReportArgs {
     /// `orl bench` output folders; default: every folder under out/bench with reports.
-    dirs: Vec<PathBuf>,
+    pub(super) dirs: Vec<PathBuf>,
     /// The Markdown report written.
     #[arg(long, default_value = "docs/comparison.md")]
-    out: PathBuf,
+    pub(super) out: PathBuf,
     /// Folder of its three figures (PNG); default: `<report folder>/comparison`.
     #[arg(long)]
-    figures: Option<PathBuf>,
+    pub(super) figures: Option<PathBuf>,
     /// A line on how the benches were run (their command, a quick mode's limits), written
     /// into the report.
     #[arg(long)]
-    note: Option<String>,
+    pub(super) note: Option<String>,
 }
 
 /// The paper's problems, in its order; other scenarios follow by name.

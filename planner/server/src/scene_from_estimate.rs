@@ -294,6 +294,22 @@ fn size_signature(shape: &Shape) -> [f64; 3] {
     }
 }
 
+/// True when `seen` has the three extents of `upright` (to [`SIZE_TOLERANCE`]) but another
+/// height: the object lies on its side. A sweep that tips a cup over leaves it so (multi-
+/// retrieve seed 4 through the stack), and the run names the cause instead of a cup not found.
+fn lying_down(upright: &Shape, seen: &Shape) -> bool {
+    let extents = |shape: &Shape| {
+        let [a, b, h] = size_signature(shape);
+        let mut e = [a, b, h];
+        e.sort_by(f64::total_cmp);
+        (e, h)
+    };
+    let ((want, height), (got, seen_height)) = (extents(upright), extents(seen));
+    let close =
+        |p: f64, q: f64| (p - q).abs() <= SIZE_TOLERANCE.0 * p.max(q) * 0.5 + SIZE_TOLERANCE.1;
+    want.iter().zip(&got).all(|(&p, &q)| close(p, q)) && !close(height, seen_height)
+}
+
 /// Metres of distance one metre of size difference counts as in [`match_cost`]. Objects move
 /// during a run (a swept cup lands where the file has the bar) but keep their size, which
 /// perception measures to a few millimetres: a centimetre of size outweighs 10 cm of place.
@@ -504,7 +520,14 @@ pub fn partial_scene(
                 .iter()
                 .zip(&used)
                 .filter(|(_, u)| !**u)
-                .map(|(e, _)| describe(e))
+                .map(|(e, _)| match lying_down(&object.shape, &e.shape) {
+                    true => format!(
+                        "{} (the size of `{}` lying on its side: knocked over?)",
+                        describe(e),
+                        object.name
+                    ),
+                    false => describe(e),
+                })
                 .chain(floating.iter().cloned())
                 .collect();
             missing.push(SceneEstimateError::MissingObject {
@@ -957,6 +980,33 @@ mod tests {
             matches!(&missing[0], SceneEstimateError::MissingObject { object, .. } if object == "cup1"),
             "{missing:?}"
         );
+    }
+
+    #[test]
+    fn a_cup_on_its_side_is_named_as_knocked_over() {
+        // Multi-retrieve seed 4 through the stack: a sweep tipped cup1 over; perception saw
+        // a box 0.061 x 0.042 x 0.040 m, and the bar.
+        let scenario = load("multi-retrieve");
+        let mut scene = scenario.nominal();
+        let cup1 = scene.objects.iter_mut().find(|o| o.name == "cup1").unwrap();
+        cup1.shape = Shape::Cuboid {
+            half_extents: Vector3::new(0.0305, 0.021, 0.02),
+        };
+        cup1.pose = Isometry3::translation(0.752, -0.071, 0.17);
+        let err = scene_from_estimate(&scenario, &ground_truth(&scene)).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("scenario object `cup1`"), "{text}");
+        assert!(
+            text.contains("(the size of `cup1` lying on its side: knocked over?)"),
+            "{text}"
+        );
+        // The bar's fragment seen at a view's border is no cup lying down.
+        assert!(!lying_down(
+            &scene.object("cup2").unwrap().shape,
+            &Shape::Cuboid {
+                half_extents: Vector3::new(0.07, 0.02, 0.02)
+            }
+        ));
     }
 
     #[test]

@@ -412,32 +412,43 @@ impl Planner {
     /// The scene a request is planned in, from what this view and the survey's earlier ones
     /// saw; or, while an object of the scenario is missing from them, a survey: the step to a
     /// viewpoint of the part of its table no view has shown, after which the request is asked
-    /// again. The survey's views are merged only while nothing but the camera moves.
+    /// again. Views are merged only while nothing but the camera moves: those of a survey,
+    /// and those the last request was answered from when its answer moved nothing (a skill's
+    /// last step, after which its refinement is asked at once).
     fn look(&self, job: &Job, session: &mut Session) -> Result<Seen, RequestError> {
         if self.config.scene_source != SceneSource::Perception {
             return self.scene(job).map(|s| Seen::Scene(Box::new(s)));
         }
         let now = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
-        let seen = match &session.survey {
-            Some(survey) => Box::new(merge_views(&survey.seen, now)),
+        let before = session.survey.take().or_else(|| session.settled.take());
+        let seen = match &before {
+            Some(views) => Box::new(merge_views(&views.seen, now)),
             None => Box::new(now.clone()),
         };
         tracing::debug!(
             "request {}: seen in {} view(s): {}",
             job.request.sequence,
-            session.survey.as_ref().map_or(1, |s| s.cameras.len() + 1),
+            before.as_ref().map_or(1, |s| s.cameras.len() + 1),
             describe_estimate(&seen)
         );
         let (partial, mut missing) = partial_scene(&self.scenario, &seen, &session.known)?;
+        let start = job
+            .request
+            .start()
+            .unwrap_or(self.scenario.nominal().robot.home);
+        let mut cameras = before.map(|s| s.cameras).unwrap_or_default();
+        cameras.push(camera_pose(&partial, &self.panda, &start));
         if missing.is_empty() {
-            if session.survey.take().is_some() {
+            if cameras.len() > 1 {
                 tracing::info!(
-                    "request {}: every object of the task seen, with the survey's views",
-                    job.request.sequence
+                    "request {}: every object of the task seen, with {} earlier view(s)",
+                    job.request.sequence,
+                    cameras.len() - 1
                 );
             }
             let scene = self.scene_seen(job, Some(&seen), &session.known)?;
             session.note_seen(&scene);
+            session.settled = Some(Survey { seen, cameras });
             return Ok(Seen::Scene(Box::new(scene)));
         }
         let nominal = self.scenario.nominal();
@@ -464,9 +475,6 @@ impl Planner {
                 }
             }
         }
-        let start = job.request.start().unwrap_or(nominal.robot.home);
-        let mut cameras = session.survey.take().map(|s| s.cameras).unwrap_or_default();
-        cameras.push(camera_pose(&partial, &self.panda, &start));
         let not_found = |missing: SceneEstimateError, views| RequestError::NotFound {
             missing,
             views,
@@ -525,6 +533,16 @@ impl Planner {
     /// Answers one request of any kind, with what `session` remembers of the run's earlier
     /// ones.
     pub fn answer(&self, job: &Job, session: &mut Session) -> Result<Reply, RequestError> {
+        let reply = self.answer_in(job, session);
+        // What was seen holds for the next request only if nothing but the camera moves
+        // before it: after a skill's last step (no motion) its refinement is asked at once.
+        if !matches!(reply, Ok(Reply::Step(SkillStep::Done))) {
+            session.settled = None;
+        }
+        reply
+    }
+
+    fn answer_in(&self, job: &Job, session: &mut Session) -> Result<Reply, RequestError> {
         let request = &job.request;
         // A method that does not observe its skills' effects carries on with the plan as it
         // was made: no look, no refinement.
@@ -923,6 +941,8 @@ pub struct Session {
     pub pending_scene: Option<SceneInstance>,
     /// The survey under way (none once the task is planned).
     pub survey: Option<Survey>,
+    /// The views the last request was answered from, while that answer moved nothing.
+    pub settled: Option<Survey>,
     /// Where the run last knew each object to be: seen in a whole scene, or put down by a
     /// plan since (the places before each hand-over to a skill, which the executive carries
     /// out before the next request). An estimate is matched near these places, and a survey
@@ -1417,6 +1437,48 @@ mod tests {
 
     /// An object this run's plan put on the high table and that no view shows is looked
     /// for there, not on the low table the scenario starts it on.
+    #[test]
+    fn a_refinement_asked_right_after_a_skill_s_last_step_keeps_its_views() {
+        // Multi-retrieve seed 3 through the stack: the skill's last step (which moves
+        // nothing) was answered from two views; its refinement, asked at once from a view
+        // that cut the bar off, began a survey of its own and never found the swept cup.
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+        let mut config = PlannerConfig::new(format!("{root}/scenarios/retrieve.toml"));
+        config.scene_source = SceneSource::Perception;
+        config.skills = vec![PathBuf::from(format!("{root}/models/retrieve-sweep"))];
+        let p = Planner::new(config).unwrap();
+        let mut scene = p.scenario().instantiate(1).unwrap();
+        let top = scene.table("low_table").unwrap().top_z();
+        // The cup swept within reach: the skill's effect is reached.
+        let cup = scene.objects.iter_mut().find(|o| o.name == "cup").unwrap();
+        cup.pose = nalgebra::Isometry3::translation(0.5, 0.2, top + 0.03);
+        let mut session = Session::default();
+        let mut j = Job {
+            request: PlanRequest::new("retrieve", 1, 30.0).unwrap(),
+            estimate: Some(seen(&scene, &["bar", "cup"])),
+            received_ns: 0,
+        };
+        j.request.kind = RequestKind::SkillStep;
+        j.request.skill = orl_messages::SkillCall::new("retrieve", &["bar", "cup"], &[]).unwrap();
+        j.request.skill.step = 1;
+        let reply = p.answer(&j, &mut session);
+        assert!(
+            matches!(reply, Ok(Reply::Step(SkillStep::Done))),
+            "{reply:?}"
+        );
+        assert!(session.settled.is_some());
+        // Its refinement at once, from a view without the bar: planned from both views.
+        j.request.kind = RequestKind::Refine;
+        j.estimate = Some(seen(&scene, &["cup"]));
+        let reply = p.answer(&j, &mut session);
+        assert!(matches!(reply, Ok(Reply::Plan(_))), "{reply:?}");
+        // That plan moves the cup: the next request's view is taken alone.
+        assert!(session.settled.is_none());
+        j.request.kind = RequestKind::Task;
+        let reply = p.answer(&j, &mut session);
+        assert!(matches!(reply, Ok(Reply::Survey(_))), "{reply:?}");
+    }
+
     #[test]
     fn a_survey_looks_for_an_object_where_the_run_put_it() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/retrieve.toml");

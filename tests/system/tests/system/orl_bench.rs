@@ -1,7 +1,8 @@
 //! `orl bench` through every process on several seeds of pick-place, as CI runs it: each seed
 //! an `orl run` of its own that reaches the goal, its report and log written, the tally in
 //! summary.json with orl-sim's lost ticks and runs.csv, a second call that runs nothing
-//! again, and `orl bench report` drawing the comparison from the folder.
+//! again, and `orl bench report` drawing the comparison from the folder; and `orl bench
+//! compare` in quick mode on one problem with every method.
 
 use std::path::Path;
 use std::process::Command;
@@ -145,5 +146,110 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
             std::time::Duration::from_secs(5),
         );
         assert!(left.is_empty(), "seed {seed} left running: {left:?}");
+    }
+}
+
+/// `orl bench compare` in quick mode on one problem, as CI runs it so that the command cannot
+/// rot: edge-push with every method on one seed (2, which ORL reached in the quick comparison
+/// of docs/comparison.md), each an `orl bench` into its own folder, and the report drawn from
+/// them with the limits it ran under.
+#[test]
+fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
+    let _one_at_a_time = exclusive();
+    assert!(
+        orl_test_support::onnxruntime(),
+        "the planner opens the skill's bundle through ONNX Runtime"
+    );
+    let out = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_compare");
+    let ns = namespace("orl_compare");
+    let md = out.join("comparison.md");
+    let start = Instant::now();
+    let run = Command::new(stack_binaries().join("orl"))
+        .current_dir(workspace_root())
+        .args(["bench", "compare", "--quick", "--problem", "edge-push"])
+        .args(["--first-seed", "2", "--seeds", "1", "--time-limit", "10"])
+        .args(["--namespace", &ns])
+        .arg("--root")
+        .arg(&out)
+        .arg("--out")
+        .arg(&md)
+        .output()
+        .expect("starting orl bench compare");
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
+    let logs: String = ["orl", "hb", "sb", "srl"]
+        .iter()
+        .map(|m| {
+            let log = out.join(format!("edge-push-{m}")).join("seed-2.log");
+            let text = std::fs::read_to_string(&log).unwrap_or_default();
+            let tail: Vec<&str> = text.lines().rev().take(30).collect();
+            format!(
+                "--- {m}, last lines:\n{}\n",
+                tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+            )
+        })
+        .collect();
+    assert!(
+        run.status.success(),
+        "orl bench compare failed ({}):\n{stdout}\n{}\n{logs}",
+        run.status,
+        String::from_utf8_lossy(&run.stderr)
+    );
+    eprintln!(
+        "orl bench compare, edge-push, 4 methods, 1 seed: {:.0} s",
+        start.elapsed().as_secs_f64()
+    );
+    for m in ["orl", "hb", "sb", "srl"] {
+        let summary = json(&out.join(format!("edge-push-{m}")).join("summary.json"));
+        assert_eq!(summary["method"], m, "{summary}");
+        assert_eq!(summary["runs"], 1, "{summary}");
+        let report = json(&out.join(format!("edge-push-{m}")).join("seed-2.json"));
+        assert_eq!(report["time_limit_s"], 10.0, "{report}");
+    }
+    let orl = json(&out.join("edge-push-orl").join("summary.json"));
+    assert_eq!(orl["successes"], 1, "{orl}\n{logs}");
+    let text = std::fs::read_to_string(&md).expect("comparison.md");
+    assert!(
+        text.contains("| edge-push | ORL | 1 | 2-2 | 10 |"),
+        "{text}"
+    );
+    for m in ["HB", "SB", "SRL"] {
+        assert!(
+            text.contains(&format!("| edge-push | {m} | 1 | 2-2 | 10 |")),
+            "{text}"
+        );
+    }
+    assert!(
+        text.contains("1 seed(s) per problem and method, 10 s per request"),
+        "{text}"
+    );
+    assert!(text.contains("orl bench compare --quick"), "{text}");
+    for png in [
+        "planning_time.png",
+        "planning_success.png",
+        "execution_success.png",
+    ] {
+        let bytes = std::fs::read(out.join("comparison").join(png)).expect(png);
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+    // Run again: every seed has its report, so nothing runs.
+    let again = Command::new(stack_binaries().join("orl"))
+        .current_dir(workspace_root())
+        .args(["bench", "compare", "--quick", "--problem", "edge-push"])
+        .args(["--first-seed", "2", "--seeds", "1", "--time-limit", "10"])
+        .arg("--root")
+        .arg(&out)
+        .arg("--out")
+        .arg(&md)
+        .output()
+        .expect("starting orl bench compare");
+    let stdout = String::from_utf8_lossy(&again.stdout);
+    assert!(again.status.success(), "{stdout}");
+    assert_eq!(stdout.matches("0 seed(s) run now").count(), 4, "{stdout}");
+    for m in ["orl", "hb", "sb", "srl"] {
+        let left = wait_gone(
+            &format!("{ns}-edge-push-{m}-seed2"),
+            std::time::Duration::from_secs(5),
+        );
+        assert!(left.is_empty(), "{m} left running: {left:?}");
     }
 }
