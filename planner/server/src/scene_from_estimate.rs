@@ -310,6 +310,19 @@ fn lying_down(upright: &Shape, seen: &Shape) -> bool {
     want.iter().zip(&got).all(|(&p, &q)| close(p, q)) && !close(height, seen_height)
 }
 
+/// True when `p` lies over the footprint of `u` (within a centimetre) in the table plane.
+fn covers(u: &Upright, p: &Vector3<f64>) -> bool {
+    let d = p.xy() - u.position.xy();
+    let (c, s) = (u.yaw.cos(), u.yaw.sin());
+    let local = nalgebra::Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y);
+    match u.shape {
+        Shape::Cuboid { half_extents: h } => {
+            local.x.abs() <= h.x + 0.01 && local.y.abs() <= h.y + 0.01
+        }
+        Shape::Cylinder { radius, .. } => local.norm() <= radius + 0.01,
+    }
+}
+
 /// Metres of distance one metre of size difference counts as in [`match_cost`]. Objects move
 /// during a run (a swept cup lands where the file has the bar) but keep their size, which
 /// perception measures to a few millimetres: a centimetre of size outweighs 10 cm of place.
@@ -520,7 +533,16 @@ pub fn partial_scene(
                 .iter()
                 .zip(&used)
                 .filter(|(_, u)| !**u)
-                .map(|(e, _)| match lying_down(&object.shape, &e.shape) {
+                .map(|(e, _)| {
+                    // A piece of a matched object seen apart (the bar's end at a view's
+                    // border, serving seed 4) is no object lying down, whatever its size.
+                    let piece = seen
+                        .iter()
+                        .zip(&used)
+                        .any(|(m, u)| *u && covers(m, &e.position));
+                    (e, !piece && lying_down(&object.shape, &e.shape))
+                })
+                .map(|(e, lying)| match lying {
                     true => format!(
                         "{} (the size of `{}` lying on its side: knocked over?)",
                         describe(e),
@@ -983,7 +1005,7 @@ mod tests {
     }
 
     #[test]
-    fn a_cup_on_its_side_is_named_as_knocked_over() {
+    fn a_cup_on_its_side_is_named_as_knocked_over_and_a_piece_of_the_bar_is_not() {
         // Multi-retrieve seed 4 through the stack: a sweep tipped cup1 over; perception saw
         // a box 0.061 x 0.042 x 0.040 m, and the bar.
         let scenario = load("multi-retrieve");
@@ -1000,6 +1022,20 @@ mod tests {
             text.contains("(the size of `cup1` lying on its side: knocked over?)"),
             "{text}"
         );
+        // A piece of the bar seen apart, over the bar, is not named so (serving seed 4:
+        // the cup had fallen off the table, and the bar's end was taken for it).
+        let mut scene = scenario.nominal();
+        let bar = scene.object("bar").unwrap().pose;
+        let cup1 = scene.objects.iter_mut().find(|o| o.name == "cup1").unwrap();
+        cup1.shape = Shape::Cuboid {
+            half_extents: Vector3::new(0.0305, 0.021, 0.02),
+        };
+        cup1.pose = bar * Isometry3::translation(0.12, 0.0, 0.0);
+        let text = scene_from_estimate(&scenario, &ground_truth(&scene))
+            .unwrap_err()
+            .to_string();
+        assert!(text.contains("scenario object `cup1`"), "{text}");
+        assert!(!text.contains("knocked over"), "{text}");
         // The bar's fragment seen at a view's border is no cup lying down.
         assert!(!lying_down(
             &scene.object("cup2").unwrap().shape,
