@@ -26,6 +26,33 @@ fn bench(out: &Path, ns: &str) -> std::process::Output {
         .expect("starting orl bench")
 }
 
+/// `orl bench compare` on edge-push with every method, quick, on seed 2 at 10 s per request.
+fn compare(out: &Path, md: &Path, ns: Option<&str>) -> std::process::Output {
+    let mut command = Command::new(stack_binaries().join("orl"));
+    command
+        .current_dir(workspace_root())
+        .args(["bench", "compare", "--quick", "--problem", "edge-push"])
+        .args(["--first-seed", "2", "--seeds", "1", "--time-limit", "10"])
+        .arg("--root")
+        .arg(out)
+        .arg("--out")
+        .arg(md);
+    if let Some(ns) = ns {
+        command.args(["--namespace", ns]);
+    }
+    command.output().expect("starting orl bench compare")
+}
+
+/// The last `n` lines of the log at `path` under a heading, for a failure's message.
+fn log_tail(path: &Path, n: usize, heading: &str) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let tail: Vec<&str> = text.lines().rev().take(n).collect();
+    format!(
+        "--- {heading}, last lines:\n{}\n",
+        tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+    )
+}
+
 fn json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
@@ -41,15 +68,7 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
     let stdout = String::from_utf8_lossy(&first.stdout).into_owned();
     let stderr = String::from_utf8_lossy(&first.stderr).into_owned();
     let logs: String = (SEEDS.0..SEEDS.0 + SEEDS.1)
-        .map(|s| {
-            let log = out.join(format!("seed-{s}.log"));
-            let text = std::fs::read_to_string(&log).unwrap_or_default();
-            let tail: Vec<&str> = text.lines().rev().take(40).collect();
-            format!(
-                "--- seed {s}, last lines:\n{}\n",
-                tail.into_iter().rev().collect::<Vec<_>>().join("\n")
-            )
-        })
+        .map(|s| log_tail(&out.join(format!("seed-{s}.log")), 40, &format!("seed {s}")))
         .collect();
     assert!(
         first.status.success(),
@@ -164,27 +183,15 @@ fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
     let ns = namespace("orl_compare");
     let md = out.join("comparison.md");
     let start = Instant::now();
-    let run = Command::new(stack_binaries().join("orl"))
-        .current_dir(workspace_root())
-        .args(["bench", "compare", "--quick", "--problem", "edge-push"])
-        .args(["--first-seed", "2", "--seeds", "1", "--time-limit", "10"])
-        .args(["--namespace", &ns])
-        .arg("--root")
-        .arg(&out)
-        .arg("--out")
-        .arg(&md)
-        .output()
-        .expect("starting orl bench compare");
+    let run = compare(&out, &md, Some(&ns));
     let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
     let logs: String = ["orl", "hb", "sb", "srl"]
         .iter()
         .map(|m| {
-            let log = out.join(format!("edge-push-{m}")).join("seed-2.log");
-            let text = std::fs::read_to_string(&log).unwrap_or_default();
-            let tail: Vec<&str> = text.lines().rev().take(30).collect();
-            format!(
-                "--- {m}, last lines:\n{}\n",
-                tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+            log_tail(
+                &out.join(format!("edge-push-{m}")).join("seed-2.log"),
+                30,
+                m,
             )
         })
         .collect();
@@ -232,16 +239,7 @@ fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
         assert_eq!(&bytes[1..4], b"PNG", "{png}");
     }
     // Run again: every seed has its report, so nothing runs.
-    let again = Command::new(stack_binaries().join("orl"))
-        .current_dir(workspace_root())
-        .args(["bench", "compare", "--quick", "--problem", "edge-push"])
-        .args(["--first-seed", "2", "--seeds", "1", "--time-limit", "10"])
-        .arg("--root")
-        .arg(&out)
-        .arg("--out")
-        .arg(&md)
-        .output()
-        .expect("starting orl bench compare");
+    let again = compare(&out, &md, None);
     let stdout = String::from_utf8_lossy(&again.stdout);
     assert!(again.status.success(), "{stdout}");
     assert_eq!(stdout.matches("0 seed(s) run now").count(), 4, "{stdout}");
