@@ -53,6 +53,18 @@ fn log_tail(path: &Path, n: usize, heading: &str) -> String {
     )
 }
 
+/// The report's three figures are PNG files in `dir`.
+fn assert_figures(dir: &Path) {
+    for png in [
+        "planning_time.png",
+        "planning_success.png",
+        "execution_success.png",
+    ] {
+        let bytes = std::fs::read(dir.join(png)).expect(png);
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+}
+
 fn json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
@@ -150,14 +162,7 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
         text.contains(&format!("| pick-place | 1.00 ({0}/{0}) |", SEEDS.1)),
         "{text}"
     );
-    for png in [
-        "planning_time.png",
-        "planning_success.png",
-        "execution_success.png",
-    ] {
-        let bytes = std::fs::read(out.join("comparison").join(png)).expect(png);
-        assert_eq!(&bytes[1..4], b"PNG", "{png}");
-    }
+    assert_figures(&out.join("comparison"));
     // Every process of every run stopped with it.
     for seed in SEEDS.0..SEEDS.0 + SEEDS.1 {
         let left = wait_gone(
@@ -230,14 +235,7 @@ fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
         "{text}"
     );
     assert!(text.contains("orl bench compare --quick"), "{text}");
-    for png in [
-        "planning_time.png",
-        "planning_success.png",
-        "execution_success.png",
-    ] {
-        let bytes = std::fs::read(out.join("comparison").join(png)).expect(png);
-        assert_eq!(&bytes[1..4], b"PNG", "{png}");
-    }
+    assert_figures(&out.join("comparison"));
     // Run again: every seed has its report, so nothing runs.
     let again = compare(&out, &md, None);
     let stdout = String::from_utf8_lossy(&again.stdout);
