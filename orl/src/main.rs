@@ -2,6 +2,7 @@
 
 mod bench_command;
 mod calibrate_command;
+mod hil_command;
 mod pddl_command;
 mod plan_command;
 mod replay_command;
@@ -47,6 +48,11 @@ enum Command {
     /// `orl bench report` draws the comparison of the methods from bench folders.
     #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Bench(bench_command::BenchArgs),
+    /// Hardware-in-the-loop regression: run a suite's cases (scenarios, seeds, injected
+    /// faults) through the stack and judge each run by the suite's expectations; writes
+    /// report.md, tracking.png and timing.png. Exits 0 as expected, 1 on a regression, 2 on
+    /// bad input.
+    Hil(hil_command::HilArgs),
     /// Train a skill and write its bundle: SAC, ONNX export, evaluation, sub-goal data, the
     /// state discriminator, its heatmap, the optimism check and a report.
     Train(train_command::TrainArgs),
@@ -71,6 +77,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         // A planner's outcome is its exit code (solved, unsolvable, out of time or memory).
         Command::Pddl(args) => return pddl_command::run(args),
+        Command::Hil(args) => return hil_command::run(args),
         Command::Sim(args) => sim_command::run(args),
         Command::Plan(args) => plan_command::run(args),
         Command::Run(args) => run_command::run(args),

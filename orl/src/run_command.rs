@@ -5,6 +5,8 @@
 //! While the run lasts this process beats LAUNCHER_HEARTBEAT at 20 Hz from the same loop that
 //! supervises the children, so the executive stops the arm when the launcher hangs or dies.
 
+mod arm_watch;
+pub mod fault;
 mod goal_check;
 pub mod outcome;
 
@@ -26,7 +28,9 @@ use orl_messages::{
 use orl_scenario::{Scenario, SceneInstance};
 
 use goal_check::{GoalTolerance, check_goal};
-use orl_drivers::sim_client::protocol::{SIM_STATUS, SimStatus};
+use orl_drivers::sim_client::protocol::{
+    SIM_REQUEST, SIM_STATUS, SimRequest, SimStatus, next_request_id,
+};
 use outcome::{FailureCause, GoalFact, RunFailure, RunReport};
 
 /// Which devices the graph drives.
@@ -98,6 +102,14 @@ pub struct RunArgs {
     /// without skills, which are tried in turn wherever it finds no plan).
     #[arg(long, default_value = "orl")]
     pub(crate) method: Method,
+    /// Inject a fault (repeat for several kinds; what `orl hil` suites ask for):
+    /// camera-drop:P (orl-camera drops each frame with probability P), camera-delay:MS
+    /// (publishes each frame MS ms late), depth-noise:SIGMA_M,EVERY_S,FOR_S (bursts of depth
+    /// noise), knock-grasp:N (orl-sim knocks the first N grasps), kill:PROCESS (SIGKILL once
+    /// the arm first moves under a plan), displace:OBJECT,DX_M,DY_M (orl-sim moves the object
+    /// once the arm first moves under a skill's step).
+    #[arg(long = "fault")]
+    pub(crate) faults: Vec<fault::Fault>,
 }
 
 /// Most payload bytes the recorder's writer may fall behind by before it drops messages
@@ -112,30 +124,36 @@ const ROOT_CAUSE_WAIT: Duration = Duration::from_millis(300);
 const FINAL_ESTIMATE_WAIT: Duration = Duration::from_secs(10);
 
 const SIM_GRAPH: &str = include_str!("../../processes/sim.toml");
-const HARDWARE_GRAPH: &str = include_str!("../../processes/hardware.toml");
+pub(crate) const HARDWARE_GRAPH: &str = include_str!("../../processes/hardware.toml");
 
 /// The run's process graph and the text it was read from.
 fn load_graph(args: &RunArgs) -> anyhow::Result<(Graph, String)> {
+    graph_of(args.graph.as_deref(), args.backend)
+}
+
+/// The graph file given, else processes/<backend>.toml of the working directory if there is
+/// one, else the copy built into this binary; with the text it was read from.
+pub(crate) fn graph_of(graph: Option<&Path>, backend: Backend) -> anyhow::Result<(Graph, String)> {
     let read = |path: &Path| -> anyhow::Result<(Graph, String)> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("{}: cannot read the process graph", path.display()))?;
         Ok((Graph::parse(&text, path)?, text))
     };
-    if let Some(path) = &args.graph {
+    if let Some(path) = graph {
         return read(path);
     }
-    let local = Path::new("processes").join(format!("{}.toml", args.backend.name()));
+    let local = Path::new("processes").join(format!("{}.toml", backend.name()));
     if local.is_file() {
         return read(&local);
     }
-    let text = match args.backend {
+    let text = match backend {
         Backend::Sim => SIM_GRAPH,
         Backend::Hardware => HARDWARE_GRAPH,
     };
     Ok((
         Graph::parse(
             text,
-            format!("<built-in processes/{}.toml>", args.backend.name()),
+            format!("<built-in processes/{}.toml>", backend.name()),
         )?,
         text.to_owned(),
     ))
@@ -258,6 +276,8 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
     if args.method != Method::Orl {
         pass_method(&mut graph, args.method)?;
     }
+    fault::apply(&args.faults, args.backend, &mut graph, &scene, args.seed)?;
+    let mut triggers = fault::Triggers::new(&args.faults);
     let namespace = args
         .namespace
         .clone()
@@ -295,7 +315,12 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
             Backend::Sim => Some(ipc.subscriber(&SIM_STATUS)?),
             Backend::Hardware => None,
         },
+        sim_requests: match triggers.displaces() {
+            true => Some(ipc.publisher(&SIM_REQUEST)?),
+            false => None,
+        },
     };
+    let arm_watch = arm_watch::ArmWatch::start(&namespace)?;
     // Subscribed before any child starts: nothing the run publishes is missed.
     let recorder = match &args.record {
         Some(path) => {
@@ -329,6 +354,7 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
         &mut supervisor,
         stop,
         &mut report,
+        &mut triggers,
     );
     // The last status orl-sim sent before it stopped (its counters are cumulative).
     if let Some(status) = &ports.sim_status {
@@ -337,6 +363,8 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
         }
     }
     let stopped = supervisor.stop();
+    report.arm = Some(arm_watch.finish());
+    report.faults = triggers.reports;
     for p in &stopped.processes {
         if p.killed {
             tracing::warn!("{} had to be killed on stop", p.process);
@@ -384,8 +412,12 @@ struct Ports {
     estimates: orl_messages::TopicSubscriber<SceneEstimate>,
     /// The simulation backend's status: ticks lost so far.
     sim_status: Option<orl_messages::TopicSubscriber<SimStatus>>,
+    /// orl-sim's requests, for a displacement fault.
+    sim_requests: Option<orl_messages::TopicPublisher<SimRequest>>,
 }
 
+// The run's inputs, its ports and supervisor, and the three things it fills in.
+#[allow(clippy::too_many_arguments)]
 fn supervise(
     args: &RunArgs,
     scene: &SceneInstance,
@@ -394,6 +426,7 @@ fn supervise(
     supervisor: &mut Supervisor,
     stop: &AtomicBool,
     report: &mut RunReport,
+    triggers: &mut fault::Triggers,
 ) -> Result<(), RunFailure> {
     let start = Instant::now();
     let timeout = Duration::from_secs_f64(args.timeout);
@@ -491,10 +524,28 @@ fn supervise(
             && let Some(s) = status.latest().map_err(ipc)?
         {
             report.take_sim_status(s.payload());
+            triggers.take_status(
+                s.last_request,
+                s.last_request_accepted,
+                s.last_request_error.as_str(),
+            );
         }
 
+        let mut moving = false;
         if let Some(state) = ports.robot.latest().map_err(ipc)? {
             measured = Some(state.payload().q);
+            moving = state.payload().dq.iter().any(|v| v.abs() > fault::MOVING);
+        }
+        if phase == Phase::Executing {
+            fire_faults(
+                triggers,
+                supervisor,
+                ports,
+                moving,
+                current.kind == RequestKind::SkillStep,
+                start,
+            )
+            .map_err(ipc)?;
         }
         if phase == Phase::StartingGraph && supervisor.all_ready() {
             ports.request.update_connections().map_err(ipc)?;
@@ -808,6 +859,52 @@ fn supervise(
             }
         }
     }
+}
+
+/// Fires the faults whose moment has come: the arm moves under a plan (kill) or under a
+/// skill's step (displace).
+fn fire_faults(
+    triggers: &mut fault::Triggers,
+    supervisor: &Supervisor,
+    ports: &Ports,
+    moving: bool,
+    in_skill: bool,
+    start: Instant,
+) -> Result<(), orl_messages::IpcError> {
+    let at = start.elapsed().as_secs_f64();
+    if let Some(process) = triggers.kill_due(moving) {
+        let detail = match supervisor.pid(&process) {
+            Some(pid) => {
+                // SAFETY: kill(2) on a child this run started and still supervises.
+                unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+                tracing::warn!("fault: killed {process} (pid {pid}) with SIGKILL, the arm moving");
+                format!("killed {process} (pid {pid}) with SIGKILL while the arm moved")
+            }
+            None => format!("{process} was not running when the arm moved"),
+        };
+        triggers.fired("kill", at, detail);
+    }
+    if let Some((object, [dx, dy])) = triggers.displace_due(moving && in_skill)
+        && let Some(requests) = &ports.sim_requests
+    {
+        let id = next_request_id();
+        let detail = match SimRequest::displace(id, &object, [dx, dy, 0.0]) {
+            Ok(request) => {
+                requests.send_copy(request)?;
+                triggers.await_request(id);
+                tracing::warn!(
+                    "fault: asked orl-sim to displace {object} by ({dx:.3}, {dy:.3}) m during \
+                     a skill's step"
+                );
+                format!(
+                    "asked orl-sim to displace {object} by ({dx}, {dy}) m during a skill's step"
+                )
+            }
+            Err(e) => format!("not sent: {e}"),
+        };
+        triggers.fired("displace", at, detail);
+    }
+    Ok(())
 }
 
 /// Sends `current` as the run's next request: numbered on, as `kind` (with `skill`), from

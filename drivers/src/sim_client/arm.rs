@@ -113,7 +113,7 @@ impl SimArm {
             .send_copy(SimRequest {
                 id,
                 kind: SimRequestKind::RecoverArm,
-                gripper: GripperCommand::default(),
+                ..SimRequest::default()
             })
             .map_err(ipc_error)?;
         let timeout = self.config.status_timeout;

@@ -71,6 +71,7 @@ impl SimGripper {
                 id,
                 kind: SimRequestKind::Gripper,
                 gripper: command,
+                ..SimRequest::default()
             })
             .map_err(ipc_error)?;
         let travel = (command.width - self.latest.gripper.width).abs();

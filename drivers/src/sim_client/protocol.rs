@@ -5,7 +5,7 @@
 //! commands in, robot states and depth frames out (on `orl/sim/...` names, the stack's own
 //! `orl/robot_state`, `orl/joint_command` and `orl/depth_frame` being published by the
 //! executive and orl-camera whatever the backend), plus requests (gripper motions, reflex
-//! recovery) and a status (the arm's reflex, the gripper's progress) that a real Panda reports
+//! recovery, and for fault injection an object displaced as by a person's nudge) and a status (the arm's reflex, the gripper's progress) that a real Panda reports
 //! through libfranka.
 //!
 //! They live here, not in `messages`, because only the simulator and its clients speak them;
@@ -14,7 +14,9 @@
 use core::time::Duration;
 
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
-use orl_messages::{DepthFrame, FixedString, GripperCommand, JointCommand, RobotState, Topic};
+use orl_messages::{
+    DepthFrame, FixedString, FixedStringError, GripperCommand, JointCommand, RobotState, Topic,
+};
 
 /// The simulated arm's measured state, one per step (deadline of the stack's `orl/robot_state`).
 pub const SIM_ROBOT_STATE: Topic<RobotState> = Topic::new(
@@ -46,7 +48,8 @@ pub const SIM_DEPTH_FRAME: Topic<DepthFrame> = Topic::new(
     4,
 );
 
-/// Requests to orl-sim from any client (arm, gripper), handled in arrival order.
+/// Requests to orl-sim from any client (arm, gripper, a regression suite's fault injector),
+/// handled in arrival order.
 pub const SIM_REQUEST: Topic<SimRequest> = Topic::new("orl/sim/request", None, 0, 16, 4, 4);
 
 /// orl-sim's status: published after every handled request, on every change and at least
@@ -76,6 +79,27 @@ pub enum SimRequestKind {
     Gripper = 1,
     /// Clear the arm's reflex, as `franka::Robot::automaticErrorRecovery`.
     RecoverArm = 2,
+    /// Fault injection: move a scenario object by [`SimRequest::displace`] (simulation only;
+    /// a real cell has no such request).
+    Displace = 3,
+}
+
+/// Bytes of an object's scenario name a [`Displacement`] carries.
+pub const OBJECT_NAME_CAPACITY: usize = 32;
+
+/// An object moved as by a person's nudge: translated by `offset` and turned by `yaw` about
+/// the world's vertical through its centre, its velocities zeroed. orl-sim refuses an unknown
+/// name, an object held in the hand, and a pose that overlaps another body (it lifts the
+/// object by the few mm that clear a resting contact, so it settles back).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct Displacement {
+    /// The object's name in the scenario.
+    pub object: FixedString<OBJECT_NAME_CAPACITY>,
+    /// World (base) frame, m.
+    pub offset: [f64; 3],
+    /// About the world z axis, rad.
+    pub yaw: f64,
 }
 
 /// One request to orl-sim. `id` is chosen by the client, unique across processes (see
@@ -85,7 +109,33 @@ pub enum SimRequestKind {
 pub struct SimRequest {
     pub id: u64,
     pub kind: SimRequestKind,
+    /// Read for [`SimRequestKind::Gripper`].
     pub gripper: GripperCommand,
+    /// Read for [`SimRequestKind::Displace`].
+    pub displace: Displacement,
+}
+
+impl SimRequest {
+    /// Displaces `object` by `offset` (world frame, m), its orientation kept; an error when the
+    /// name does not fit [`OBJECT_NAME_CAPACITY`]. `id`: see [`next_request_id`].
+    pub fn displace(id: u64, object: &str, offset: [f64; 3]) -> Result<Self, FixedStringError> {
+        Ok(Self {
+            id,
+            kind: SimRequestKind::Displace,
+            displace: Displacement {
+                object: FixedString::from_text(object)?,
+                offset,
+                yaw: 0.0,
+            },
+            ..Self::default()
+        })
+    }
+
+    /// The same displacement, the object also turned by `yaw` rad about the world z axis.
+    pub fn with_yaw(mut self, yaw: f64) -> Self {
+        self.displace.yaw = yaw;
+        self
+    }
 }
 
 /// Which limit tripped the arm's reflex.
@@ -193,6 +243,7 @@ macro_rules! placement_from_default {
 
 placement_from_default!(
     SimRequestKind,
+    Displacement,
     SimRequest,
     ReflexLimit,
     ArmReflex,

@@ -46,6 +46,26 @@ fn request_ids_are_unique_and_carry_the_process() {
 }
 
 #[test]
+fn a_displacement_carries_its_object_and_refuses_a_name_too_long() {
+    let id = next_request_id();
+    let r = protocol::SimRequest::displace(id, "cup", [0.05, 0.0, 0.0])
+        .unwrap()
+        .with_yaw(0.1);
+    assert_eq!(r.id, id);
+    assert_eq!(r.kind, protocol::SimRequestKind::Displace);
+    assert_eq!(r.displace.object, "cup");
+    assert_eq!((r.displace.offset, r.displace.yaw), ([0.05, 0.0, 0.0], 0.1));
+    let longest = "x".repeat(protocol::OBJECT_NAME_CAPACITY);
+    assert!(protocol::SimRequest::displace(id, &longest, [0.0; 3]).is_ok());
+    let err = protocol::SimRequest::displace(id, &format!("{longest}y"), [0.0; 3]).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains(&format!("at most {}", protocol::OBJECT_NAME_CAPACITY)),
+        "{err}"
+    );
+}
+
+#[test]
 fn an_absent_server_is_named_within_the_connect_timeout() {
     quiet();
     let config = lonely_config("arm");

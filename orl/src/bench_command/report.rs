@@ -359,7 +359,7 @@ pub fn markdown(cells: &[Cell], note: Option<&str>, figures: &Path, command: &st
     out
 }
 
-fn today() -> String {
+pub(crate) fn today() -> String {
     let out = std::process::Command::new("date")
         .arg("+%Y-%m-%d")
         .output()
@@ -371,7 +371,7 @@ fn today() -> String {
 }
 
 /// The CPU model and count, from /proc/cpuinfo.
-fn machine() -> String {
+pub(crate) fn machine() -> String {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let model = info
         .lines()

@@ -6,6 +6,8 @@ use orl_drivers::sim_client::protocol::SimStatus;
 use orl_messages::ExecFault;
 use serde::{Deserialize, Serialize};
 
+pub use super::arm_watch::ArmFigures;
+pub use super::fault::FaultReport;
 use super::goal_check::FactCheck;
 
 /// Why a run ended without its goal: the classes a tally of runs counts.
@@ -197,6 +199,16 @@ pub struct RunReport {
     /// What `--record` wrote.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<RecordingReport>,
+    /// The arm over the run, from the executive's mirrored states and commands.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<ArmFigures>,
+    /// Simulation backend: the first reflex orl-sim's arm tripped (on hardware a reflex is the
+    /// executive's arm fault).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reflex: Option<String>,
+    /// The faults injected (`--fault`) and what became of each.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultReport>,
 }
 
 /// A plan's solver time by where it went, s.
@@ -296,6 +308,9 @@ impl RunReport {
             grasp_replans: 0,
             surveys: 0,
             recording: None,
+            arm: None,
+            reflex: None,
+            faults: Vec::new(),
         }
     }
 
@@ -305,6 +320,9 @@ impl RunReport {
 
     /// Takes the cumulative counters of orl-sim's latest status.
     pub fn take_sim_status(&mut self, status: &SimStatus) {
+        if status.reflex.active && self.reflex.is_none() {
+            self.reflex = Some(status.reflex.to_string());
+        }
         if status.lockstep {
             return;
         }

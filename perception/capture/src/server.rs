@@ -1,6 +1,7 @@
 //! The capture loop: the next frame of the camera backend written straight into a loaned
 //! `orl/depth_frame` sample, stamped with the camera pose at capture, and sent unless it is
-//! too old or comes sooner than the frame rate asks.
+//! too old or comes sooner than the frame rate asks; then the injected faults, if any
+//! ([`crate::fault`]): dropped, noised, or held back in a delay queue.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -12,10 +13,11 @@ use nalgebra::Isometry3;
 use orl_drivers::sim_client::{SimCamera, SimClientConfig};
 use orl_drivers::{CameraError, DepthCameraDriver};
 use orl_messages::services::{DEPTH_FRAME, ROBOT_STATE};
-use orl_messages::{Ipc, Pose};
+use orl_messages::{DepthFrame, Ipc, Pose, TopicPublisher};
 use orl_robot_model::Panda;
 
 use crate::camera_pose::{HandEyeError, camera_pose, load_hand_eye, pose_message};
+use crate::fault::{DelayQueue, FaultConfig, FaultError, FaultInjector, Injected, copy_frame};
 use crate::state_history::StateHistory;
 
 /// Which camera the process owns.
@@ -64,6 +66,8 @@ pub struct CameraConfig {
     pub connect_timeout: Duration,
     /// Largest gap between a frame's capture and the arm state it is posed with.
     pub max_state_gap: Duration,
+    /// Faults injected into the published frames (none by default).
+    pub faults: FaultConfig,
 }
 
 /// Default silence that ends the process: a stream gone, not a late frame. A renderer or a USB
@@ -89,6 +93,7 @@ impl CameraConfig {
             max_frame_age: deadline,
             connect_timeout: Duration::from_secs(10),
             max_state_gap: ROBOT_STATE.deadline.unwrap_or(Duration::from_millis(5)),
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -111,6 +116,8 @@ pub enum CameraServerError {
     NoHandEye,
     #[error(transparent)]
     HandEye(#[from] HandEyeError),
+    #[error(transparent)]
+    Fault(#[from] FaultError),
     #[error("scenario {path}: {source}")]
     Scenario {
         path: PathBuf,
@@ -146,6 +153,7 @@ impl CameraServerError {
                 | Self::SimulatorPoseOnHardware
                 | Self::NoHandEye
                 | Self::HandEye(_)
+                | Self::Fault(_)
                 | Self::Scenario { .. }
                 | Self::Robot { .. }
         )
@@ -178,6 +186,16 @@ pub struct CaptureSummary {
     pub unposed: u64,
     /// Silences beyond the topic's deadline that the camera recovered from.
     pub gaps: u64,
+    /// Dropped by `--drop-frames`.
+    pub dropped: u64,
+    /// Put in the delay queue (then published, or counted stale when too old by their turn).
+    pub delayed: u64,
+    /// Lost because the delay queue was full.
+    pub delay_overflow: u64,
+    /// Still in the delay queue at stop, never published.
+    pub delay_unsent: u64,
+    /// Given depth noise (whether or not published later).
+    pub noised: u64,
 }
 
 /// The measured arm states, recorded on a thread of their own (the capture loop blocks on
@@ -357,11 +375,28 @@ fn frame_pose(config: &CameraConfig) -> Result<FramePose, CameraServerError> {
     })
 }
 
+/// How long the backend waits for a frame before handing control back to the loop: short, so
+/// that the stop flag and the silence limit are looked at often, and shorter still with a
+/// delay queue, whose frames are published by the loop between waits.
+fn frame_timeout(config: &CameraConfig) -> Duration {
+    let wait = config.silence_timeout.min(Duration::from_millis(100));
+    if config.faults.delay.is_some() {
+        wait.min(DELAY_POLL)
+    } else {
+        wait
+    }
+}
+
+/// Longest a due delayed frame waits for the loop: the error of `--delay-frames-ms`.
+const DELAY_POLL: Duration = Duration::from_millis(2);
+
+/// Frames may come this much sooner than 1 / fps: a jittery 30 fps source stays at 30.
+const RATE_SLACK: f64 = 0.9;
+
 /// Connects to orl-sim's camera, retrying until its first frame or `connect_timeout`.
 fn connect_sim(config: &CameraConfig, stop: &AtomicBool) -> Result<SimCamera, CameraServerError> {
     let mut sim = SimClientConfig::new(&config.namespace, config.lockstep);
-    // Short waits, so that the stop flag and the silence limit are looked at often.
-    sim.frame_timeout = config.silence_timeout.min(Duration::from_millis(100));
+    sim.frame_timeout = frame_timeout(config);
     sim.connect_timeout = Duration::from_millis(500);
     let start = Instant::now();
     loop {
@@ -384,6 +419,7 @@ pub fn serve(
     stop: &AtomicBool,
 ) -> Result<CaptureSummary, CameraServerError> {
     check_fps(config.fps)?;
+    config.faults.check()?;
     match config.backend {
         Backend::Sim => {
             let pose = frame_pose(config)?;
@@ -429,8 +465,7 @@ fn serve_hardware(
     let mut camera = RealSenseCamera::open(&RealSenseConfig {
         serial: config.serial.clone(),
         fps,
-        // Short waits, so that the stop flag and the silence limit are looked at often.
-        frame_timeout: config.silence_timeout.min(Duration::from_millis(100)),
+        frame_timeout: frame_timeout(config),
     })?;
     capture(&mut camera, config, pose, stop)
 }
@@ -465,6 +500,29 @@ fn capture<C: CaptureDevice>(
         .open()?;
     let frames = ipc.publisher(&DEPTH_FRAME)?;
     let (w, h) = camera.resolution();
+    // The rate gate lets a frame through at most this often.
+    let max_rate_hz = config.fps / RATE_SLACK;
+    // No fault, no injector and no queue: the loop is the plain one, nothing drawn or copied.
+    let mut faults = None;
+    if config.faults.is_active() {
+        tracing::info!("fault injection: {}", config.faults.describe(max_rate_hz));
+        faults = Some(FaultInjector::new(&config.faults));
+    }
+    let mut delayed = config
+        .faults
+        .delay
+        .map(|d| DelayQueue::for_rate(d, max_rate_hz));
+    if let Some(d) = config.faults.delay
+        && !config.lockstep
+        && d >= config.max_frame_age
+    {
+        tracing::warn!(
+            "--delay-frames-ms {} is not below the frame age limit of {} ms: every delayed \
+             frame will be too old and none published",
+            d.as_millis(),
+            config.max_frame_age.as_millis()
+        );
+    }
     tracing::info!(
         "ready: publishing {w} x {h} depth frames on {:?} at up to {} fps, poses from {}",
         frames.service(),
@@ -474,8 +532,7 @@ fn capture<C: CaptureDevice>(
             FramePose::Measured { .. } => "measured joints and the hand-eye transform",
         }
     );
-    // Frames come at the source's rate; a little slack keeps a jittery 30 fps at 30.
-    let min_interval_ns = (0.9e9 / config.fps) as u64;
+    let min_interval_ns = (RATE_SLACK * 1e9 / config.fps) as u64;
     let max_age_ns = config.max_frame_age.as_nanos() as u64;
     let max_gap_ns = config.max_state_gap.as_nanos() as u64;
     let mut summary = CaptureSummary::default();
@@ -485,9 +542,22 @@ fn capture<C: CaptureDevice>(
     let mut gap_logged = false;
     let mut last_published: Option<u64> = None;
     let (mut warn_stale, mut warn_unposed) = (Throttled::default(), Throttled::default());
+    let due = DueFrames {
+        frames: &frames,
+        check_age: !config.lockstep,
+        max_age_ns,
+    };
     while !stop.load(Ordering::Relaxed) {
-        let mut sample = frames.loan()?;
-        match camera.next_frame(sample.payload_mut()) {
+        if let Some(queue) = &mut delayed {
+            due.publish(queue, &mut summary, &mut warn_stale)?;
+        }
+        // With a delay queue, frames are captured into its storage and published from there.
+        let mut loaned = None;
+        let frame: &mut DepthFrame = match &mut delayed {
+            Some(queue) => queue.capture_slot(),
+            None => loaned.insert(frames.loan()?).payload_mut(),
+        };
+        match camera.next_frame(frame) {
             Ok(()) => {
                 if gap_logged {
                     tracing::info!(
@@ -521,7 +591,6 @@ fn capture<C: CaptureDevice>(
             }
             Err(e) => return Err(e.into()),
         }
-        let frame = sample.payload_mut();
         if !config.lockstep {
             let age = orl_messages::clock::monotonic_ns().saturating_sub(frame.time_ns);
             if age > max_age_ns {
@@ -566,9 +635,88 @@ fn capture<C: CaptureDevice>(
             continue;
         };
         frame.camera_pose = camera_pose;
+        // A dropped frame holds its place in the rate gate, as a frame lost on the wire does:
+        // the next one is not let through early in its stead.
         last_published = Some(frame.time_ns);
-        frames.send(sample)?;
-        summary.published += 1;
+        match faults.as_mut().map(|f| f.apply(frame)) {
+            Some(Injected::Dropped) => {
+                summary.dropped += 1;
+                continue;
+            }
+            Some(Injected::Noised) => summary.noised += 1,
+            Some(Injected::Untouched) | None => {}
+        }
+        if let Some(sample) = loaned {
+            frames.send(sample)?;
+            summary.published += 1;
+        } else if let Some(queue) = &mut delayed {
+            if queue.push(orl_messages::clock::monotonic_ns()) {
+                summary.delayed += 1;
+            } else {
+                summary.delay_overflow += 1;
+            }
+        }
+    }
+    if let Some(queue) = &delayed {
+        summary.delay_unsent = queue.len() as u64;
     }
     Ok(summary)
+}
+
+/// Publishes the frames of a delay queue that are due.
+struct DueFrames<'a> {
+    frames: &'a TopicPublisher<DepthFrame>,
+    check_age: bool,
+    max_age_ns: u64,
+}
+
+impl DueFrames<'_> {
+    /// Every frame due now, oldest first. The age limit applies here, at publication: a frame
+    /// delayed past `max_frame_age` is counted stale and not published, as a late USB frame is.
+    fn publish(
+        &self,
+        queue: &mut DelayQueue,
+        summary: &mut CaptureSummary,
+        warn_stale: &mut Throttled,
+    ) -> Result<(), CameraServerError> {
+        let now = orl_messages::clock::monotonic_ns();
+        while let Some(frame) = queue.pop_due(now) {
+            let sent = self.publish_one(&frame, now, summary, warn_stale);
+            queue.recycle(frame);
+            sent?;
+        }
+        Ok(())
+    }
+
+    fn publish_one(
+        &self,
+        frame: &DepthFrame,
+        now: u64,
+        summary: &mut CaptureSummary,
+        warn_stale: &mut Throttled,
+    ) -> Result<(), CameraServerError> {
+        let age = now.saturating_sub(frame.time_ns);
+        if self.check_age && age > self.max_age_ns {
+            summary.stale += 1;
+            if warn_stale.ready() {
+                tracing::warn!(
+                    "delayed frame {} is {:.1} ms old when due, beyond {:.0} ms: not published \
+                     ({} too old so far)",
+                    frame.sequence,
+                    age as f64 * 1e-6,
+                    self.max_age_ns as f64 * 1e-6,
+                    summary.stale
+                );
+            }
+            return Ok(());
+        }
+        let mut sample = self.frames.loan()?;
+        copy_frame(sample.payload_mut(), frame).map_err(|e| CameraError::ModeTooLarge {
+            width: e.width,
+            height: e.height,
+        })?;
+        self.frames.send(sample)?;
+        summary.published += 1;
+        Ok(())
+    }
 }

@@ -1,6 +1,7 @@
 //! The real orl-camera binary against the real orl-sim, each a child process, in a namespace
 //! of their own: frames come on orl/depth_frame with increasing sequences and the camera pose
-//! of the arm at capture, and SIGTERM ends both with exit code 0.
+//! of the arm at capture, and SIGTERM ends both with exit code 0; injected faults show in the
+//! stream and in the summary at stop.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -64,8 +65,21 @@ fn start_camera(namespace: &str, extra: &[&str]) -> ChildProcess {
     )
 }
 
+/// What a test saw of one frame.
+struct Seen {
+    pose: Pose,
+    sequence: u64,
+    /// Time from capture to receipt, ns.
+    age_ns: u64,
+}
+
 /// Receives `n` frames; checks their size and increasing sequences; returns their poses.
 fn receive_frames(namespace: &str, n: usize) -> Vec<Pose> {
+    receive(namespace, n).into_iter().map(|s| s.pose).collect()
+}
+
+/// Receives `n` frames, checked as [`receive_frames`] does.
+fn receive(namespace: &str, n: usize) -> Vec<Seen> {
     let ipc = Ipc::builder("orl-camera-test")
         .namespace(namespace)
         .open()
@@ -94,7 +108,11 @@ fn receive_frames(namespace: &str, n: usize) -> Vec<Pose> {
         let seen = f.pixels().iter().filter(|&&d| d != 0).count();
         assert!(seen > f.pixels().len() / 2, "only {seen} pixels with depth");
         assert!(f.camera_pose.is_valid(1e-9), "{:?}", f.camera_pose);
-        poses.push(f.camera_pose);
+        poses.push(Seen {
+            pose: f.camera_pose,
+            sequence: f.sequence,
+            age_ns: orl_messages::clock::monotonic_ns().saturating_sub(f.time_ns),
+        });
     }
     poses
 }
@@ -229,4 +247,125 @@ fn a_missing_simulator_or_backend_is_a_clear_error() {
     assert_eq!(code, Some(2), "{log}");
     assert!(log.contains("misses the 100 ms deadline"), "{log}");
     let _ = orl_messages::ipc::cleanup_dead_nodes(iceoryx2::prelude::Config::global_config());
+}
+
+/// The count before `what` in the summary line `stopped: ...` of `log`.
+fn summary_count(log: &str, what: &str) -> u64 {
+    let line = log
+        .lines()
+        .find(|l| l.contains("stopped: "))
+        .unwrap_or_else(|| panic!("no summary line in\n{log}"));
+    let at = line
+        .find(what)
+        .unwrap_or_else(|| panic!("no {what:?} in {line:?}"));
+    line[..at]
+        .split_whitespace()
+        .next_back()
+        .and_then(|n| n.trim_start_matches('(').parse().ok())
+        .unwrap_or_else(|| panic!("no count before {what:?} in {line:?}"))
+}
+
+#[test]
+fn injected_faults_show_in_the_stream_and_the_summary() {
+    let ns = namespace("faults");
+    let mut sim = start_sim(&ns);
+    let delay_ms = 150;
+    let mut camera = start_camera(
+        &ns,
+        &[
+            "--drop-frames",
+            "0.5",
+            "--delay-frames-ms",
+            &delay_ms.to_string(),
+            "--depth-noise-bursts",
+            "0.01,1,0.5",
+            "--fault-seed",
+            "3",
+        ],
+    );
+    let log = camera.log();
+    assert!(
+        log.contains(
+            "fault injection: each frame dropped with probability 0.5; frames published 150 ms late"
+        ),
+        "{log}"
+    );
+    // 40 frames of the 30 fps stream, about half dropped: some 3 s, past the first bursts.
+    let seen = receive(&ns, 40);
+    for s in &seen {
+        assert!(
+            s.age_ns >= delay_ms * 1_000_000,
+            "frame {} came {:.1} ms after capture, sooner than its delay",
+            s.sequence,
+            s.age_ns as f64 * 1e-6
+        );
+    }
+    let skipped_over: u64 = seen
+        .windows(2)
+        .map(|w| w[1].sequence - w[0].sequence - 1)
+        .sum();
+    assert!(skipped_over > 0, "no frame of orl-sim's stream is missing");
+    let status = camera
+        .terminate(Duration::from_secs(10))
+        .expect("orl-camera stops on SIGTERM");
+    assert!(status.success(), "orl-camera: {status}\n{}", camera.log());
+    let log = camera.log();
+    let count = |what| summary_count(&log, what);
+    let (dropped, delayed, published) = (
+        count("dropped"),
+        count("delayed"),
+        count("frames published"),
+    );
+    // Every frame that passed the other checks was dropped or queued; with P = 0.5 over some
+    // 80 frames the share dropped lies within 0.3 and 0.7 (over 3.5 standard deviations).
+    let share = dropped as f64 / (dropped + delayed) as f64;
+    assert!(
+        (0.3..=0.7).contains(&share),
+        "{dropped} dropped of {}: {log}",
+        dropped + delayed
+    );
+    assert!(
+        published >= seen.len() as u64 && published <= delayed,
+        "{log}"
+    );
+    assert_eq!(count("lost to a full delay queue"), 0, "{log}");
+    // Each delayed frame is published, too old when due, or still queued at stop ("too old"
+    // also counts frames stale at capture, never queued).
+    let unsent = count("still queued at stop");
+    assert!(
+        published + unsent <= delayed && delayed <= published + count("too old") + unsent,
+        "{log}"
+    );
+    assert!(count("noised") > 0, "{log}");
+    let status = sim
+        .terminate(Duration::from_secs(10))
+        .expect("orl-sim stops on SIGTERM");
+    assert!(status.success(), "orl-sim: {status}");
+}
+
+#[test]
+fn bad_fault_values_are_refused_naming_the_option_and_value() {
+    let camera = Path::new(env!("CARGO_BIN_EXE_orl-camera"));
+    for (option, value, reason) in [
+        ("--drop-frames", "1", "must be in [0, 1)"),
+        ("--delay-frames-ms", "0", "whole number of ms, 1 to 2000"),
+        (
+            "--depth-noise-bursts",
+            "0.01,1,2",
+            "does not fit in its period",
+        ),
+        (
+            "--depth-noise-bursts",
+            "0.01,1",
+            "expected SIGMA_M,EVERY_S,FOR_S",
+        ),
+    ] {
+        let out = Command::new(camera).args([option, value]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{option} {value}: {err}");
+        assert!(
+            err.contains(option) && err.contains(&format!("'{value}'")) && err.contains(reason),
+            "{option} {value}: {err}"
+        );
+    }
 }

@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use nalgebra::Isometry3;
 use orl_drivers::sim_client::protocol::{
-    ArmReflex, ReflexLimit, SIM_JOINT_COMMAND, SIM_REQUEST, SIM_ROBOT_STATE, SIM_STATUS,
-    STATUS_PERIOD_STEPS, SimRequest, SimRequestKind, SimStatus,
+    ArmReflex, Displacement, ReflexLimit, SIM_JOINT_COMMAND, SIM_REQUEST, SIM_ROBOT_STATE,
+    SIM_STATUS, STATUS_PERIOD_STEPS, SimRequest, SimRequestKind, SimStatus,
 };
 use orl_messages::clock::monotonic_ns;
 use orl_messages::{
@@ -490,6 +490,30 @@ impl SimServer {
         self.gripper.start(&mut self.world, request, command)
     }
 
+    /// Fault injection: moves an object as a person's nudge would (see
+    /// [`SimWorld::displace_object`]); the next state and frame show it, the world is not
+    /// stepped here (in lock-step it settles over the client's next steps).
+    fn displace(&mut self, request: &Displacement) -> Result<(), String> {
+        let name = request.object.as_str();
+        let [dx, dy, dz] = request.offset;
+        let moved = self
+            .world
+            .displace_object(name, nalgebra::Vector3::from(request.offset), request.yaw)
+            .map_err(|e| e.to_string())?;
+        let p = moved.to.translation.vector;
+        tracing::info!(
+            "displaced {name} by ({dx:.3}, {dy:.3}, {dz:.3}) m, yaw {:.3} rad: now at ({:.4}, \
+             {:.4}, {:.4}), yaw {:.3} rad (lifted {:.1} mm to clear its contacts)",
+            request.yaw,
+            p.x,
+            p.y,
+            p.z,
+            moved.to.rotation.euler_angles().2,
+            moved.lift * 1e3
+        );
+        Ok(())
+    }
+
     /// Handles every pending request; a lock-step gripper request runs to its end here.
     fn handle_requests(&mut self) -> Result<(), ServerError> {
         while let Some(sample) = self.requests.receive()? {
@@ -509,6 +533,7 @@ impl SimServer {
                     None => Err("gripper request with action Hold".to_owned()),
                     Some(c) => self.start_gripper(request.id, c).map_err(|e| e.to_string()),
                 },
+                SimRequestKind::Displace => self.displace(&request.displace),
             };
             self.status.last_request = request.id;
             self.status.last_request_accepted = outcome.is_ok();

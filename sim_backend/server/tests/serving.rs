@@ -5,7 +5,7 @@ mod support;
 
 use std::time::{Duration, Instant};
 
-use orl_drivers::sim_client::{GripperPhase, SimArm, SimCamera, SimGripper};
+use orl_drivers::sim_client::{GripperPhase, SimArm, SimCamera, SimGripper, protocol};
 use orl_drivers::{
     ArmCommand, ArmDriver, ArmError, DepthCameraDriver, Grasp, GripperDriver, SafeArm,
 };
@@ -295,5 +295,92 @@ fn lockstep_frames_come_at_simulated_times_and_repeat_across_runs() {
     assert!(
         a == b,
         "two lock-step runs with the same seed rendered different frames"
+    );
+}
+
+/// Sends `request` on orl-sim's request topic and waits for the status that names it.
+fn request_and_wait(
+    requests: &orl_messages::TopicPublisher<protocol::SimRequest>,
+    status: &orl_messages::TopicSubscriber<protocol::SimStatus>,
+    request: protocol::SimRequest,
+) -> protocol::SimStatus {
+    requests.send_copy(request).unwrap();
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(5) {
+        if let Some(s) = status.wait_for_sample(Duration::from_millis(100)).unwrap()
+            && s.payload().last_request == request.id
+        {
+            return *s.payload();
+        }
+    }
+    panic!("no status for request {:#x} within 5 s", request.id);
+}
+
+#[test]
+fn a_displace_request_moves_the_cup_and_an_unknown_object_is_refused() {
+    let ns = namespace("displace");
+    let mut sim = spawn_sim(&ns, &["--lockstep", "--depth-rate", "0"]);
+    let config = client_config(&ns, true);
+    let mut arm = connect(|| SimArm::connect(&config));
+    // A fault injector of its own, as a regression suite's runner is.
+    let ipc = orl_messages::Ipc::builder("displace-test")
+        .namespace(&ns)
+        .open()
+        .unwrap();
+    let requests = ipc.publisher(&protocol::SIM_REQUEST).unwrap();
+    let status = ipc.subscriber(&protocol::SIM_STATUS).unwrap();
+
+    let id = protocol::next_request_id();
+    let done = request_and_wait(
+        &requests,
+        &status,
+        protocol::SimRequest::displace(id, "cup", [0.05, 0.0, 0.0]).unwrap(),
+    );
+    assert!(
+        done.last_request_accepted,
+        "{}",
+        done.last_request_error.as_str()
+    );
+    let refused = request_and_wait(
+        &requests,
+        &status,
+        protocol::SimRequest::displace(protocol::next_request_id(), "mug", [0.05, 0.0, 0.0])
+            .unwrap(),
+    );
+    assert!(!refused.last_request_accepted);
+    assert_eq!(
+        refused.last_request_error.as_str(),
+        "no object named `mug` in the scene (its objects: cup)"
+    );
+
+    // Lock-step: the cup settles over the client's steps.
+    let home = arm.read_state().unwrap().q;
+    for _ in 0..300 {
+        arm.send(&ArmCommand::Position(home)).unwrap();
+    }
+    drop(arm);
+    assert!(
+        sim.terminate(Duration::from_secs(5))
+            .is_some_and(|s| s.success())
+    );
+    let log = sim.log();
+    assert!(
+        log.contains("displaced cup by (0.050, 0.000, 0.000) m"),
+        "{log}"
+    );
+    assert!(log.contains("request") && log.contains("refused: no object named `mug`"));
+    // pick-place's nominal cup stands at (0.55, 0.1); the server's last word on it is truth.
+    let end = log
+        .lines()
+        .find_map(|l| l.split("ground truth at the end: cup at (").nth(1))
+        .unwrap_or_else(|| panic!("no final cup pose in {log}"));
+    let xy: Vec<f64> = end
+        .split([',', ')'])
+        .take(2)
+        .map(|v| v.trim().parse().unwrap())
+        .collect();
+    assert!(
+        (xy[0] - 0.60).abs() < 0.003 && (xy[1] - 0.1).abs() < 0.003,
+        "cup ended at {xy:?}"
     );
 }

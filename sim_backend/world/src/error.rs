@@ -19,6 +19,27 @@ pub enum SimError {
     GripperWidth { width: f64, max: f64 },
     #[error("no body named `{0}`")]
     UnknownBody(String),
+    #[error("no object named `{name}` in the scene (its objects: {})", .known.join(", "))]
+    UnknownObject { name: String, known: Vec<String> },
+    #[error("`{0}` is held in the hand; open the gripper before displacing it")]
+    ObjectHeld(String),
+    #[error("displacement of `{object}` is not finite: offset {offset:?} m, yaw {yaw} rad")]
+    DisplacementNotFinite {
+        object: String,
+        offset: [f64; 3],
+        yaw: f64,
+    },
+    #[error(
+        "`{object}` displaced to ({:.3}, {:.3}, {:.3}) would overlap `{other}`, even lifted \
+         {:.0} mm",
+        .at[0], .at[1], .at[2], .max_lift * 1e3
+    )]
+    DisplacedIntoBody {
+        object: String,
+        at: [f64; 3],
+        other: String,
+        max_lift: f64,
+    },
     #[error("cannot write {path}: {message}")]
     Output { path: PathBuf, message: String },
 }

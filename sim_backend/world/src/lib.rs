@@ -6,7 +6,8 @@
 //! (checked against the limits as the Franka's reflexes do) and push objects through contact.
 //! Calibration targets (a sphere) are fixed bodies; the camera may be mounted off the
 //! scenario's nominal mount ([`MountOffset`]), which only the renderer knows.
-//! Closing the fingers on a body holds it by a fixed joint; opening releases it. Given the
+//! Closing the fingers on a body holds it by a fixed joint; opening releases it. For fault
+//! injection an object not in the hand can be displaced, as by a person's nudge. Given the
 //! same scene, seed and command stream, every run is the same to the bit.
 //! This crate stands in for the arm, hand and camera behind the driver traits; it must never
 //! depend on the planner, the executive or IPC.
@@ -28,4 +29,6 @@ pub use ground_truth::{BodyTruth, ContactTruth, GroundTruth, RobotTruth};
 pub use joint_motion::MinimumJerkMotion;
 /// The simulated D435 (its own crate, which the planner and the training cells share).
 pub use orl_depth_camera as depth_camera;
-pub use world::{BodyKind, CONTROL_PERIOD, FLOOR, SimConfig, SimWorld};
+pub use world::{
+    BodyKind, CONTROL_PERIOD, DISPLACE_MAX_LIFT, Displaced, FLOOR, SimConfig, SimWorld,
+};

@@ -1,7 +1,7 @@
 //! The simulated cell: tables, objects and the bar as rapier bodies, and the Panda's links as
 //! kinematic bodies that follow the joint commands and push objects through contact.
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use orl_robot_model::{JointVector, LinkId, Panda};
 use orl_scenario::{ObjectRole, SceneInstance, Shape, TargetShape};
 use rapier3d::dynamics::{
@@ -30,6 +30,23 @@ const FLOOR_HALF_SIZE: f64 = 3.0;
 
 /// The Franka's control period.
 pub const CONTROL_PERIOD: f64 = 0.001;
+
+/// Most a displaced object is lifted to clear an overlap, m: more than a resting contact dips
+/// (well under 1 mm), less than a drop that would topple or bounce it.
+pub const DISPLACE_MAX_LIFT: f64 = 0.005;
+/// Resolution of that lift, m.
+const DISPLACE_LIFT_STEP: f64 = 0.0005;
+
+/// What [`SimWorld::displace_object`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Displaced {
+    /// The object's world pose before.
+    pub from: Isometry3<f64>,
+    /// Its world pose after, lift included.
+    pub to: Isometry3<f64>,
+    /// How far it was lifted to clear an overlap, m.
+    pub lift: f64,
+}
 
 /// Physics settings. The defaults are what the tests and benchmarks use.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -650,6 +667,127 @@ impl SimWorld {
         body.set_linvel(Vector::ZERO, true);
         body.set_angvel(Vector::ZERO, true);
         Ok(())
+    }
+
+    /// Fault injection, as a person nudging an object: moves the scenario object `name` by
+    /// `offset` (world frame, m) and turns it by `yaw` (rad) about the world z axis through its
+    /// centre, velocities zeroed and woken (with whatever touched it, so nothing is left
+    /// resting on air). Refused for a name that is no scenario object, an object held in the
+    /// hand or pinched by both finger pads (moving it would pull it through the grip), and a
+    /// pose that overlaps another body, the arm included; an overlap that a lift of up to
+    /// [`DISPLACE_MAX_LIFT`] clears (a resting contact, a shallow dip into the table) is
+    /// cleared by the smallest such lift, and the object settles back under gravity.
+    pub fn displace_object(
+        &mut self,
+        name: &str,
+        offset: Vector3<f64>,
+        yaw: f64,
+    ) -> Result<Displaced, SimError> {
+        let index = self
+            .bodies
+            .iter()
+            .position(|b| b.name == name && matches!(b.kind, BodyKind::Object | BodyKind::Tool))
+            .ok_or_else(|| SimError::UnknownObject {
+                name: name.to_string(),
+                known: self.scene.objects.iter().map(|o| o.name.clone()).collect(),
+            })?;
+        if !(offset.iter().all(|v| v.is_finite()) && yaw.is_finite()) {
+            return Err(SimError::DisplacementNotFinite {
+                object: name.to_string(),
+                offset: offset.into(),
+                yaw,
+            });
+        }
+        let gripped = match self.gripper.mode {
+            GripperMode::Holding { body } => body == index,
+            GripperMode::Closing { .. } => self.body_between_fingers() == Some(index),
+            _ => false,
+        };
+        if gripped {
+            return Err(SimError::ObjectHeld(name.to_string()));
+        }
+        let (handle, collider) = (self.bodies[index].handle, self.bodies[index].collider);
+        let from = from_pose(self.physics.bodies[handle].position());
+        let mut to = from;
+        to.translation.vector += offset;
+        to.rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * from.rotation;
+        let lift = self.clearing_lift(index, &to)?;
+        to.translation.vector.z += lift;
+
+        let touching: Vec<RigidBodyHandle> = self
+            .physics
+            .narrow_phase
+            .contact_pairs_with(collider)
+            .filter(|p| p.has_any_active_contact())
+            .map(|p| {
+                if p.collider1 == collider {
+                    p.collider2
+                } else {
+                    p.collider1
+                }
+            })
+            .filter_map(|c| self.physics.colliders.get(c)?.parent())
+            .collect();
+        for h in touching {
+            if let Some(b) = self.physics.bodies.get_mut(h) {
+                b.wake_up(true);
+            }
+        }
+        let body = &mut self.physics.bodies[handle];
+        body.set_position(to_pose(&to), true);
+        body.set_linvel(Vector::ZERO, true);
+        body.set_angvel(Vector::ZERO, true);
+        Ok(Displaced {
+            from,
+            // As stored (f32), which is what the ground truth reports.
+            to: from_pose(body.position()),
+            lift,
+        })
+    }
+
+    /// The smallest lift, in steps of [`DISPLACE_LIFT_STEP`] up to [`DISPLACE_MAX_LIFT`], at
+    /// which body `index` at `pose` overlaps no other body; an error naming the body it still
+    /// overlaps at the highest.
+    fn clearing_lift(&self, index: usize, pose: &Isometry3<f64>) -> Result<f64, SimError> {
+        let b = &self.bodies[index];
+        let moved = &self.physics.colliders[b.collider];
+        // The collider's pose in its body's frame (a cylinder stands turned in it).
+        let local = from_pose(self.physics.bodies[b.handle].position()).inverse()
+            * from_pose(moved.position());
+        let overlapped = |lift: f64| {
+            let at = to_pose(&(Isometry3::translation(0.0, 0.0, lift) * pose * local));
+            self.bodies
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != index)
+                .find(|(_, other)| {
+                    let c = &self.physics.colliders[other.collider];
+                    rapier3d::parry::query::intersection_test(
+                        &at,
+                        moved.shape(),
+                        c.position(),
+                        c.shape(),
+                    )
+                    .is_ok_and(|hit| hit.intersecting)
+                })
+                .map(|(_, other)| other.name.clone())
+        };
+        let steps = (DISPLACE_MAX_LIFT / DISPLACE_LIFT_STEP).round() as u32;
+        let mut last = None;
+        for k in 0..=steps {
+            let lift = f64::from(k) * DISPLACE_LIFT_STEP;
+            match overlapped(lift) {
+                None => return Ok(lift),
+                Some(other) => last = Some(other),
+            }
+        }
+        let at = pose.translation.vector;
+        Err(SimError::DisplacedIntoBody {
+            object: b.name.clone(),
+            at: at.into(),
+            other: last.unwrap_or_default(),
+            max_lift: DISPLACE_MAX_LIFT,
+        })
     }
 
     /// World pose of the TCP.

@@ -7,6 +7,7 @@ mod support;
 
 mod orl_bench;
 mod orl_calibrate;
+mod orl_hil;
 mod orl_run_cli;
 mod orl_run_edge_push;
 mod orl_run_faults;

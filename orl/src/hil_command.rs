@@ -1,0 +1,448 @@
+//! `orl hil SUITE.toml`: hardware-in-the-loop regression. A suite lists cases (a scenario,
+//! its seeds, the skills and method, the faults to inject) and what each run must show (goal
+//! met or the failure expected, planning and execution time bounds, tracking error and
+//! joint-speed bounds, no reflex). Every run is an `orl run` of its own, on the backend asked
+//! for; the verdicts, a Markdown table and plots of tracking error and timing go to the
+//! output folder, and the exit code says whether anything regressed.
+
+mod report;
+mod suite;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::Context;
+
+use crate::run_command::outcome::{FailureCause, RunFailure, RunReport};
+use crate::run_command::{self, Backend, fault};
+pub use suite::{Case, Suite};
+
+/// Where a suite's runs happen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum HilBackend {
+    /// orl-sim stands for the arm, the hand and the camera.
+    Sim,
+    /// The lab's Franka Panda and its D435: needs --robot-ip and --confirm-robot-moves.
+    Hardware,
+}
+
+#[derive(clap::Args)]
+pub struct HilArgs {
+    /// Suite file (hil/smoke.toml, hil/full.toml).
+    suite: PathBuf,
+    #[arg(long, value_enum, default_value_t = HilBackend::Sim)]
+    backend: HilBackend,
+    /// Folder of the reports, logs, report.md and plots; default out/hil/<suite name>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Hardware: the robot's FCI address (the graph's own address is never assumed).
+    #[arg(long)]
+    robot_ip: Option<String>,
+    /// Hardware: the person at the robot confirms that it will move, the workspace is clear
+    /// and the external enabling device is in hand.
+    #[arg(long)]
+    confirm_robot_moves: bool,
+    /// Hardware: the executive's speed scale (a share of each joint's limits).
+    #[arg(long, default_value_t = 0.25)]
+    speed_scale: f64,
+    /// iceoryx2 service prefix of the runs (each run adds its own suffix); default
+    /// orl-hil-<pid>.
+    #[arg(long)]
+    namespace: Option<String>,
+}
+
+/// Exit codes: 0 every run as expected, 1 a regression (or the suite was interrupted),
+/// 2 bad input (nothing started).
+pub fn run(args: HilArgs) -> ExitCode {
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        // Ctrl-C reaches the running `orl run` too (same process group), which stops its graph
+        // in order; the suite then stops before the next run.
+        let stop = Arc::clone(&stop);
+        if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
+            eprintln!("error: installing the SIGINT/SIGTERM handler: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    let prepared = match prepare(&args) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    match execute(&args, &prepared, &stop) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The suite, checked, and what its runs need; nothing has started.
+struct Prepared {
+    suite: Suite,
+    dir: PathBuf,
+    /// The hardware graph with the robot's address and speed scale, when on hardware.
+    graph: Option<PathBuf>,
+}
+
+fn prepare(args: &HilArgs) -> anyhow::Result<Prepared> {
+    let suite = Suite::load(&args.suite)?;
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/hil").join(&suite.name));
+    let graph = match args.backend {
+        HilBackend::Sim => {
+            anyhow::ensure!(
+                args.robot_ip.is_none() && !args.confirm_robot_moves,
+                "--robot-ip and --confirm-robot-moves are for --backend hardware"
+            );
+            None
+        }
+        HilBackend::Hardware => {
+            let Some(ip) = &args.robot_ip else {
+                anyhow::bail!(
+                    "--backend hardware needs --robot-ip: the suite never assumes which robot \
+                     it moves"
+                );
+            };
+            anyhow::ensure!(
+                ip.parse::<std::net::IpAddr>().is_ok(),
+                "--robot-ip {ip:?} is not an IP address"
+            );
+            anyhow::ensure!(
+                args.confirm_robot_moves,
+                "--backend hardware moves the robot at {ip}: give --confirm-robot-moves once \
+                 the workspace is clear and the enabling device is in hand"
+            );
+            anyhow::ensure!(
+                args.speed_scale > 0.0 && args.speed_scale <= 1.0,
+                "--speed-scale {} must be in (0, 1]",
+                args.speed_scale
+            );
+            Some(ip.clone())
+        }
+    };
+    // Every case's faults against the graph its runs start and the scene of its first seed:
+    // what `orl run` would refuse is refused now, before any run moves the arm.
+    let backend = match args.backend {
+        HilBackend::Sim => Backend::Sim,
+        HilBackend::Hardware => Backend::Hardware,
+    };
+    let (graph_template, _) = run_command::graph_of(None, backend)?;
+    for case in &suite.cases {
+        let scene = orl_scenario::Scenario::load(&case.scenario)?.instantiate(case.seeds[0])?;
+        let mut graph = graph_template.clone();
+        fault::apply(&case.faults, backend, &mut graph, &scene, case.seeds[0]).map_err(|e| {
+            anyhow::anyhow!("{}: case {:?}: {e:#}", args.suite.display(), case.name)
+        })?;
+    }
+    let graph = match graph {
+        Some(ip) => {
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+            Some(hardware_graph(&dir, &ip, args.speed_scale)?)
+        }
+        None => None,
+    };
+    Ok(Prepared { suite, dir, graph })
+}
+
+/// processes/hardware.toml with the executive pointed at `ip` and moving at `speed_scale`,
+/// written into the output folder (the run's graph, kept beside its reports).
+fn hardware_graph(dir: &Path, ip: &str, speed_scale: f64) -> anyhow::Result<PathBuf> {
+    let source = Path::new("processes/hardware.toml");
+    let text = match std::fs::read_to_string(source) {
+        Ok(t) => t,
+        Err(_) => crate::run_command::HARDWARE_GRAPH.to_owned(),
+    };
+    let mut doc: toml::Table = toml::from_str(&text)
+        .with_context(|| format!("{}: not a process graph", source.display()))?;
+    let executive = doc
+        .get_mut("process")
+        .and_then(|p| p.as_array_mut())
+        .and_then(|ps| {
+            ps.iter_mut().find(|p| {
+                p.get("binary")
+                    .and_then(|b| b.as_str())
+                    .is_some_and(|b| b.rsplit('/').next() == Some("orl-executive"))
+            })
+        })
+        .and_then(|p| p.get_mut("args"))
+        .and_then(|a| a.as_array_mut())
+        .ok_or_else(|| anyhow::anyhow!("{}: no orl-executive with args", source.display()))?;
+    let mut args: Vec<String> = executive
+        .iter()
+        .filter_map(|v| v.as_str().map(str::to_owned))
+        .collect();
+    for (flag, value) in [
+        ("--robot-ip", ip.to_owned()),
+        ("--speed-scale", speed_scale.to_string()),
+    ] {
+        match args.iter().position(|a| a == flag) {
+            Some(i) if i + 1 < args.len() => args[i + 1] = value,
+            _ => args.extend([flag.to_owned(), value]),
+        }
+    }
+    *executive = args.into_iter().map(toml::Value::String).collect();
+    let path = dir.join("hardware-graph.toml");
+    std::fs::write(&path, toml::to_string(&doc)?)
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(path)
+}
+
+/// One run of the suite and its verdict.
+pub struct Outcome {
+    pub case: String,
+    pub seed: u64,
+    pub faults: Vec<String>,
+    pub report: RunReport,
+    /// Every expectation the run did not meet; empty: as expected.
+    pub regressions: Vec<String>,
+}
+
+fn execute(args: &HilArgs, prepared: &Prepared, stop: &AtomicBool) -> anyhow::Result<bool> {
+    let dir = &prepared.dir;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+    let prefix = args
+        .namespace
+        .clone()
+        .unwrap_or_else(|| format!("orl-hil-{}", std::process::id()));
+    let runs: usize = prepared.suite.cases.iter().map(|c| c.seeds.len()).sum();
+    println!(
+        "suite {}: {} case(s), {runs} run(s) on the {} backend",
+        prepared.suite.name,
+        prepared.suite.cases.len(),
+        match args.backend {
+            HilBackend::Sim => "sim",
+            HilBackend::Hardware => "hardware",
+        }
+    );
+    let start = Instant::now();
+    let mut outcomes = Vec::new();
+    let mut k = 0usize;
+    'cases: for (i, case) in prepared.suite.cases.iter().enumerate() {
+        for &seed in &case.seeds {
+            if stop.load(Ordering::Relaxed) {
+                break 'cases;
+            }
+            k += 1;
+            let stem = format!("{:02}-{}-seed{seed}", i + 1, slug(&case.name));
+            let ns = format!("{prefix}-{}-{seed}", i + 1);
+            let report = run_case(args, prepared, case, seed, &dir.join(&stem), &ns)?;
+            let regressions = case.expect.judge(&report);
+            println!(
+                "[{k}/{runs}] {} seed {seed}: {}",
+                case.name,
+                if regressions.is_empty() {
+                    format!("as expected ({})", outcome_text(&report))
+                } else {
+                    format!("REGRESSION: {}", regressions.join("; "))
+                }
+            );
+            outcomes.push(Outcome {
+                case: case.name.clone(),
+                seed,
+                faults: case.faults.iter().map(ToString::to_string).collect(),
+                report,
+                regressions,
+            });
+        }
+    }
+    let interrupted = stop.load(Ordering::Relaxed);
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let written = report::write(
+        dir,
+        &prepared.suite,
+        &outcomes,
+        &report::Context {
+            command,
+            wall_s: start.elapsed().as_secs_f64(),
+            interrupted,
+        },
+    )?;
+    let regressed = outcomes
+        .iter()
+        .filter(|o| !o.regressions.is_empty())
+        .count();
+    println!(
+        "{} of {} run(s) as expected, {regressed} regression(s), in {:.0} s; {}",
+        outcomes.len() - regressed,
+        outcomes.len(),
+        start.elapsed().as_secs_f64(),
+        written
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if interrupted {
+        eprintln!(
+            "interrupted after {} of {runs} run(s): the suite did not run whole",
+            outcomes.len()
+        );
+    }
+    Ok(regressed == 0 && !interrupted)
+}
+
+/// The outcome in a few words.
+pub fn outcome_text(r: &RunReport) -> String {
+    match &r.failure {
+        None => "goal met".to_owned(),
+        Some(f) => {
+            let line = first_line(&f.message);
+            // A death's message goes on with the process's last lines: the table gets the death.
+            let line = line.strip_suffix("; its last lines:").unwrap_or(line);
+            format!("{}: {line}", f.cause.name())
+        }
+    }
+}
+
+fn first_line(s: &str) -> &str {
+    s.lines().next().unwrap_or_default()
+}
+
+/// A case's name as a file name.
+fn slug(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    s.split('-')
+        .filter(|p| !p.is_empty())
+        .collect::<Vec<_>>()
+        .join("-")
+}
+
+/// Runs one seed of a case as `orl run`, its output into `<stem>.log`, its report into
+/// `<stem>.json`.
+fn run_case(
+    args: &HilArgs,
+    prepared: &Prepared,
+    case: &Case,
+    seed: u64,
+    stem: &Path,
+    namespace: &str,
+) -> anyhow::Result<RunReport> {
+    let exe = std::env::current_exe().context("locating the orl executable")?;
+    let report = stem.with_extension("json");
+    let log_path = stem.with_extension("log");
+    let _ = std::fs::remove_file(&report);
+    let log = std::fs::File::create(&log_path)
+        .with_context(|| format!("{}: cannot create the log", log_path.display()))?;
+    let mut command = Command::new(exe);
+    command
+        .arg("run")
+        .arg(&case.scenario)
+        .args(["--seed", &seed.to_string()])
+        .args(["--namespace", namespace])
+        .args(["--method", case.method.name()])
+        .args(["--time-limit", &case.time_limit.to_string()])
+        .args(["--timeout", &case.timeout.to_string()])
+        .args([
+            "--backend",
+            match args.backend {
+                HilBackend::Sim => "sim",
+                HilBackend::Hardware => "hardware",
+            },
+        ]);
+    if let Some(graph) = &prepared.graph {
+        command.arg("--graph").arg(graph);
+    }
+    for skill in &case.skills {
+        command.arg("--skill").arg(skill);
+    }
+    for fault in &case.faults {
+        command.args(["--fault", &fault.to_string()]);
+    }
+    let status = command
+        .arg("--report")
+        .arg(&report)
+        // The log is a file read by people and tools: no colour codes.
+        .env("NO_COLOR", "1")
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .status()
+        .context("starting orl run")?;
+    if report.is_file() {
+        let text = std::fs::read_to_string(&report)
+            .with_context(|| format!("{}: cannot read the run report", report.display()))?;
+        return serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a run report", report.display()));
+    }
+    // No report: `orl run` refused its input or died itself; the run counts as a failure of
+    // the stack, with its status and log.
+    let mut r = RunReport::new(&case.scenario.display().to_string(), seed, "?");
+    r.failure = Some(
+        RunFailure::new(
+            FailureCause::ProcessDied,
+            format!(
+                "orl run ended ({status}) without a report; see {}",
+                log_path.display()
+            ),
+        )
+        .in_process("orl-run"),
+    );
+    Ok(r)
+}
+
+/// Per case, the runs as expected and all runs.
+pub fn tally(outcomes: &[Outcome]) -> BTreeMap<&str, (usize, usize)> {
+    let mut t = BTreeMap::new();
+    for o in outcomes {
+        let e = t.entry(o.case.as_str()).or_insert((0, 0));
+        e.0 += usize::from(o.regressions.is_empty());
+        e.1 += 1;
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_case_name_becomes_a_file_name() {
+        assert_eq!(
+            slug("Pick-place, frames dropped (30 %)"),
+            "pick-place-frames-dropped-30"
+        );
+    }
+
+    #[test]
+    fn the_hardware_graph_takes_the_robot_and_speed_given() {
+        let dir = std::env::temp_dir().join(format!("orl-hil-graph-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = hardware_graph(&dir, "10.0.0.7", 0.2).unwrap();
+        let graph = orl_launcher::Graph::load(&path).unwrap();
+        let exec = graph
+            .processes
+            .iter()
+            .find(|p| p.binary == "orl-executive")
+            .unwrap();
+        let at = |flag: &str| {
+            let i = exec.args.iter().position(|a| a == flag).unwrap();
+            exec.args[i + 1].clone()
+        };
+        assert_eq!(at("--robot-ip"), "10.0.0.7");
+        assert_eq!(at("--speed-scale"), "0.2");
+        assert!(!exec.args.iter().any(|a| a == "172.16.0.2"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
