@@ -8,7 +8,6 @@
 mod report;
 mod suite;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 use std::sync::Arc;
@@ -402,13 +401,19 @@ fn run_case(
     Ok(r)
 }
 
-/// Per case, the runs as expected and all runs.
-pub fn tally(outcomes: &[Outcome]) -> BTreeMap<&str, (usize, usize)> {
-    let mut t = BTreeMap::new();
+/// Per case, in the suite's order, the runs as expected and all runs.
+pub fn tally(outcomes: &[Outcome]) -> Vec<(&str, usize, usize)> {
+    let mut t: Vec<(&str, usize, usize)> = Vec::new();
     for o in outcomes {
-        let e = t.entry(o.case.as_str()).or_insert((0, 0));
-        e.0 += usize::from(o.regressions.is_empty());
-        e.1 += 1;
+        let i = match t.iter().position(|e| e.0 == o.case) {
+            Some(i) => i,
+            None => {
+                t.push((o.case.as_str(), 0, 0));
+                t.len() - 1
+            }
+        };
+        t[i].1 += usize::from(o.regressions.is_empty());
+        t[i].2 += 1;
     }
     t
 }

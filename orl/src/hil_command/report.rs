@@ -68,16 +68,17 @@ pub fn markdown(suite: &Suite, outcomes: &[Outcome], context: &Context) -> Strin
         context.command
     );
     out.push_str(
-        "| case | seed | faults | outcome | planning s | execution s | tracking peak mrad | \
+        "| run | case | seed | faults | outcome | planning s | execution s | tracking peak mrad | \
          tracking rms mrad | speed / limit | ticks lost | verdict |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    for o in outcomes {
+    for (i, o) in outcomes.iter().enumerate() {
         let r = &o.report;
         let arm = r.arm.as_ref();
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            i + 1,
             o.case,
             o.seed,
             if o.faults.is_empty() {
@@ -101,7 +102,7 @@ pub fn markdown(suite: &Suite, outcomes: &[Outcome], context: &Context) -> Strin
     }
     out.push('\n');
     out.push_str("| case | as expected |\n|---|---|\n");
-    for (case, (ok, all)) in tally(outcomes) {
+    for (case, ok, all) in tally(outcomes) {
         let _ = writeln!(out, "| {case} | {ok} of {all} |");
     }
     if regressed > 0 {
@@ -141,80 +142,44 @@ pub fn markdown(suite: &Suite, outcomes: &[Outcome], context: &Context) -> Strin
     out
 }
 
-fn label(o: &Outcome) -> String {
-    format!("{} #{}", o.case, o.seed)
+/// The 95th percentile (nearest rank) of a run's 10 Hz tracking-error series, rad.
+fn series_p95(o: &Outcome) -> Option<f64> {
+    let mut v: Vec<f64> = o
+        .report
+        .arm
+        .as_ref()?
+        .tracking_series
+        .iter()
+        .map(|p| p[1])
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let rank = ((0.95 * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    Some(v[rank - 1])
 }
 
 fn tracking_plot(path: &Path, outcomes: &[Outcome]) -> Result<(), PlotError> {
-    let series: Vec<(String, Vec<(f64, f64)>)> = outcomes
+    let bars: Vec<[f64; 2]> = outcomes
         .iter()
-        .filter_map(|o| {
-            let arm = o.report.arm.as_ref()?;
-            let pts: Vec<(f64, f64)> = arm
-                .tracking_series
-                .iter()
-                .map(|p| (p[0], p[1] * 1e3))
-                .collect();
-            (!pts.is_empty()).then(|| (label(o), pts))
+        .map(|o| {
+            [
+                o.report
+                    .arm
+                    .as_ref()
+                    .map_or(0.0, |a| a.peak_tracking_error_rad * 1e3),
+                series_p95(o).map_or(0.0, |v| v * 1e3),
+            ]
         })
         .collect();
-    let t_max = series
-        .iter()
-        .flat_map(|(_, s)| s.iter().map(|p| p.0))
-        .fold(1.0f64, f64::max);
-    let e_max = series
-        .iter()
-        .flat_map(|(_, s)| s.iter().map(|p| p.1))
-        .fold(1e-3f64, f64::max)
-        * 1.2;
-    let text = font_available();
-    let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| PlotError::at(path, e))?;
-        let mut builder = ChartBuilder::on(&root);
-        builder.margin(15);
-        if text {
-            builder
-                .caption("Joint tracking error per run", (FONT, 22))
-                .x_label_area_size(40)
-                .y_label_area_size(60);
-        }
-        let mut chart = builder
-            .build_cartesian_2d(0.0..t_max, 0.0..e_max)
-            .map_err(|e| PlotError::at(path, e))?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("time since the first arm state, s")
-                .y_desc("largest joint error, mrad")
-                .label_style((FONT, 14));
-        } else {
-            mesh.x_labels(0).y_labels(0);
-        }
-        mesh.draw().map_err(|e| PlotError::at(path, e))?;
-        for (k, (name, pts)) in series.iter().enumerate() {
-            let color = COLORS[k % COLORS.len()];
-            let drawn = chart
-                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-                .map_err(|e| PlotError::at(path, e))?;
-            if text {
-                drawn.label(name.as_str()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            }
-        }
-        if text && !series.is_empty() {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font((FONT, 13))
-                .draw()
-                .map_err(|e| PlotError::at(path, e))?;
-        }
-        root.present().map_err(|e| PlotError::at(path, e))?;
-    }
-    save_png(path, SIZE, &rgb)
+    run_bars(
+        path,
+        "Joint tracking error per run",
+        "largest joint error, mrad",
+        ["peak", "p95 of 0.1 s steps"],
+        &bars,
+    )
 }
 
 fn timing_plot(path: &Path, outcomes: &[Outcome]) -> Result<(), PlotError> {
@@ -227,12 +192,30 @@ fn timing_plot(path: &Path, outcomes: &[Outcome]) -> Result<(), PlotError> {
             ]
         })
         .collect();
+    run_bars(
+        path,
+        "Planning and execution time per run",
+        "s",
+        ["planning", "execution"],
+        &bars,
+    )
+}
+
+/// Two bars per run, the runs numbered as in report.md's table.
+fn run_bars(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    names: [&str; 2],
+    bars: &[[f64; 2]],
+) -> Result<(), PlotError> {
     let top = bars
         .iter()
         .flat_map(|b| b.iter().copied())
-        .fold(1.0f64, f64::max)
-        * 1.25;
-    let n = outcomes.len().max(1) as f64;
+        .fold(1e-3f64, f64::max)
+        // Room above the tallest bar for the legend.
+        * 1.3;
+    let n = bars.len().max(1) as f64;
     let text = font_available();
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {
@@ -242,18 +225,18 @@ fn timing_plot(path: &Path, outcomes: &[Outcome]) -> Result<(), PlotError> {
         builder.margin(15);
         if text {
             builder
-                .caption("Planning and execution time per run", (FONT, 22))
+                .caption(title, (FONT, 22))
                 .x_label_area_size(40)
                 .y_label_area_size(60);
         }
         let mut chart = builder
             .build_cartesian_2d(0.0..n, 0.0..top)
             .map_err(|e| PlotError::at(path, e))?;
-        let names: Vec<String> = outcomes.iter().map(label).collect();
+        let count = bars.len();
         let x_label = move |x: &f64| {
             let i = x.floor() as usize;
-            if (x - x.floor() - 0.5).abs() < 1e-6 {
-                names.get(i).cloned().unwrap_or_default()
+            if (x - x.floor() - 0.5).abs() < 1e-6 && i < count {
+                (i + 1).to_string()
             } else {
                 String::new()
             }
@@ -261,15 +244,16 @@ fn timing_plot(path: &Path, outcomes: &[Outcome]) -> Result<(), PlotError> {
         let mut mesh = chart.configure_mesh();
         mesh.disable_x_mesh();
         if text {
-            mesh.y_desc("s")
-                .label_style((FONT, 12))
-                .x_labels(2 * outcomes.len() + 1)
+            mesh.x_desc("run (report.md's numbering)")
+                .y_desc(y_label)
+                .label_style((FONT, 13))
+                .x_labels(2 * count + 1)
                 .x_label_formatter(&x_label);
         } else {
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw().map_err(|e| PlotError::at(path, e))?;
-        for (k, what) in ["planning", "execution"].iter().enumerate() {
+        for (k, name) in names.iter().enumerate() {
             let color = COLORS[k];
             let drawn = chart
                 .draw_series(bars.iter().enumerate().map(|(i, b)| {
@@ -278,7 +262,7 @@ fn timing_plot(path: &Path, outcomes: &[Outcome]) -> Result<(), PlotError> {
                 }))
                 .map_err(|e| PlotError::at(path, e))?;
             if text {
-                drawn.label(*what).legend(move |(x, y)| {
+                drawn.label(*name).legend(move |(x, y)| {
                     Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
                 });
             }

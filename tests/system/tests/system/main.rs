@@ -9,7 +9,6 @@ mod orl_bench;
 mod orl_calibrate;
 mod orl_hil;
 mod orl_run_cli;
-mod orl_run_edge_push;
 mod orl_run_faults;
 mod orl_run_pick_place;
 mod orl_run_retrieve;

@@ -2,7 +2,8 @@
 //! an `orl run` of its own that reaches the goal, its report and log written, the tally in
 //! summary.json with orl-sim's lost ticks and runs.csv, a second call that runs nothing
 //! again, and `orl bench report` drawing the comparison from the folder; and `orl bench
-//! compare` in quick mode on one problem with every method.
+//! compare` in quick mode on edge-push with every method, whose ORL and HB runs are also
+//! issue 16's and issue 18's acceptance runs of EdgePush carried out by the stack.
 
 use std::path::Path;
 use std::process::Command;
@@ -26,13 +27,25 @@ fn bench(out: &Path, ns: &str) -> std::process::Output {
         .expect("starting orl bench")
 }
 
-/// `orl bench compare` on edge-push with every method, quick, on seed 2 at 10 s per request.
+/// Edge-push's seed of the comparison: one HB plans (2 pushes) and whose pushes leave the
+/// plate where HB assumed it closely enough for the planned pick.
+const EDGE_PUSH_SEED: &str = "3";
+
+/// `orl bench compare` on edge-push with every method, quick, on [`EDGE_PUSH_SEED`] at 10 s
+/// per request.
 fn compare(out: &Path, md: &Path, ns: Option<&str>) -> std::process::Output {
     let mut command = Command::new(stack_binaries().join("orl"));
     command
         .current_dir(workspace_root())
         .args(["bench", "compare", "--quick", "--problem", "edge-push"])
-        .args(["--first-seed", "2", "--seeds", "1", "--time-limit", "10"])
+        .args([
+            "--first-seed",
+            EDGE_PUSH_SEED,
+            "--seeds",
+            "1",
+            "--time-limit",
+            "10",
+        ])
         .arg("--root")
         .arg(out)
         .arg("--out")
@@ -174,9 +187,15 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
 }
 
 /// `orl bench compare` in quick mode on one problem, as CI runs it so that the command cannot
-/// rot: edge-push with every method on one seed (2, which ORL reached in the quick comparison
-/// of docs/comparison.md), each an `orl bench` into its own folder, and the report drawn from
-/// them with the limits it ran under.
+/// rot: edge-push with every method on one seed, each an `orl bench` into its own folder, and
+/// the report drawn from them with the limits it ran under. Its runs are whole runs through
+/// every process, so two of them are checked as the acceptance of EdgePush in the stack:
+/// ORL plans from perception, hands over to the skill, carries out its pushes closed loop
+/// (each from a fresh estimate), refines the pick and place from what is seen after it and
+/// reaches the goal; HB (issue 18) plans pushes toward the plate's nearest side with their
+/// effects assumed, and the stack carries each planned push out once and the rest of its plan
+/// as planned, with no policy and no look in between. In both the arm stays inside its limits
+/// (the report's figures from the executive's mirrored states) and trips no reflex.
 #[test]
 fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
     let _one_at_a_time = exclusive();
@@ -187,18 +206,21 @@ fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
     let out = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_compare");
     let ns = namespace("orl_compare");
     let md = out.join("comparison.md");
+    let seed = EDGE_PUSH_SEED;
+    let run_log = |m: &str| {
+        out.join(format!("edge-push-{m}"))
+            .join(format!("seed-{seed}.log"))
+    };
+    let run_report = |m: &str| {
+        out.join(format!("edge-push-{m}"))
+            .join(format!("seed-{seed}.json"))
+    };
     let start = Instant::now();
     let run = compare(&out, &md, Some(&ns));
     let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
     let logs: String = ["orl", "hb", "sb", "srl"]
         .iter()
-        .map(|m| {
-            log_tail(
-                &out.join(format!("edge-push-{m}")).join("seed-2.log"),
-                30,
-                m,
-            )
-        })
+        .map(|m| log_tail(&run_log(m), 30, m))
         .collect();
     assert!(
         run.status.success(),
@@ -207,26 +229,46 @@ fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
         String::from_utf8_lossy(&run.stderr)
     );
     eprintln!(
-        "orl bench compare, edge-push, 4 methods, 1 seed: {:.0} s",
+        "orl bench compare, edge-push, 4 methods, seed {seed}: {:.0} s",
         start.elapsed().as_secs_f64()
     );
     for m in ["orl", "hb", "sb", "srl"] {
         let summary = json(&out.join(format!("edge-push-{m}")).join("summary.json"));
         assert_eq!(summary["method"], m, "{summary}");
         assert_eq!(summary["runs"], 1, "{summary}");
-        let report = json(&out.join(format!("edge-push-{m}")).join("seed-2.json"));
+        let report = json(&run_report(m));
         assert_eq!(report["time_limit_s"], 10.0, "{report}");
     }
+    // EdgePush by ORL, through the stack.
     let orl = json(&out.join("edge-push-orl").join("summary.json"));
     assert_eq!(orl["successes"], 1, "{orl}\n{logs}");
-    let text = std::fs::read_to_string(&md).expect("comparison.md");
+    let log = std::fs::read_to_string(run_log("orl")).unwrap();
+    assert!(log.contains("then the skill edgepush"), "{log}");
+    assert!(log.contains("reached its effect"), "{log}");
+    assert!(log.contains("goal (on plate high_table): reached"), "{log}");
+    let r = json(&run_report("orl"));
+    let steps = r["skill_steps"].as_u64().unwrap();
+    assert!((1..=20).contains(&steps), "{r}");
+    assert_eq!(r["refinements"].as_u64(), Some(1), "{r}");
+    assert_clean_arm(&r);
+    // EdgePush by HB: one step per planned push, each taken as done after it.
+    let log = std::fs::read_to_string(run_log("hb")).unwrap();
+    let r = json(&run_report("hb"));
+    assert!(r["failure"].is_null(), "{r}\n{log}");
     assert!(
-        text.contains("| edge-push | ORL | 1 | 2-2 | 10 |"),
-        "{text}"
+        log.contains("hb does not observe a skill's effect"),
+        "{log}"
     );
-    for m in ["HB", "SB", "SRL"] {
+    assert!(log.contains("goal (on plate high_table): reached"), "{log}");
+    assert!(log.matches("then the skill edgepush").count() >= 2, "{log}");
+    assert_eq!(r["skill_steps"].as_u64(), Some(2), "{r}");
+    assert_eq!(r["grasp_replans"].as_u64(), Some(0), "{r}");
+    assert_clean_arm(&r);
+
+    let text = std::fs::read_to_string(&md).expect("comparison.md");
+    for m in ["ORL", "HB", "SB", "SRL"] {
         assert!(
-            text.contains(&format!("| edge-push | {m} | 1 | 2-2 | 10 |")),
+            text.contains(&format!("| edge-push | {m} | 1 | {seed}-{seed} | 10 |")),
             "{text}"
         );
     }
@@ -243,9 +285,22 @@ fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
     assert_eq!(stdout.matches("0 seed(s) run now").count(), 4, "{stdout}");
     for m in ["orl", "hb", "sb", "srl"] {
         let left = wait_gone(
-            &format!("{ns}-edge-push-{m}-seed2"),
+            &format!("{ns}-edge-push-{m}-seed{seed}"),
             std::time::Duration::from_secs(5),
         );
         assert!(left.is_empty(), "{m} left running: {left:?}");
     }
+}
+
+/// What a run that reached its goal must show of the arm, from its report: measured
+/// throughout, no reflex, every joint inside its range and velocity limit.
+fn assert_clean_arm(r: &serde_json::Value) {
+    let arm = &r["arm"];
+    assert!(arm["states"].as_u64().is_some_and(|n| n > 1000), "{arm}");
+    assert!(r["reflex"].is_null(), "{r}");
+    assert!(arm["position_violation"].is_null(), "{arm}");
+    assert!(
+        arm["peak_speed_ratio"].as_f64().is_some_and(|v| v <= 1.0),
+        "{arm}"
+    );
 }
