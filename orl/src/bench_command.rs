@@ -9,7 +9,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -21,7 +21,7 @@ use serde::Serialize;
 use orl_domain::method::Method;
 
 use crate::run_command::Backend;
-use crate::run_command::outcome::{FailureCause, RunFailure, RunReport};
+use crate::run_command::outcome::{FailureCause, RunReport};
 
 pub mod compare;
 pub mod report;
@@ -86,20 +86,10 @@ fn report_path(dir: &Path, seed: u64) -> PathBuf {
     dir.join(format!("seed-{seed}.json"))
 }
 
-fn read_report(path: &Path) -> anyhow::Result<RunReport> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read the run report", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not a run report", path.display()))
-}
-
 /// Runs one seed as `orl run`, its output into `seed-N.log`.
 fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport> {
     let exe = std::env::current_exe().context("locating the orl executable")?;
     let report = report_path(dir, seed);
-    let _ = std::fs::remove_file(&report);
-    let log_path = dir.join(format!("seed-{seed}.log"));
-    let log = std::fs::File::create(&log_path)
-        .with_context(|| format!("{}: cannot create the log", log_path.display()))?;
     let mut command = Command::new(exe);
     command.arg("run").arg(args.scenario_file());
     if let Some(prefix) = &args.namespace {
@@ -108,43 +98,26 @@ fn run_seed(args: &BenchArgs, dir: &Path, seed: u64) -> anyhow::Result<RunReport
     for skill in &args.skills {
         command.arg("--skill").arg(skill);
     }
-    let status = command
+    command
         .args(["--seed", &seed.to_string()])
         .args(["--method", args.method.name()])
         .args(["--backend", args.backend.name()])
         .args(["--time-limit", &args.time_limit.to_string()])
-        .args(["--timeout", &args.timeout.to_string()])
-        .arg("--report")
-        .arg(&report)
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        .status()
-        .context("starting orl run")?;
-    if report.is_file() {
-        return read_report(&report);
-    }
-    // No report: `orl run` refused its input (exit 2 cannot happen here: the bench checked the
-    // scenario) or died itself. Recorded as a failure of the seed, with its status.
-    let mut r = RunReport::new(
+        .args(["--timeout", &args.timeout.to_string()]);
+    let mut blank = RunReport::new(
         &args.scenario_file().display().to_string(),
         seed,
         args.backend.name(),
     );
-    r.method = args.method;
-    r.time_limit_s = Some(args.time_limit);
-    r.failure = Some(
-        RunFailure::new(
-            FailureCause::ProcessDied,
-            format!(
-                "orl run ended ({status}) without a report; see {}",
-                log_path.display()
-            ),
-        )
-        .in_process("orl-run"),
-    );
-    let text = serde_json::to_string_pretty(&r)?;
-    std::fs::write(&report, text + "\n")?;
+    blank.method = args.method;
+    blank.time_limit_s = Some(args.time_limit);
+    let log = dir.join(format!("seed-{seed}.log"));
+    let r = crate::run_command::run_child(command, &report, &log, blank)?;
+    // No report: `orl run` refused its input (exit 2 cannot happen here: the bench checked the
+    // scenario) or died itself. Recorded as a failure of the seed.
+    if !report.is_file() {
+        std::fs::write(&report, serde_json::to_string_pretty(&r)? + "\n")?;
+    }
     Ok(r)
 }
 
@@ -408,7 +381,7 @@ fn bench(args: &BenchArgs, stop: &AtomicBool) -> anyhow::Result<()> {
         }
         let path = report_path(&dir, seed);
         let done = if !args.fresh && path.is_file() {
-            let r = read_report(&path)?;
+            let r = RunReport::read(&path)?;
             anyhow::ensure!(
                 r.method == args.method,
                 "{}: a report of --method {}, and this bench is of --method {}: give another \
@@ -462,6 +435,7 @@ fn bench(args: &BenchArgs, stop: &AtomicBool) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run_command::outcome::RunFailure;
 
     fn report(seed: u64, failure: Option<FailureCause>, ticks: u64) -> RunReport {
         let mut r = RunReport::new("pick-place", seed, "sim");

@@ -9,14 +9,14 @@ mod report;
 mod suite;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode, Stdio};
+use std::process::{Command, ExitCode};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
 
-use crate::run_command::outcome::{FailureCause, RunFailure, RunReport};
+use crate::run_command::outcome::RunReport;
 use crate::run_command::{self, Backend, fault};
 pub use suite::{Case, Suite};
 
@@ -221,10 +221,7 @@ fn execute(args: &HilArgs, prepared: &Prepared, stop: &AtomicBool) -> anyhow::Re
         "suite {}: {} case(s), {runs} run(s) on the {} backend",
         prepared.suite.name,
         prepared.suite.cases.len(),
-        match args.backend {
-            HilBackend::Sim => "sim",
-            HilBackend::Hardware => "hardware",
-        }
+        backend_name(args.backend)
     );
     let start = Instant::now();
     let mut outcomes = Vec::new();
@@ -293,6 +290,13 @@ fn execute(args: &HilArgs, prepared: &Prepared, stop: &AtomicBool) -> anyhow::Re
     Ok(regressed == 0 && !interrupted)
 }
 
+fn backend_name(backend: HilBackend) -> &'static str {
+    match backend {
+        HilBackend::Sim => "sim",
+        HilBackend::Hardware => "hardware",
+    }
+}
+
 /// The outcome in a few words.
 pub fn outcome_text(r: &RunReport) -> String {
     match &r.failure {
@@ -339,11 +343,6 @@ fn run_case(
     namespace: &str,
 ) -> anyhow::Result<RunReport> {
     let exe = std::env::current_exe().context("locating the orl executable")?;
-    let report = stem.with_extension("json");
-    let log_path = stem.with_extension("log");
-    let _ = std::fs::remove_file(&report);
-    let log = std::fs::File::create(&log_path)
-        .with_context(|| format!("{}: cannot create the log", log_path.display()))?;
     let mut command = Command::new(exe);
     command
         .arg("run")
@@ -353,13 +352,7 @@ fn run_case(
         .args(["--method", case.method.name()])
         .args(["--time-limit", &case.time_limit.to_string()])
         .args(["--timeout", &case.timeout.to_string()])
-        .args([
-            "--backend",
-            match args.backend {
-                HilBackend::Sim => "sim",
-                HilBackend::Hardware => "hardware",
-            },
-        ]);
+        .args(["--backend", backend_name(args.backend)]);
     if let Some(graph) = &prepared.graph {
         command.arg("--graph").arg(graph);
     }
@@ -369,36 +362,19 @@ fn run_case(
     for fault in &case.faults {
         command.args(["--fault", &fault.to_string()]);
     }
-    let status = command
-        .arg("--report")
-        .arg(&report)
-        // The log is a file read by people and tools: no colour codes.
-        .env("NO_COLOR", "1")
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        .status()
-        .context("starting orl run")?;
-    if report.is_file() {
-        let text = std::fs::read_to_string(&report)
-            .with_context(|| format!("{}: cannot read the run report", report.display()))?;
-        return serde_json::from_str(&text)
-            .with_context(|| format!("{}: not a run report", report.display()));
-    }
-    // No report: `orl run` refused its input or died itself; the run counts as a failure of
-    // the stack, with its status and log.
-    let mut r = RunReport::new(&case.scenario.display().to_string(), seed, "?");
-    r.failure = Some(
-        RunFailure::new(
-            FailureCause::ProcessDied,
-            format!(
-                "orl run ended ({status}) without a report; see {}",
-                log_path.display()
-            ),
-        )
-        .in_process("orl-run"),
+    let mut blank = RunReport::new(
+        &case.scenario.display().to_string(),
+        seed,
+        backend_name(args.backend),
     );
-    Ok(r)
+    blank.method = case.method;
+    blank.time_limit_s = Some(case.time_limit);
+    run_command::run_child(
+        command,
+        &stem.with_extension("json"),
+        &stem.with_extension("log"),
+        blank,
+    )
 }
 
 /// Per case, in the suite's order, the runs as expected and all runs.

@@ -926,6 +926,45 @@ fn ask(
     ports.request.send_copy(current.clone()).map(|_| ())
 }
 
+/// An `orl run` child, as `orl bench` and `orl hil` start one for each run: `command` (an
+/// `orl run ...` without `--report`) with its report at `report` and its output, without
+/// colour codes, into `log`. Gives what it reported; when it wrote no report (it refused its
+/// input or died itself), `blank` as a failure of orl-run that names the exit status and the
+/// log.
+pub(crate) fn run_child(
+    mut command: std::process::Command,
+    report: &Path,
+    log: &Path,
+    mut blank: RunReport,
+) -> anyhow::Result<RunReport> {
+    let _ = std::fs::remove_file(report);
+    let out = std::fs::File::create(log)
+        .with_context(|| format!("{}: cannot create the log", log.display()))?;
+    let status = command
+        .arg("--report")
+        .arg(report)
+        .env("NO_COLOR", "1")
+        .stdin(std::process::Stdio::null())
+        .stdout(out.try_clone()?)
+        .stderr(out)
+        .status()
+        .context("starting orl run")?;
+    if report.is_file() {
+        return RunReport::read(report);
+    }
+    blank.failure = Some(
+        RunFailure::new(
+            FailureCause::ProcessDied,
+            format!(
+                "orl run ended ({status}) without a report; see {}",
+                log.display()
+            ),
+        )
+        .in_process("orl-run"),
+    );
+    Ok(blank)
+}
+
 /// Appends `--overlay FILE` to the graph's orl-planner and orl-perception: the only
 /// processes that plan or see with the scenario's tables (the simulator keeps the file's as
 /// its truth). A graph with neither would silently ignore the overlay: refused.

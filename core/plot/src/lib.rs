@@ -47,6 +47,23 @@ pub fn font_available() -> bool {
     })
 }
 
+/// A chart on `area` as every orl figure starts one: a 15 px margin and, when text can be
+/// drawn, `title` above it and room for the axes' labels (40 px below, 60 px left).
+pub fn titled_chart<'a, 'b, DB: plotters::prelude::DrawingBackend>(
+    area: &'a plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+) -> plotters::prelude::ChartBuilder<'a, 'b, DB> {
+    let mut builder = plotters::prelude::ChartBuilder::on(area);
+    builder.margin(15);
+    if font_available() {
+        builder
+            .caption(title, (FONT, 22))
+            .x_label_area_size(40)
+            .y_label_area_size(60);
+    }
+    builder
+}
+
 /// A figure that could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {message}", path.display())]

@@ -17,7 +17,7 @@ use anyhow::Context;
 use orl_domain::method::Method;
 use orl_plot::plotters::prelude::*;
 use orl_plot::plotters::style::text_anchor::{HPos, Pos, VPos};
-use orl_plot::{COLORS, FONT, PlotError, font_available, save_png};
+use orl_plot::{COLORS, FONT, PlotError, font_available, save_png, titled_chart};
 
 use crate::run_command::outcome::RunReport;
 
@@ -408,14 +408,7 @@ fn bars(
     {
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| PlotError::at(path, e))?;
-        let mut builder = ChartBuilder::on(&root);
-        builder.margin(15);
-        if text {
-            builder
-                .caption(title, (FONT, 22))
-                .x_label_area_size(40)
-                .y_label_area_size(60);
-        }
+        let mut builder = titled_chart(&root, title);
         let n = problems.len().max(1) as f64;
         let mut chart = builder
             .build_cartesian_2d(0.0..n, 0.0..top)

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use orl_plot::plotters::prelude::*;
-use orl_plot::{COLORS, FONT, PlotError, font_available, save_png};
+use orl_plot::{COLORS, FONT, PlotError, font_available, save_png, titled_chart};
 
 use super::{Outcome, Suite, outcome_text, tally};
 use crate::bench_command::report::{machine, today};
@@ -221,14 +221,7 @@ fn run_bars(
     {
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| PlotError::at(path, e))?;
-        let mut builder = ChartBuilder::on(&root);
-        builder.margin(15);
-        if text {
-            builder
-                .caption(title, (FONT, 22))
-                .x_label_area_size(40)
-                .y_label_area_size(60);
-        }
+        let mut builder = titled_chart(&root, title);
         let mut chart = builder
             .build_cartesian_2d(0.0..n, 0.0..top)
             .map_err(|e| PlotError::at(path, e))?;

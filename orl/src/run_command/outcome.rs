@@ -314,6 +314,14 @@ impl RunReport {
         }
     }
 
+    /// Reads a report of `orl run --report`.
+    pub fn read(path: &std::path::Path) -> anyhow::Result<RunReport> {
+        use anyhow::Context;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read the run report", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{}: not a run report", path.display()))
+    }
+
     pub fn succeeded(&self) -> bool {
         self.failure.is_none()
     }

@@ -1,6 +1,9 @@
 //! Physical behaviour of the simulated cell: pushing, resting, grasping, reflexes, and
-//! bit-identical repetition.
+//! bit-identical repetition; and objects displaced as by a person's nudge (`displace`).
 
+// In this binary (one link per crate), not a test target of its own.
+#[path = "physics/displace.rs"]
+mod displace;
 mod support;
 
 use nalgebra::Vector3;
@@ -76,20 +79,7 @@ fn cylinder_at_rest_stays_at_rest_for_ten_seconds() {
 #[test]
 fn grasped_cup_follows_the_hand_and_is_released_on_opening() {
     let mut w = world("pick-place");
-    w.command_gripper(GripperCommand::Move {
-        width: 0.08,
-        speed: 0.2,
-    })
-    .unwrap();
-    move_tcp(&mut w, &down(0.55, 0.1, 0.32));
-    line_tcp(&mut w, &down(0.55, 0.1, 0.185), 1.0);
-    w.command_gripper(GripperCommand::Grasp {
-        width: 0.0,
-        speed: 0.1,
-        force: 20.0,
-    })
-    .unwrap();
-    settle(&mut w, 0.6);
+    grasp_cup(&mut w);
     match w.grasp_outcome() {
         Some(GraspOutcome::Holding { body, width }) => {
             assert_eq!(body, "cup");

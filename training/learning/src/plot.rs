@@ -68,14 +68,7 @@ where
         (y0, y1) = (lo, hi);
     }
     let pad = ((y1 - y0) * 0.05).max(1e-3);
-    let mut builder = ChartBuilder::on(area);
-    builder.margin(15);
-    if text {
-        builder
-            .caption(title, (FONT, 22))
-            .x_label_area_size(40)
-            .y_label_area_size(60);
-    }
+    let mut builder = orl_plot::titled_chart(area, title);
     let mut chart = builder
         .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
         .map_err(|e| plot_err(path, e))?;

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector6};
 use orl_robot_model::{IkOptions, JointVector};
 use orl_scenario::{Scenario, SceneInstance};
-use orl_sim_world::{ArmCommand, MinimumJerkMotion, SimConfig, SimWorld};
+use orl_sim_world::{ArmCommand, GripperCommand, MinimumJerkMotion, SimConfig, SimWorld};
 
 pub fn scene(name: &str) -> SceneInstance {
     let path =
@@ -102,4 +102,23 @@ pub fn line_tcp(world: &mut SimWorld, target: &Isometry3<f64>, duration: f64) {
 pub fn settle(world: &mut SimWorld, seconds: f64) {
     let n = (seconds / world.config().dt).round() as u64;
     world.step_n(n);
+}
+
+/// pick-place's cup (a 4 x 4 x 6 cm box at (0.55, 0.1) on the low table) grasped from above:
+/// the hand opened, brought over the cup and down around it, closed, and left to settle.
+pub fn grasp_cup(w: &mut SimWorld) {
+    w.command_gripper(GripperCommand::Move {
+        width: 0.08,
+        speed: 0.2,
+    })
+    .unwrap();
+    move_tcp(w, &down(0.55, 0.1, 0.32));
+    line_tcp(w, &down(0.55, 0.1, 0.185), 1.0);
+    w.command_gripper(GripperCommand::Grasp {
+        width: 0.0,
+        speed: 0.1,
+        force: 20.0,
+    })
+    .unwrap();
+    settle(w, 0.6);
 }

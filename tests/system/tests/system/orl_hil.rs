@@ -118,98 +118,78 @@ fn orl_hil_smoke_suite_meets_its_expectations_and_reports_them() {
     }
 }
 
-#[test]
-fn orl_hil_refuses_a_bad_suite_before_anything_starts() {
-    let _one_at_a_time = exclusive();
-    let dir = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_hil_bad");
-    let orl = stack_binaries().join("orl");
-    for (text, says) in [
-        (
-            "name = \"bad\"\n[[case]]\nname = \"a\"\nscenario = \"scenarios/pick-place.toml\"\n\
-             seeds = [1]\nfaults = [\"camera-drop:2\"]\n",
-            "case \"a\": faults: fault \"camera-drop:2\": the probability 2 must be in [0, 1)",
-        ),
-        (
-            "name = \"bad\"\n[[case]]\nname = \"a\"\nscenario = \"scenarios/pick-place.toml\"\n\
-             seeds = [1]\nspeed = 1\n",
-            "unknown field `speed`",
-        ),
-        (
-            "name = \"bad\"\n[[case]]\nname = \"a\"\nscenario = \"scenarios/none.toml\"\n\
-             seeds = [1]\n",
-            "case \"a\": scenario",
-        ),
-    ] {
-        let suite = dir.join("bad.toml");
-        std::fs::write(&suite, text).unwrap();
-        let out = Command::new(&orl)
-            .current_dir(workspace_root())
-            .arg("hil")
-            .arg(&suite)
-            .arg("--out")
-            .arg(dir.join("out"))
-            .output()
-            .expect("starting orl hil");
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{says}: {stderr}");
-        assert!(stderr.contains(says), "{says}: {stderr}");
-        assert!(stderr.contains("bad.toml"), "{stderr}");
-        assert!(
-            !dir.join("out").exists(),
-            "{says}: the suite wrote before its check"
-        );
-    }
-    // Hardware is never assumed: no address, no confirmation, no start.
-    for (args, says) in [
-        (&["--backend", "hardware"][..], "needs --robot-ip"),
-        (
-            &["--backend", "hardware", "--robot-ip", "10.0.0.2"][..],
-            "give --confirm-robot-moves",
-        ),
-    ] {
-        let out = Command::new(&orl)
-            .current_dir(workspace_root())
-            .args(["hil", "hil/smoke.toml"])
-            .args(args)
-            .arg("--out")
-            .arg(dir.join("out"))
-            .output()
-            .expect("starting orl hil");
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{says}: {stderr}");
-        assert!(stderr.contains(says), "{says}: {stderr}");
-    }
-    // The smoke suite's faults exist on hardware too: refused only the simulated ones.
-    let sim_only = dir.join("sim-only.toml");
-    std::fs::write(
-        &sim_only,
-        "name = \"s\"\n[[case]]\nname = \"k\"\nscenario = \"scenarios/pick-place.toml\"\n\
-         seeds = [1]\nfaults = [\"knock-grasp:1\"]\n",
-    )
-    .unwrap();
-    let out = Command::new(&orl)
+/// `orl hil SUITE ARGS --out <dir>/out`, which must refuse its input (exit 2) without writing
+/// the output folder; its stderr.
+fn refused(dir: &Path, suite: &Path, args: &[&str]) -> String {
+    let out = Command::new(stack_binaries().join("orl"))
         .current_dir(workspace_root())
         .arg("hil")
-        .arg(&sim_only)
-        .args([
-            "--backend",
-            "hardware",
-            "--robot-ip",
-            "10.0.0.2",
-            "--confirm-robot-moves",
-        ])
+        .arg(suite)
+        .args(args)
         .arg("--out")
         .arg(dir.join("out"))
         .output()
         .expect("starting orl hil");
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("case \"k\": --fault knock-grasp:1: knocking a grasp exists in the simulation backend only"),
-        "{stderr}"
-    );
-    assert!(
         !dir.join("out").exists(),
-        "a refused suite wrote its folder"
+        "a refused suite wrote its folder: {stderr}"
+    );
+    stderr
+}
+
+#[test]
+fn orl_hil_refuses_a_bad_suite_before_anything_starts() {
+    let _one_at_a_time = exclusive();
+    let dir = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_hil_bad");
+    let case = "name = \"bad\"\n[[case]]\nname = \"a\"\nscenario = \"scenarios/pick-place.toml\"\n\
+                seeds = [1]\n";
+    let suite = dir.join("bad.toml");
+    for (tail, says) in [
+        (
+            "faults = [\"camera-drop:2\"]\n",
+            "case \"a\": faults: fault \"camera-drop:2\": the probability 2 must be in [0, 1)",
+        ),
+        ("speed = 1\n", "unknown field `speed`"),
+        (
+            "faults = [\"displace:mug,0.01,0\"]\n",
+            "case \"a\": --fault displace:mug,0.01,0: the scenario pick-place has no object \"mug\"",
+        ),
+    ] {
+        std::fs::write(&suite, format!("{case}{tail}")).unwrap();
+        let stderr = refused(&dir, &suite, &[]);
+        assert!(stderr.contains(says), "{says}: {stderr}");
+        assert!(stderr.contains("bad.toml"), "{stderr}");
+    }
+    std::fs::write(&suite, case.replace("pick-place.toml", "none.toml")).unwrap();
+    let stderr = refused(&dir, &suite, &[]);
+    assert!(stderr.contains("case \"a\": scenario"), "{stderr}");
+    // Hardware is never assumed: no address, no confirmation, no start.
+    let smoke = workspace_root().join("hil/smoke.toml");
+    let stderr = refused(&dir, &smoke, &["--backend", "hardware"]);
+    assert!(stderr.contains("needs --robot-ip"), "{stderr}");
+    let stderr = refused(
+        &dir,
+        &smoke,
+        &["--backend", "hardware", "--robot-ip", "10.0.0.2"],
+    );
+    assert!(stderr.contains("give --confirm-robot-moves"), "{stderr}");
+    // On hardware the simulated faults are refused, by case.
+    std::fs::write(&suite, format!("{case}faults = [\"knock-grasp:1\"]\n")).unwrap();
+    let hardware = [
+        "--backend",
+        "hardware",
+        "--robot-ip",
+        "10.0.0.2",
+        "--confirm-robot-moves",
+    ];
+    let stderr = refused(&dir, &suite, &hardware);
+    assert!(
+        stderr.contains(
+            "case \"a\": --fault knock-grasp:1: knocking a grasp exists in the simulation \
+             backend only"
+        ),
+        "{stderr}"
     );
 }

@@ -1,10 +1,8 @@
 //! Fault injection by displacement: an object moved as by a person's nudge, and what is refused.
 
-mod support;
-
+use crate::support::*;
 use nalgebra::{UnitQuaternion, Vector3};
-use orl_sim_world::{DISPLACE_MAX_LIFT, GraspOutcome, GripperCommand, SimError, SimWorld};
-use support::*;
+use orl_sim_world::{DISPLACE_MAX_LIFT, GraspOutcome, SimError, SimWorld};
 
 fn truth(w: &SimWorld, name: &str) -> orl_sim_world::BodyTruth {
     w.ground_truth()
@@ -97,20 +95,7 @@ fn unknown_names_overlaps_and_nonsense_are_refused_and_nothing_moves() {
 #[test]
 fn a_cup_held_in_the_hand_is_refused() {
     let mut w = world("pick-place");
-    w.command_gripper(GripperCommand::Move {
-        width: 0.08,
-        speed: 0.2,
-    })
-    .unwrap();
-    move_tcp(&mut w, &down(0.55, 0.1, 0.32));
-    line_tcp(&mut w, &down(0.55, 0.1, 0.185), 1.0);
-    w.command_gripper(GripperCommand::Grasp {
-        width: 0.0,
-        speed: 0.1,
-        force: 20.0,
-    })
-    .unwrap();
-    settle(&mut w, 0.6);
+    grasp_cup(&mut w);
     assert!(
         matches!(w.grasp_outcome(), Some(GraspOutcome::Holding { body, .. }) if body == "cup"),
         "{:?}",
