@@ -160,9 +160,7 @@ fn append_sim_args(graph: &mut Graph, backend: Backend, args: &[String]) -> anyh
 fn append_args(graph: &mut Graph, binary: &str, args: &[String]) -> anyhow::Result<()> {
     let path = graph.path.display().to_string();
     let process = graph
-        .processes
-        .iter_mut()
-        .find(|p| p.binary.rsplit('/').next() == Some(binary))
+        .process_of_binary_mut(binary)
         .with_context(|| format!("{path}: the graph starts no {binary} to take {args:?}"))?;
     process.args.extend(args.iter().cloned());
     Ok(())

@@ -20,21 +20,13 @@ use crate::run_command::outcome::RunReport;
 use crate::run_command::{self, Backend, fault};
 pub use suite::{Case, Suite};
 
-/// Where a suite's runs happen.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum HilBackend {
-    /// orl-sim stands for the arm, the hand and the camera.
-    Sim,
-    /// The lab's Franka Panda and its D435: needs --robot-ip and --confirm-robot-moves.
-    Hardware,
-}
-
 #[derive(clap::Args)]
 pub struct HilArgs {
     /// Suite file (hil/smoke.toml, hil/full.toml).
     suite: PathBuf,
-    #[arg(long, value_enum, default_value_t = HilBackend::Sim)]
-    backend: HilBackend,
+    /// Where the runs happen: hardware needs --robot-ip and --confirm-robot-moves.
+    #[arg(long, value_enum, default_value_t = Backend::Sim)]
+    backend: Backend,
     /// Folder of the reports, logs, report.md and plots; default out/hil/<suite name>.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -99,14 +91,14 @@ fn prepare(args: &HilArgs) -> anyhow::Result<Prepared> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out/hil").join(&suite.name));
     let graph = match args.backend {
-        HilBackend::Sim => {
+        Backend::Sim => {
             anyhow::ensure!(
                 args.robot_ip.is_none() && !args.confirm_robot_moves,
                 "--robot-ip and --confirm-robot-moves are for --backend hardware"
             );
             None
         }
-        HilBackend::Hardware => {
+        Backend::Hardware => {
             let Some(ip) = &args.robot_ip else {
                 anyhow::bail!(
                     "--backend hardware needs --robot-ip: the suite never assumes which robot \
@@ -132,11 +124,8 @@ fn prepare(args: &HilArgs) -> anyhow::Result<Prepared> {
     };
     // Every case's faults against the graph its runs start and the scene of its first seed:
     // what `orl run` would refuse is refused now, before any run moves the arm.
-    let backend = match args.backend {
-        HilBackend::Sim => Backend::Sim,
-        HilBackend::Hardware => Backend::Hardware,
-    };
-    let (graph_template, _) = run_command::graph_of(None, backend)?;
+    let backend = args.backend;
+    let (graph_template, graph_text) = run_command::graph_of(None, backend)?;
     for case in &suite.cases {
         let scene = orl_scenario::Scenario::load(&case.scenario)?.instantiate(case.seeds[0])?;
         let mut graph = graph_template.clone();
@@ -148,36 +137,45 @@ fn prepare(args: &HilArgs) -> anyhow::Result<Prepared> {
         Some(ip) => {
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
-            Some(hardware_graph(&dir, &ip, args.speed_scale)?)
+            Some(hardware_graph(
+                &dir,
+                &graph_template,
+                &graph_text,
+                &ip,
+                args.speed_scale,
+            )?)
         }
         None => None,
     };
     Ok(Prepared { suite, dir, graph })
 }
 
-/// processes/hardware.toml with the executive pointed at `ip` and moving at `speed_scale`,
-/// written into the output folder (the run's graph, kept beside its reports).
-fn hardware_graph(dir: &Path, ip: &str, speed_scale: f64) -> anyhow::Result<PathBuf> {
-    let source = Path::new("processes/hardware.toml");
-    let text = match std::fs::read_to_string(source) {
-        Ok(t) => t,
-        Err(_) => crate::run_command::HARDWARE_GRAPH.to_owned(),
-    };
-    let mut doc: toml::Table = toml::from_str(&text)
-        .with_context(|| format!("{}: not a process graph", source.display()))?;
+/// The hardware graph (`graph`, read from `text`) with the executive pointed at `ip` and
+/// moving at `speed_scale`, written into the output folder (the run's graph, kept beside its
+/// reports).
+fn hardware_graph(
+    dir: &Path,
+    graph: &orl_launcher::Graph,
+    text: &str,
+    ip: &str,
+    speed_scale: f64,
+) -> anyhow::Result<PathBuf> {
+    let source = graph.path.display();
+    let index = graph
+        .processes
+        .iter()
+        .position(|p| p.binary_name() == "orl-executive")
+        .ok_or_else(|| anyhow::anyhow!("{source}: the graph runs no orl-executive"))?;
+    // Edited as TOML, so that every other field of the file is written back as it was.
+    let mut doc: toml::Table =
+        toml::from_str(text).with_context(|| format!("{source}: not a process graph"))?;
     let executive = doc
         .get_mut("process")
         .and_then(|p| p.as_array_mut())
-        .and_then(|ps| {
-            ps.iter_mut().find(|p| {
-                p.get("binary")
-                    .and_then(|b| b.as_str())
-                    .is_some_and(|b| b.rsplit('/').next() == Some("orl-executive"))
-            })
-        })
+        .and_then(|ps| ps.get_mut(index))
         .and_then(|p| p.get_mut("args"))
         .and_then(|a| a.as_array_mut())
-        .ok_or_else(|| anyhow::anyhow!("{}: no orl-executive with args", source.display()))?;
+        .ok_or_else(|| anyhow::anyhow!("{source}: the orl-executive has no args"))?;
     let mut args: Vec<String> = executive
         .iter()
         .filter_map(|v| v.as_str().map(str::to_owned))
@@ -221,7 +219,7 @@ fn execute(args: &HilArgs, prepared: &Prepared, stop: &AtomicBool) -> anyhow::Re
         "suite {}: {} case(s), {runs} run(s) on the {} backend",
         prepared.suite.name,
         prepared.suite.cases.len(),
-        backend_name(args.backend)
+        args.backend.name()
     );
     let start = Instant::now();
     let mut outcomes = Vec::new();
@@ -290,13 +288,6 @@ fn execute(args: &HilArgs, prepared: &Prepared, stop: &AtomicBool) -> anyhow::Re
     Ok(regressed == 0 && !interrupted)
 }
 
-fn backend_name(backend: HilBackend) -> &'static str {
-    match backend {
-        HilBackend::Sim => "sim",
-        HilBackend::Hardware => "hardware",
-    }
-}
-
 /// The outcome in a few words.
 pub fn outcome_text(r: &RunReport) -> String {
     match &r.failure {
@@ -352,7 +343,7 @@ fn run_case(
         .args(["--method", case.method.name()])
         .args(["--time-limit", &case.time_limit.to_string()])
         .args(["--timeout", &case.timeout.to_string()])
-        .args(["--backend", backend_name(args.backend)]);
+        .args(["--backend", args.backend.name()]);
     if let Some(graph) = &prepared.graph {
         command.arg("--graph").arg(graph);
     }
@@ -365,7 +356,7 @@ fn run_case(
     let mut blank = RunReport::new(
         &case.scenario.display().to_string(),
         seed,
-        backend_name(args.backend),
+        args.backend.name(),
     );
     blank.method = case.method;
     blank.time_limit_s = Some(case.time_limit);
@@ -410,7 +401,8 @@ mod tests {
     fn the_hardware_graph_takes_the_robot_and_speed_given() {
         let dir = std::env::temp_dir().join(format!("orl-hil-graph-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let path = hardware_graph(&dir, "10.0.0.7", 0.2).unwrap();
+        let (graph, text) = run_command::graph_of(None, Backend::Hardware).unwrap();
+        let path = hardware_graph(&dir, &graph, &text, "10.0.0.7", 0.2).unwrap();
         let graph = orl_launcher::Graph::load(&path).unwrap();
         let exec = graph
             .processes

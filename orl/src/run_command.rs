@@ -872,7 +872,7 @@ fn fire_faults(
     start: Instant,
 ) -> Result<(), orl_messages::IpcError> {
     let at = start.elapsed().as_secs_f64();
-    if let Some(process) = triggers.kill_due(moving) {
+    if let Some((index, process)) = triggers.kill_due(moving) {
         let detail = match supervisor.pid(&process) {
             Some(pid) => {
                 // SAFETY: kill(2) on a child this run started and still supervises.
@@ -882,16 +882,16 @@ fn fire_faults(
             }
             None => format!("{process} was not running when the arm moved"),
         };
-        triggers.fired("kill", at, detail);
+        triggers.fired(index, at, detail);
     }
-    if let Some((object, [dx, dy])) = triggers.displace_due(moving && in_skill)
+    if let Some((index, object, [dx, dy])) = triggers.displace_due(moving && in_skill)
         && let Some(requests) = &ports.sim_requests
     {
         let id = next_request_id();
         let detail = match SimRequest::displace(id, &object, [dx, dy, 0.0]) {
             Ok(request) => {
                 requests.send_copy(request)?;
-                triggers.await_request(id);
+                triggers.await_request(index, id);
                 tracing::warn!(
                     "fault: asked orl-sim to displace {object} by ({dx:.3}, {dy:.3}) m during \
                      a skill's step"
@@ -902,7 +902,7 @@ fn fire_faults(
             }
             Err(e) => format!("not sent: {e}"),
         };
-        triggers.fired("displace", at, detail);
+        triggers.fired(index, at, detail);
     }
     Ok(())
 }
@@ -973,7 +973,7 @@ fn pass_overlay(graph: &mut Graph, overlay: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("--overlay {}: cannot resolve the path", overlay.display()))?;
     let mut taken = 0;
     for p in &mut graph.processes {
-        let binary = p.binary.rsplit('/').next().unwrap_or_default();
+        let binary = p.binary_name();
         if binary == "orl-planner" || binary == "orl-perception" {
             p.args
                 .extend(["--overlay".to_owned(), path.display().to_string()]);
@@ -991,15 +991,9 @@ fn pass_overlay(graph: &mut Graph, overlay: &Path) -> anyhow::Result<()> {
 
 /// Gives the graph's orl-planner `--method`.
 fn pass_method(graph: &mut Graph, method: Method) -> anyhow::Result<()> {
-    let planner = graph
-        .processes
-        .iter_mut()
-        .find(|p| p.binary.rsplit('/').next() == Some("orl-planner"));
-    let Some(planner) = planner else {
-        anyhow::bail!(
-            "--method {method}: the graph {} runs no orl-planner to take it",
-            graph.path.display()
-        );
+    let path = graph.path.display().to_string();
+    let Some(planner) = graph.process_of_binary_mut("orl-planner") else {
+        anyhow::bail!("--method {method}: the graph {path} runs no orl-planner to take it");
     };
     planner
         .args

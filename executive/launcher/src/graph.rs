@@ -96,6 +96,13 @@ pub struct ProcessSpec {
     pub nice: i32,
 }
 
+impl ProcessSpec {
+    /// The binary's file name, whatever folder the graph names it in.
+    pub fn binary_name(&self) -> &str {
+        self.binary.rsplit('/').next().unwrap_or_default()
+    }
+}
+
 /// A validated graph file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Graph {
@@ -406,6 +413,14 @@ impl Graph {
 
     pub fn process(&self, name: &str) -> Option<&ProcessSpec> {
         self.processes.iter().find(|p| p.name == name)
+    }
+
+    /// The first process that starts `binary` (by file name, see
+    /// [`ProcessSpec::binary_name`]), for a caller that passes it arguments of its own.
+    pub fn process_of_binary_mut(&mut self, binary: &str) -> Option<&mut ProcessSpec> {
+        self.processes
+            .iter_mut()
+            .find(|p| p.binary_name() == binary)
     }
 
     /// Topics some process subscribes to that no process of the graph publishes (the

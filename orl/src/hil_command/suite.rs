@@ -339,10 +339,13 @@ impl Expect {
         }
         // A fault the run was to fire and never did leaves the case untested.
         for f in &r.faults {
-            let fired_by_run = f.fault.starts_with("kill:") || f.fault.starts_with("displace:");
+            let fired_by_run = f
+                .fault
+                .parse::<Fault>()
+                .is_ok_and(|fault| fault.fired_by_the_run());
             if fired_by_run && f.fired_at_s.is_none() {
                 out.push(format!("the fault {} never fired: {}", f.fault, f.detail));
-            } else if f.detail.starts_with("orl-sim refused") {
+            } else if f.refused.is_some() {
                 out.push(format!("the fault {}: {}", f.fault, f.detail));
             }
         }
@@ -502,6 +505,13 @@ cause = "process-died"
             fault: "kill:orl-camera".into(),
             fired_at_s: None,
             detail: "its moment never came".into(),
+            refused: None,
+        });
+        r.faults.push(FaultReport {
+            fault: "displace:cup,0.03,0".into(),
+            fired_at_s: Some(20.0),
+            detail: "orl-sim refused it: cup is held".into(),
+            refused: Some("cup is held".into()),
         });
         let found = plain.judge(&r).join("\n");
         for says in [
@@ -511,6 +521,7 @@ cause = "process-died"
             "a joint left its range",
             "reflex: joint 4 velocity",
             "the fault kill:orl-camera never fired",
+            "the fault displace:cup,0.03,0: orl-sim refused it: cup is held",
         ] {
             assert!(found.contains(says), "{says}:\n{found}");
         }

@@ -179,7 +179,7 @@ impl fmt::Display for Fault {
 
 impl Fault {
     /// Whether the run fires it (rather than a process of the graph carrying it out).
-    fn fired_by_the_run(&self) -> bool {
+    pub fn fired_by_the_run(&self) -> bool {
         matches!(self, Fault::Kill { .. } | Fault::Displace { .. })
     }
 }
@@ -193,10 +193,21 @@ pub struct FaultReport {
     pub fired_at_s: Option<f64>,
     /// What happened (the pid killed, the request orl-sim refused, ...).
     pub detail: String,
+    /// orl-sim's reason, when it refused what the run asked of it (a displacement).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refused: Option<String>,
 }
 
-fn binary_of(p: &orl_launcher::ProcessSpec) -> &str {
-    p.binary.rsplit('/').next().unwrap_or_default()
+/// The graph's process that carries `fault` out, the one that starts `binary`.
+fn carrier<'g>(
+    graph: &'g mut Graph,
+    binary: &str,
+    fault: &Fault,
+) -> anyhow::Result<&'g mut orl_launcher::ProcessSpec> {
+    let path = graph.path.display().to_string();
+    graph.process_of_binary_mut(binary).ok_or_else(|| {
+        anyhow::anyhow!("--fault {fault}: the graph {path} runs no {binary} to carry it out")
+    })
 }
 
 /// Checks every fault against the run (backend, graph, scene) and gives the graph's
@@ -218,18 +229,6 @@ pub fn apply(
             same == 1,
             "--fault {fault}: a run takes one fault of each kind"
         );
-        let in_graph = |graph: &mut Graph, binary: &str| -> anyhow::Result<usize> {
-            graph
-                .processes
-                .iter()
-                .position(|p| binary_of(p) == binary)
-                .ok_or_else(|| {
-                    anyhow::anyhow!(
-                        "--fault {fault}: the graph {} runs no {binary} to carry it out",
-                        graph.path.display()
-                    )
-                })
-        };
         let simulated = |what: &str| -> anyhow::Result<()> {
             anyhow::ensure!(
                 backend == Backend::Sim,
@@ -253,20 +252,19 @@ pub fn apply(
             _ => None,
         };
         if let Some(mut args) = camera_args {
-            let i = in_graph(graph, "orl-camera")?;
+            let camera = carrier(graph, "orl-camera", fault)?;
             if !camera_seeded {
                 // The run's seed makes its frame drops and noise the same on a rerun.
                 args.extend(["--fault-seed".to_owned(), seed.to_string()]);
                 camera_seeded = true;
             }
-            graph.processes[i].args.extend(args);
+            camera.args.extend(args);
             continue;
         }
         match fault {
             Fault::KnockGrasps { count } => {
                 simulated("knocking a grasp")?;
-                let i = in_graph(graph, "orl-sim")?;
-                graph.processes[i]
+                carrier(graph, "orl-sim", fault)?
                     .args
                     .extend(["--knock-grasps".to_owned(), count.to_string()]);
             }
@@ -285,7 +283,7 @@ pub fn apply(
             }
             Fault::Displace { object, .. } => {
                 simulated("displacing an object")?;
-                in_graph(graph, "orl-sim")?;
+                carrier(graph, "orl-sim", fault)?;
                 anyhow::ensure!(
                     scene.objects.iter().any(|o| &o.name == object),
                     "--fault {fault}: the scenario {} has no object {object:?} (it has {})",
@@ -306,10 +304,13 @@ pub fn apply(
 
 /// The faults the run fires itself, and what became of each.
 pub struct Triggers {
-    kill: Option<String>,
-    displace: Option<(String, [f64; 2])>,
-    /// The displacement's request id, until orl-sim's status answers it.
-    awaiting: Option<u64>,
+    /// The process to kill, and its report's index.
+    kill: Option<(usize, String)>,
+    /// The object to displace and by how much, and its report's index.
+    displace: Option<(usize, String, [f64; 2])>,
+    /// The displacement's report index and request id, until orl-sim's status answers it.
+    awaiting: Option<(usize, u64)>,
+    /// One per fault of the run, in the order given.
     pub reports: Vec<FaultReport>,
 }
 
@@ -324,10 +325,12 @@ impl Triggers {
             awaiting: None,
             reports: Vec::new(),
         };
-        for f in faults {
+        for (i, f) in faults.iter().enumerate() {
             match f {
-                Fault::Kill { process } => t.kill = Some(process.clone()),
-                Fault::Displace { object, offset } => t.displace = Some((object.clone(), *offset)),
+                Fault::Kill { process } => t.kill = Some((i, process.clone())),
+                Fault::Displace { object, offset } => {
+                    t.displace = Some((i, object.clone(), *offset))
+                }
                 _ => {}
             }
             t.reports.push(FaultReport {
@@ -338,6 +341,7 @@ impl Triggers {
                 } else {
                     "carried out by its process throughout the run".to_owned()
                 },
+                refused: None,
             });
         }
         t
@@ -348,19 +352,15 @@ impl Triggers {
         self.displace.is_some()
     }
 
-    fn report(&mut self, kind: &str) -> Option<&mut FaultReport> {
-        self.reports
-            .iter_mut()
-            .find(|r| r.fault.split(':').next() == Some(kind))
-    }
-
-    /// The process to kill now, if the arm moves under a plan and one is due.
-    pub fn kill_due(&mut self, moving: bool) -> Option<String> {
+    /// The process to kill now (with its report's index), if the arm moves under a plan and
+    /// one is due.
+    pub fn kill_due(&mut self, moving: bool) -> Option<(usize, String)> {
         if moving { self.kill.take() } else { None }
     }
 
-    /// The displacement to fire now, if the arm moves under a skill's step and one is due.
-    pub fn displace_due(&mut self, moving_in_skill: bool) -> Option<(String, [f64; 2])> {
+    /// The displacement to fire now (with its report's index), if the arm moves under a
+    /// skill's step and one is due.
+    pub fn displace_due(&mut self, moving_in_skill: bool) -> Option<(usize, String, [f64; 2])> {
         if moving_in_skill {
             self.displace.take()
         } else {
@@ -368,30 +368,34 @@ impl Triggers {
         }
     }
 
-    pub fn fired(&mut self, kind: &str, at_s: f64, detail: String) {
-        if let Some(r) = self.report(kind) {
-            r.fired_at_s = Some(at_s);
-            r.detail = detail;
-        }
+    /// The fault of report `index` fired at `at_s`, with what happened.
+    pub fn fired(&mut self, index: usize, at_s: f64, detail: String) {
+        let r = &mut self.reports[index];
+        r.fired_at_s = Some(at_s);
+        r.detail = detail;
     }
 
-    pub fn await_request(&mut self, id: u64) {
-        self.awaiting = Some(id);
+    /// The fault of report `index` sent orl-sim request `id`; its status will answer it.
+    pub fn await_request(&mut self, index: usize, id: u64) {
+        self.awaiting = Some((index, id));
     }
 
-    /// Takes orl-sim's status: the answer to the displacement, once it names its id.
+    /// Takes one of orl-sim's statuses: the answer to the displacement, once it names its id.
     pub fn take_status(&mut self, last_request: u64, accepted: bool, error: &str) {
-        if self.awaiting != Some(last_request) {
+        let Some((index, id)) = self.awaiting else {
+            return;
+        };
+        if id != last_request {
             return;
         }
         self.awaiting = None;
-        if let Some(r) = self.report("displace") {
-            if accepted {
-                r.detail.push_str("; orl-sim moved it");
-            } else {
-                tracing::warn!("fault {}: orl-sim refused it: {error}", r.fault);
-                r.detail = format!("orl-sim refused it: {error}");
-            }
+        let r = &mut self.reports[index];
+        if accepted {
+            r.detail.push_str("; orl-sim moved it");
+        } else {
+            tracing::warn!("fault {}: orl-sim refused it: {error}", r.fault);
+            r.detail = format!("orl-sim refused it: {error}");
+            r.refused = Some(error.to_owned());
         }
     }
 }
@@ -444,13 +448,16 @@ mod tests {
         let mut t = Triggers::new(&faults);
         assert!(t.displaces());
         assert_eq!(t.kill_due(false), None);
-        assert_eq!(t.kill_due(true).as_deref(), Some("orl-camera"));
+        assert_eq!(t.kill_due(true), Some((0, "orl-camera".to_owned())));
         assert_eq!(t.kill_due(true), None);
         assert_eq!(t.displace_due(false), None);
-        assert_eq!(t.displace_due(true), Some(("cup".to_owned(), [0.05, 0.0])));
+        assert_eq!(
+            t.displace_due(true),
+            Some((1, "cup".to_owned(), [0.05, 0.0]))
+        );
         assert_eq!(t.displace_due(true), None);
-        t.fired("kill", 12.5, "killed pid 7".to_owned());
-        t.await_request(9);
+        t.fired(0, 12.5, "killed pid 7".to_owned());
+        t.await_request(1, 9);
         t.take_status(8, false, "earlier request");
         t.take_status(9, false, "cup is in the hand");
         assert_eq!(t.reports[0].fired_at_s, Some(12.5));
@@ -458,6 +465,7 @@ mod tests {
             t.reports[1].detail,
             "orl-sim refused it: cup is in the hand"
         );
+        assert_eq!(t.reports[1].refused.as_deref(), Some("cup is in the hand"));
         assert_eq!(
             t.reports[2].detail,
             "carried out by its process throughout the run"
