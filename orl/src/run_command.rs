@@ -520,15 +520,18 @@ fn supervise(
         {
             return Err(failure.clone());
         }
-        if let Some(status) = &ports.sim_status
-            && let Some(s) = status.latest().map_err(ipc)?
-        {
-            report.take_sim_status(s.payload());
-            triggers.take_status(
-                s.last_request,
-                s.last_request_accepted,
-                s.last_request_error.as_str(),
-            );
+        // Every status since the last turn, not only the newest: the answer to a displacement
+        // may be overtaken by a gripper request's within one turn (each status names only the
+        // last request handled), and a reflex recovered from within it would go unseen.
+        if let Some(status) = &ports.sim_status {
+            while let Some(s) = status.receive().map_err(ipc)? {
+                report.take_sim_status(s.payload());
+                triggers.take_status(
+                    s.last_request,
+                    s.last_request_accepted,
+                    s.last_request_error.as_str(),
+                );
+            }
         }
 
         let mut moving = false;
