@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::support::{exclusive, namespace, stack_binaries, wait_gone, workspace_root};
+use crate::support::{exclusive, json, namespace, stack_binaries, wait_gone, workspace_root};
 
 /// First seed and count: 2, 3 and 4, three the stack once failed on (no estimate after the
 /// motion, twice; a grasp that held nothing).
@@ -76,11 +76,6 @@ fn assert_figures(dir: &Path) {
         let bytes = std::fs::read(dir.join(png)).expect(png);
         assert_eq!(&bytes[1..4], b"PNG", "{png}");
     }
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
 }
 
 #[test]

@@ -8,12 +8,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::support::{exclusive, namespace, stack_binaries, wait_gone, workspace_root};
-
-fn json(path: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
-}
+use crate::support::{exclusive, json, namespace, stack_binaries, wait_gone, workspace_root};
 
 #[test]
 fn orl_hil_smoke_suite_meets_its_expectations_and_reports_them() {

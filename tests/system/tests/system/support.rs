@@ -332,3 +332,9 @@ pub fn take_report(path: &Path) -> (String, serde_json::Value) {
         .unwrap_or_else(|e| panic!("the run report {}: {e}\n{text}", path.display()));
     (text, value)
 }
+
+/// A JSON file a command wrote (a report, a summary), read; panics naming the file.
+pub fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
+}
