@@ -26,12 +26,12 @@ pub trait DepthCameraDriver {
     fn next_frame(&mut self, frame: &mut DepthFrame) -> Result<(), CameraError>;
 }
 
-// Frame helpers of the RealSense backend; outside it so they are tested without librealsense.
+// Frame helpers of the RealSense backend (orl-realsense); here, so they are tested without
+// librealsense.
 
-#[cfg(any(test, feature = "realsense"))]
 /// Copies Z16 rows of `stride` bytes into `out` (row-major, `width` per row); a frame of
 /// another size or bit depth is refused.
-pub(crate) fn copy_z16(
+pub fn copy_z16(
     data: &[u8],
     width: usize,
     height: usize,
@@ -56,8 +56,7 @@ pub(crate) fn copy_z16(
 /// CLOCK_MONOTONIC of a stamp `stamp_ms` in the host's wall clock (ms since the Unix epoch),
 /// given the CLOCK_MONOTONIC `arrival_ns` at which the frame was taken: the stamp's age on
 /// the wall clock, subtracted from the arrival.
-#[cfg(any(test, feature = "realsense"))]
-pub(crate) fn wall_stamp_to_monotonic_ns(stamp_ms: f64, arrival_ns: u64) -> u64 {
+pub fn wall_stamp_to_monotonic_ns(stamp_ms: f64, arrival_ns: u64) -> u64 {
     let wall_ns = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);

@@ -4,10 +4,11 @@
 //! The executive talks to these traits only, so a robot and the simulator are interchangeable
 //! at this boundary. Backends get a module each beside these: [`sim_client`] (the simulator
 //! over iceoryx2), `franka` (the Panda / FR3 and the Franka Hand over franka-rs; cargo
-//! feature `franka`) and `realsense` (the D435 over realsense-rust; feature `realsense`). This crate depends on
-//! robot_model's limits and on the message types; it must never depend on the planner, the
-//! simulator, perception or any process, and nothing here may allocate, lock or print on the
-//! 1 kHz path (errors snapshot their log once, when raised).
+//! feature `franka`); the D435 is a crate of its own, `orl-realsense`, so that it compiles
+//! without librealsense2 and changes nothing else. This crate depends on robot_model's limits
+//! and on the message types; it must never depend on the planner, the simulator, perception
+//! or any process, and nothing here may allocate, lock or print on the 1 kHz path (errors
+//! snapshot their log once, when raised).
 
 pub mod arm;
 pub mod camera;
@@ -15,8 +16,6 @@ pub mod control_log;
 #[cfg(feature = "franka")]
 pub mod franka;
 pub mod gripper;
-#[cfg(feature = "realsense")]
-pub mod realsense;
 pub mod safety;
 pub mod sim_client;
 

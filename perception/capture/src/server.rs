@@ -26,7 +26,7 @@ pub enum Backend {
     /// orl-sim's in-hand D435 (orl_drivers::sim_client::SimCamera).
     #[default]
     Sim,
-    /// The RealSense D435 (orl_drivers::realsense, cargo feature `realsense`).
+    /// The RealSense D435 (orl-realsense, cargo feature `realsense`).
     Hardware,
 }
 
@@ -446,14 +446,14 @@ fn serve_hardware(
 }
 
 #[cfg(feature = "realsense")]
-impl CaptureDevice for orl_drivers::realsense::RealSenseCamera {}
+impl CaptureDevice for orl_realsense::RealSenseCamera {}
 
 #[cfg(feature = "realsense")]
 fn serve_hardware(
     config: &CameraConfig,
     stop: &AtomicBool,
 ) -> Result<CaptureSummary, CameraServerError> {
-    use orl_drivers::realsense::{FRAME_RATES, RealSenseCamera, RealSenseConfig};
+    use orl_realsense::{FRAME_RATES, RealSenseCamera, RealSenseConfig};
     let fps = config.fps.round() as u32;
     if fps as f64 != config.fps || !FRAME_RATES.contains(&fps) {
         return Err(CameraServerError::Fps {

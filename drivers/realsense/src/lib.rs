@@ -1,7 +1,7 @@
 //! The RealSense backend: a D400 camera (the D435 in the hand) over realsense-rust, behind
-//! [`DepthCameraDriver`]. Cargo feature `realsense`; linking needs librealsense2
-//! (`pkg-config realsense2`). `--features realsense-check` type-checks this module without
-//! the library (realsense-sys `docs-only`), which is what CI does where it is missing.
+//! orl-drivers' [`DepthCameraDriver`]. Cargo feature `device`; linking needs librealsense2
+//! (`pkg-config realsense2`). `--features docs-only` compiles it without the library
+//! (realsense-sys `docs-only`), which is what CI does where it is missing.
 //!
 //! Mapped: the depth stream at 848 x 480 Z16 (the D435's best depth mode, REFERENCE.md) and
 //! 30 or 90 fps; the intrinsics of that stream and the depth unit of the depth sensor, read
@@ -14,6 +14,8 @@
 //! global time is on (`GlobalTime` / `SystemTime` domains); that is moved to CLOCK_MONOTONIC
 //! by the offset between the two clocks when the frame is taken. A frame stamped in the
 //! camera's own clock (`HardwareClock`) gets the CLOCK_MONOTONIC time it arrived.
+
+#![cfg(feature = "device")]
 
 use std::collections::HashSet;
 use std::ffi::CString;
@@ -30,7 +32,8 @@ use realsense_rust::kind::{
 };
 use realsense_rust::pipeline::{ActivePipeline, InactivePipeline};
 
-use crate::camera::{CameraError, DepthCameraDriver, copy_z16, wall_stamp_to_monotonic_ns};
+use orl_drivers::camera::{copy_z16, wall_stamp_to_monotonic_ns};
+use orl_drivers::{CameraError, DepthCameraDriver};
 
 /// Depth mode: the D435's best (REFERENCE.md section 4).
 pub const DEPTH_WIDTH: u32 = 848;
