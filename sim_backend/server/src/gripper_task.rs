@@ -37,6 +37,11 @@ impl GripperTask {
         self.motion.is_some() && !self.done
     }
 
+    /// The motion is (or was, once ended) a grasp.
+    pub fn is_grasp(&self) -> bool {
+        matches!(self.motion, Some(GripperCommand::Grasp { .. }))
+    }
+
     /// Call after each step; true when the motion ended in that step.
     pub fn update(&mut self, world: &SimWorld) -> bool {
         if self.done {
