@@ -37,11 +37,6 @@ impl GripperTask {
         self.motion.is_some() && !self.done
     }
 
-    /// The motion is (or was, once ended) a grasp.
-    pub fn is_grasp(&self) -> bool {
-        matches!(self.motion, Some(GripperCommand::Grasp { .. }))
-    }
-
     /// Call after each step; true when the motion ended in that step.
     pub fn update(&mut self, world: &SimWorld) -> bool {
         if self.done {
@@ -53,7 +48,11 @@ impl GripperTask {
                 (world.gripper_width() - width).abs() <= ARRIVED
             }
             Some(GripperCommand::Grasp { .. }) => {
-                !matches!(world.grasp_outcome(), Some(GraspOutcome::Closing))
+                let ended = !matches!(world.grasp_outcome(), Some(GraspOutcome::Closing));
+                if ended {
+                    log_grasp(world.grasp_outcome());
+                }
+                ended
             }
         };
         self.done = ended;
@@ -84,5 +83,23 @@ impl GripperTask {
             request: self.request,
             done: self.motion.is_none() || self.done,
         }
+    }
+}
+
+/// Once per grasp, what the fingers closed on and at what opening: a grasp the executive
+/// calls missed is then told apart in the run's log (nothing between the pads, or a body held
+/// at an opening outside the grasp's window).
+fn log_grasp(outcome: Option<&GraspOutcome>) {
+    match outcome {
+        Some(GraspOutcome::Holding { body, width }) => {
+            tracing::info!("grasp: the fingers hold `{body}` at {:.1} mm", width * 1e3)
+        }
+        Some(GraspOutcome::ClosedOnNothing { width }) => {
+            tracing::info!(
+                "grasp: the fingers closed on nothing ({:.1} mm)",
+                width * 1e3
+            )
+        }
+        _ => {}
     }
 }

@@ -15,7 +15,7 @@ use orl_messages::{
 };
 use orl_scenario::Scenario;
 use orl_sim_world::{
-    ArmCommand, ArmFault, GraspOutcome, GripperCommand, LimitKind, SimConfig, SimError, SimWorld,
+    ArmCommand, ArmFault, GripperCommand, LimitKind, SimConfig, SimError, SimWorld,
 };
 
 use crate::cycle_timing::PeriodHistogram;
@@ -428,9 +428,6 @@ impl SimServer {
         }
         if self.gripper.update(&self.world) {
             self.status_dirty = true;
-            if self.gripper.is_grasp() {
-                log_grasp(self.world.grasp_outcome());
-            }
         }
         self.summary.steps += 1;
         self.publish_step()
@@ -665,23 +662,5 @@ impl SimServer {
             }
         }
         Ok(())
-    }
-}
-
-/// Once per grasp, what the fingers closed on and at what opening: a grasp the executive
-/// calls missed is then told apart in the run's log (nothing between the pads, or a body held
-/// at an opening outside the grasp's window).
-fn log_grasp(outcome: Option<&GraspOutcome>) {
-    match outcome {
-        Some(GraspOutcome::Holding { body, width }) => {
-            tracing::info!("grasp: the fingers hold `{body}` at {:.1} mm", width * 1e3)
-        }
-        Some(GraspOutcome::ClosedOnNothing { width }) => {
-            tracing::info!(
-                "grasp: the fingers closed on nothing ({:.1} mm)",
-                width * 1e3
-            )
-        }
-        _ => {}
     }
 }
