@@ -1,7 +1,7 @@
 //! Tests across crates, in one binary (one link instead of seven: CI builds from an empty
 //! cache on two cores): plans replayed in the simulator, and whole runs of `orl run` through
-//! every process. Each test takes [`support::exclusive`], so they run one at a time, as whole
-//! runs need most of the machine.
+//! every process. Each test holds one of [`support::lanes`] (two unless set), so no more whole
+//! runs than that share the machine.
 
 mod support;
 

@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::support::{exclusive, json, namespace, stack_binaries, wait_gone, workspace_root};
+use crate::support::{lane, json, namespace, stack_binaries, wait_gone, workspace_root};
 
 /// First seed and count: 2, 3 and 4, three the stack once failed on (no estimate after the
 /// motion, twice; a grasp that held nothing).
@@ -80,7 +80,7 @@ fn assert_figures(dir: &Path) {
 
 #[test]
 fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     let out = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_bench");
     let ns = namespace("orl_bench");
     let start = Instant::now();
@@ -193,7 +193,7 @@ fn orl_bench_runs_each_seed_through_every_process_and_tallies_them() {
 /// (the report's figures from the executive's mirrored states) and trips no reflex.
 #[test]
 fn orl_bench_compare_runs_every_method_on_a_problem_and_reports_them() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     assert!(
         orl_test_support::onnxruntime(),
         "the planner opens the skill's bundle through ONNX Runtime"

@@ -14,7 +14,7 @@ use orl_scenario::Scenario;
 use orl_sim_world::MountOffset;
 
 use crate::support::workspace_root;
-use crate::support::{ArmMonitor, OrlRun, binaries, exclusive, namespace, wait_gone};
+use crate::support::{ArmMonitor, OrlRun, binaries, lane, namespace, wait_gone};
 
 /// What `orl calibrate` starts on the simulation backend.
 const CALIBRATE: [(&str, &str); 4] = [
@@ -57,7 +57,7 @@ fn graph_with_truth(dir: &Path, truth: &Path) -> PathBuf {
 /// the file it writes (read as orl-camera reads it) against that truth, and returns the
 /// errors (mm, degrees).
 fn hand_eye_recovers(test: &str, offset: &str, sphere_xy: Option<[f64; 2]>) -> (f64, f64) {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     binaries(&CALIBRATE);
     let ns = namespace(test);
     let dir = scratch(test);
@@ -192,7 +192,7 @@ const EDGE_TOLERANCE_MM: f64 = 3.0;
 
 #[test]
 fn orl_calibrate_table_measures_a_table_the_simulator_moved() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     binaries(&CALIBRATE);
     let ns = namespace("calibrate_table");
     let dir = scratch("calibrate_table");
@@ -311,7 +311,7 @@ fn orl_output(ns: &str, args: &[&str]) -> (bool, String) {
 
 #[test]
 fn orl_calibrate_refuses_bad_input_before_anything_starts() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     binaries(&[
         ("orl", "orl"),
         ("orl-planner-server", "orl-planner"),

@@ -8,11 +8,11 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::support::{exclusive, json, namespace, stack_binaries, wait_gone, workspace_root};
+use crate::support::{lane, json, namespace, stack_binaries, wait_gone, workspace_root};
 
 #[test]
 fn orl_hil_smoke_suite_meets_its_expectations_and_reports_them() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     let out = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_hil");
     let ns = namespace("orl_hil");
     let start = Instant::now();
@@ -136,7 +136,7 @@ fn refused(dir: &Path, suite: &Path, args: &[&str]) -> String {
 
 #[test]
 fn orl_hil_refuses_a_bad_suite_before_anything_starts() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     let dir = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_hil_bad");
     let case = "name = \"bad\"\n[[case]]\nname = \"a\"\nscenario = \"scenarios/pick-place.toml\"\n\
                 seeds = [1]\n";

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use crate::support::{OrlRun, binaries, exclusive, namespace, wait_gone, workspace_root};
+use crate::support::{OrlRun, binaries, lane, namespace, wait_gone, workspace_root};
 use orl_messages::Ipc;
 use orl_messages::services::{LAUNCHER_HEARTBEAT, PLAN_REQUEST};
 
@@ -29,7 +29,7 @@ fn graph_file(ns: &str, text: &str) -> PathBuf {
 
 #[test]
 fn orl_run_beats_at_20_hz_and_requests_the_scenario_goal() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     binaries(&SIM);
     let ns = namespace("cli_heartbeat");
     let graph = graph_file(&ns, SIM_PROCESS);
@@ -107,7 +107,7 @@ fn orl_run_beats_at_20_hz_and_requests_the_scenario_goal() {
 
 #[test]
 fn orl_run_names_the_process_that_died_and_stops_the_others() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     binaries(&SIM);
     let ns = namespace("cli_died");
     let graph = graph_file(
@@ -138,7 +138,7 @@ fn orl_run_names_the_process_that_died_and_stops_the_others() {
 
 #[test]
 fn sigterm_stops_the_graph_cleanly() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     binaries(&SIM);
     let ns = namespace("cli_sigterm");
     let graph = graph_file(&ns, SIM_PROCESS);
@@ -169,7 +169,7 @@ fn sigterm_stops_the_graph_cleanly() {
 
 #[test]
 fn bad_input_is_refused_before_anything_starts() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     let bin = binaries(&[("orl", "orl")]).join("orl");
     let ns = namespace("cli_bad");
     let graph = graph_file(

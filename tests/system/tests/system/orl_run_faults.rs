@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::support::{ArmMonitor, ArmRecord, OrlRun, clean_up, exclusive, namespace, wait_gone};
+use crate::support::{ArmMonitor, ArmRecord, OrlRun, clean_up, lane, namespace, wait_gone};
 
 const SCENARIO: [&str; 3] = ["scenarios/pick-place.toml", "--seed", "1"];
 /// Faster than this the arm is in a motion of the plan, rad/s.
@@ -92,7 +92,7 @@ fn survived_deaths(ns: &str, victims: &[&str]) {
 
 #[test]
 fn kill_9_of_any_process_during_motion_stops_the_arm_and_the_next_run_works() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     // One namespace for every run: each must start over what the previous kill left behind.
     let ns = namespace("faults");
 
@@ -146,7 +146,7 @@ fn kill_9_of_any_process_during_motion_stops_the_arm_and_the_next_run_works() {
 
 #[test]
 fn a_hung_launcher_lets_the_executive_stop_the_arm() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     let ns = namespace("hung_launcher");
     let (mut run, monitor) = run_until_moving(&ns);
     // SIGSTOP: the launcher and its heartbeat freeze, its children live on.

@@ -7,11 +7,11 @@
 
 use std::time::{Duration, Instant};
 
-use crate::support::{ArmMonitor, OrlRun, exclusive, namespace, take_report, wait_gone};
+use crate::support::{ArmMonitor, OrlRun, lane, namespace, take_report, wait_gone};
 
 #[test]
 fn orl_run_retrieve_surveys_sweeps_the_cup_within_reach_then_picks_and_places_it() {
-    let _one_at_a_time = exclusive();
+    let _lane = lane();
     assert!(
         orl_test_support::onnxruntime(),
         "the planner runs the skill's ONNX models"

@@ -9,7 +9,7 @@ use orl_sim_world::{SimConfig, SimWorld};
 #[test]
 fn fifty_pick_place_plans_reach_the_goal_in_simulation() {
     // CPU-bound: beside a whole run it would starve that run's 1 kHz loops.
-    let _one_at_a_time = crate::support::exclusive();
+    let _lane = crate::support::lane();
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../scenarios/pick-place.toml"

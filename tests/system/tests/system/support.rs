@@ -8,7 +8,7 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -27,10 +27,45 @@ pub const STACK: [(&str, &str); 6] = [
     ("orl-planner-server", "orl-planner"),
 ];
 
-/// Whole runs use most of the machine: the tests of this binary run one at a time.
-pub fn exclusive() -> MutexGuard<'static, ()> {
-    static LOCK: Mutex<()> = Mutex::new(());
-    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+/// How many whole runs may go at once: `ORL_SYSTEM_TEST_LANES`, 2 unless set. One run takes
+/// about one of this machine's two cores (orl-sim half of one, perception a fifth, the
+/// executive a tenth); two side by side met their goals with no more ticks lost than one
+/// alone, and halve the suite's wall time, which is the arm's motion at the executive's speed
+/// scale, not computation.
+pub fn lanes() -> usize {
+    match std::env::var("ORL_SYSTEM_TEST_LANES") {
+        Ok(v) => v
+            .parse()
+            .ok()
+            .filter(|&n: &usize| n > 0)
+            .unwrap_or_else(|| panic!("ORL_SYSTEM_TEST_LANES={v:?}: expected a count above 0")),
+        Err(_) => 2,
+    }
+}
+
+/// A lane held by one test until dropped.
+pub struct Lane(&'static (Mutex<usize>, Condvar));
+
+impl Drop for Lane {
+    fn drop(&mut self) {
+        let (free, freed) = self.0;
+        *free.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+        freed.notify_one();
+    }
+}
+
+/// Waits for one of the [`lanes`]: each test of this binary holds one for its whole length,
+/// so no more runs than that share the machine.
+pub fn lane() -> Lane {
+    static LANES: OnceLock<(Mutex<usize>, Condvar)> = OnceLock::new();
+    let lanes = LANES.get_or_init(|| (Mutex::new(lanes()), Condvar::new()));
+    let (free, freed) = lanes;
+    let mut free = free.lock().unwrap_or_else(|e| e.into_inner());
+    while *free == 0 {
+        free = freed.wait(free).unwrap_or_else(|e| e.into_inner());
+    }
+    *free -= 1;
+    Lane(lanes)
 }
 
 /// The stack's binaries, built when missing (cargo builds only the package under test's own
