@@ -259,7 +259,7 @@ fn the_demonstrator_makes_the_object_graspable() {
 /// With the simulated arm: the transit to each push goes around the high table beside the
 /// low one (an IK solution clear of it, RRT-Connect where the straight joint segment would
 /// hit it), so the demonstrator's pushes are carried out on most seeds (0.80 over 50 in
-/// `examples/edge_push_expert.rs`; 0.23 with straight transits to the nearest IK solution).
+/// `examples/env_studies/edge_push_expert.rs`; 0.23 with straight transits to the nearest IK solution).
 #[test]
 fn the_arm_carries_out_the_demonstrators_pushes_around_the_high_table() {
     let mut env = EdgePushEnv::new(

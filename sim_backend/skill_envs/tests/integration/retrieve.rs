@@ -184,7 +184,7 @@ fn observations_lie_in_their_space_and_bad_actions_are_refused() {
 fn the_demonstrator_brings_seeded_cups_back() {
     let mut env = env(ExecutionMode::Kinematic);
     let successes = demonstrator_successes(&mut env, 500..520);
-    // 0.97 over 300 episodes (skill_envs/examples/retrieve_expert.rs).
+    // 0.97 over 300 episodes (skill_envs/examples/env_studies/retrieve_expert.rs).
     assert!(successes >= 17, "{successes} of 20");
 }
 

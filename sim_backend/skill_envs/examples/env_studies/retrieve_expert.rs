@@ -1,5 +1,5 @@
 //! Success of the scripted Retrieve demonstrator over seeded episodes:
-//! `cargo run --profile test -p orl-skill-envs --example retrieve_expert -- [episodes] [kinematic|kinematic_in_reach|arm]
+//! `cargo run --profile test -p orl-skill-envs --example env_studies -- retrieve_expert [episodes] [kinematic|kinematic_in_reach|arm]
 //! [scenario.toml] [slide|sweep]` (default `scenarios/retrieve-released.toml`, slide): success
 //! overall and by the cup's
 //! distance from the base; with 10 episodes or fewer, every step is printed too. Within the
@@ -8,8 +8,7 @@
 
 use orl_skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::error::Error>> {
     let episodes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(100);
     let mut config = RetrieveConfig::default();
     if let Some(mode) = args.next() {

@@ -2,13 +2,12 @@
 //! episodes (kinematic unless a mode is given) and prints, for the failed ones, every step's pull-frame bar pose
 //! (`along`, `lateral`, `yaw`, the cup's distance to the goal) beside the policy's and the
 //! demonstrator's actions, then the failures by kind:
-//! `retrieve_failures <policy.onnx> [episodes] [shown] [kinematic|kinematic_in_reach|arm]`.
+//! `training_studies retrieve_failures <policy.onnx> [episodes] [shown] [kinematic|kinematic_in_reach|arm]`.
 
 use orl_skill_envs::{Env, RetrieveConfig, RetrieveEnv};
 use orl_training::{Actor, OnnxActor};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::error::Error>> {
     let policy = std::path::PathBuf::from(args.next().ok_or("usage: <policy.onnx>")?);
     let episodes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
     let shown: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(10);

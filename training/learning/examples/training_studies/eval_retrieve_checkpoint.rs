@@ -1,5 +1,5 @@
 //! Deterministic success of every checkpoint of a Retrieve SAC run:
-//! `eval_retrieve_checkpoint <run-dir> <config.toml> [episodes] [seed]`.
+//! `training_studies eval_retrieve_checkpoint <run-dir> <config.toml> [episodes] [seed]`.
 
 use std::path::PathBuf;
 
@@ -7,8 +7,7 @@ use orl_skill_envs::{Env, ExecutionMode, RetrieveConfig, RetrieveEnv};
 use orl_training::select::load_checkpoint;
 use orl_training::{RunDir, SacActor, SacConfig, evaluate, read_config};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::error::Error>> {
     let run = RunDir::create(PathBuf::from(args.next().ok_or("run dir")?))?;
     let config: SacConfig = read_config(args.next().ok_or("config")?.as_ref())?;
     let episodes: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);

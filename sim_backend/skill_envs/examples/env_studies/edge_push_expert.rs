@@ -1,6 +1,6 @@
 //! Success of the scripted EdgePush demonstrator over seeded episodes, beside a uniformly
 //! random policy on the same seeds:
-//! `cargo run --profile test -p orl-skill-envs --example edge_push_expert -- [episodes] [kinematic|kinematic_in_reach|arm]`.
+//! `cargo run --profile test -p orl-skill-envs --example env_studies -- edge_push_expert [episodes] [kinematic|kinematic_in_reach|arm]`.
 
 use orl_skill_envs::{EdgePushConfig, EdgePushEnv, Env, ExecutionMode};
 use rand::{Rng, SeedableRng};
@@ -67,8 +67,7 @@ fn print(name: &str, t: &Tally, episodes: u64, seconds: f64) {
     }
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::error::Error>> {
     let episodes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(100);
     let mut config = EdgePushConfig::default();
     if let Some(mode) = args.next() {

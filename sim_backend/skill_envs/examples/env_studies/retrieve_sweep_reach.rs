@@ -8,7 +8,7 @@
 //! the retreat. A scene counts when one sweep of a small grid (side, grip short of the cup,
 //! lateral gap, turn) leaves the cup within `--within` of the base, nothing off its table.
 //! Reported by the cup's distance from the base, beside the pulls' bound:
-//! `cargo run --profile test -p orl-skill-envs --example retrieve_sweep_reach -- [scenes]
+//! `cargo run --profile test -p orl-skill-envs --example env_studies -- retrieve_sweep_reach [scenes]
 //! [scenario.toml] [within] [kinematic_in_reach|arm] [object]`.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
@@ -24,8 +24,7 @@ const SHORT_OF: [f64; 4] = [0.15, 0.10, 0.20, 0.05];
 /// The turn of the sweep, degrees (under a half turn: the hand turns the shorter way).
 const TURNS: [f64; 3] = [120.0, 90.0, 150.0];
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::error::Error>> {
     let scenes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
     let path = args.next().unwrap_or_else(|| {
         concat!(

@@ -1,6 +1,6 @@
 //! SAC on Retrieve in the fast (kinematic) mode; writes the run folder and the policy ONNX.
 //!
-//! `cargo run --profile test -p orl-training --example train_retrieve -- <run-dir> [steps]
+//! `cargo run --profile test -p orl-training --example training_studies -- train_retrieve <run-dir> [steps]
 //! [envs] [off_table_penalty]` (or `[config.toml]` in place of steps: a `SacConfig`). Resumes
 //! when `<run-dir>` holds a checkpoint.
 
@@ -10,8 +10,7 @@ use orl_skill_envs::{RetrieveConfig, RetrieveEnv, VecEnv};
 use orl_training::export::ExportNames;
 use orl_training::{RunDir, SacConfig, export_policy_onnx, read_config, train_sac};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::error::Error>> {
     let run_dir = PathBuf::from(
         args.next()
             .ok_or("usage: train_retrieve <run-dir> [steps|config.toml] [envs]")?,

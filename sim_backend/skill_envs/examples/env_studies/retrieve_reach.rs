@@ -7,7 +7,7 @@
 //! when one of these first pulls brings the cup 3 cm nearer its goal without anything
 //! leaving the table. An upper bound on any Retrieve policy with the arm (later pulls start
 //! nearer), reported by the cup's distance from the base:
-//! `cargo run --profile test -p orl-skill-envs --example retrieve_reach -- [scenes] [scenario.toml]`.
+//! `cargo run --profile test -p orl-skill-envs --example env_studies -- retrieve_reach [scenes] [scenario.toml]`.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -19,8 +19,7 @@ const PULL: f64 = 0.15;
 /// Progress towards the goal that counts as a pull, m.
 const PROGRESS: f64 = 0.03;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
+pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::error::Error>> {
     let scenes: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(200);
     let path = args.next().unwrap_or_else(|| {
         concat!(
