@@ -191,7 +191,8 @@ pub enum GripperPhase {
     Closing = 2,
     /// Both fingers hold a body.
     Holding = 3,
-    /// The last grasp closed to its width without touching anything.
+    /// The last grasp ended holding nothing: the fingers met, or one pressed on a body that
+    /// did not give way and the hand stopped there.
     ClosedOnNothing = 4,
 }
 

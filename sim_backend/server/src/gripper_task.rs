@@ -69,7 +69,7 @@ impl GripperTask {
                 (Some(GripperCommand::Grasp { .. }), true)
                     if matches!(
                         world.grasp_outcome(),
-                        Some(GraspOutcome::ClosedOnNothing { .. })
+                        Some(GraspOutcome::ClosedOnNothing { .. } | GraspOutcome::Blocked { .. })
                     ) =>
                 {
                     GripperPhase::ClosedOnNothing
@@ -97,6 +97,13 @@ fn log_grasp(outcome: Option<&GraspOutcome>) {
         Some(GraspOutcome::ClosedOnNothing { width }) => {
             tracing::info!(
                 "grasp: the fingers closed on nothing ({:.1} mm)",
+                width * 1e3
+            )
+        }
+        Some(GraspOutcome::Blocked { body, width }) => {
+            tracing::info!(
+                "grasp: a finger pressed on `{body}`, which did not give way, at {:.1} mm: \
+                 the hand stopped holding nothing",
                 width * 1e3
             )
         }

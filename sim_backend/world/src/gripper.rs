@@ -24,6 +24,10 @@ pub enum GraspOutcome {
     Holding { body: String, width: f64 },
     /// The fingers closed fully without closing on anything.
     ClosedOnNothing { width: f64 },
+    /// A finger pressed on this body, which did not give way (held against something, or
+    /// the finger came down on it), and the hand stopped there holding nothing, as the Franka
+    /// Hand stops at its grasp force.
+    Blocked { body: String, width: f64 },
     /// The hold was released by a move command.
     Released { body: String },
 }
@@ -34,6 +38,17 @@ pub const STABLE_CONTACT_CYCLES: u32 = 3;
 
 /// Gap (m) below which a finger pad counts as touching.
 pub const TOUCH_DISTANCE: f32 = 5e-4;
+
+/// Depth (m) a finger pad may press into a body while closing. A pad pushing a free body
+/// along sits within rapier's allowed penetration (1 mm) of it; deeper, the body is not giving
+/// way, and a kinematic pad, unlike the Franka Hand's force-limited fingers, would drive on
+/// into it: a hold narrower than the body, and an impulse that throws the body out when the
+/// hand reopens.
+pub const PAD_PRESS_DEPTH: f32 = 2e-3;
+
+/// Consecutive cycles a pad presses deeper than [`PAD_PRESS_DEPTH`] before the grasp stops:
+/// a body that was only slow to start moving gets a few tens of milliseconds to give way.
+pub const BLOCKED_CYCLES: u32 = 30;
 
 /// Finger pad in the finger frame: its inner face lies on the frame's y = 0 plane.
 pub const FINGER_PAD_HALF_EXTENTS: [f64; 3] = [0.01, 0.005, 0.025];
@@ -55,6 +70,8 @@ pub(crate) struct GripperState {
     pub outcome: Option<GraspOutcome>,
     /// Body both fingers have touched, and for how many cycles.
     pub touching: Option<(usize, u32)>,
+    /// Cycles a pad has pressed into a body that does not give way.
+    pub blocked: u32,
     pub joint: Option<rapier3d::dynamics::ImpulseJointHandle>,
 }
 
@@ -65,6 +82,7 @@ impl GripperState {
             mode: GripperMode::Idle,
             outcome: None,
             touching: None,
+            blocked: 0,
             joint: None,
         }
     }

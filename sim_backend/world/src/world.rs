@@ -20,8 +20,8 @@ use crate::convert::{from_pose, from_vector, to_pose};
 use crate::depth_camera::{DepthCamera, DepthImage, Primitive, RenderShape};
 use crate::error::SimError;
 use crate::gripper::{
-    FINGER_PAD_CENTER, FINGER_PAD_HALF_EXTENTS, GraspOutcome, GripperCommand, GripperMode,
-    GripperState, STABLE_CONTACT_CYCLES, TOUCH_DISTANCE,
+    BLOCKED_CYCLES, FINGER_PAD_CENTER, FINGER_PAD_HALF_EXTENTS, GraspOutcome, GripperCommand,
+    GripperMode, GripperState, PAD_PRESS_DEPTH, STABLE_CONTACT_CYCLES, TOUCH_DISTANCE,
 };
 
 /// Name of the floor body, under the robot base at z = 0.
@@ -192,6 +192,11 @@ impl SimWorld {
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = config.dt as f32;
         physics.integration_parameters.num_solver_iterations = config.solver_iterations.max(1);
+        // rapier reuses a touching pair's contacts until the pair's relative pose drifts by the
+        // recycle distance, 5 cm by default: a finger closing on a cup at 0.05 mm a cycle went
+        // unseen by the solver and sank 2 cm into it, the cup never pushed. Contacts are
+        // recomputed every cycle instead.
+        physics.integration_parameters.contact_recycling = false;
 
         let mut bodies = Vec::new();
         let world_groups = groups(WORLD_GROUP, Group::ALL);
@@ -461,6 +466,7 @@ impl SimWorld {
             GripperCommand::Grasp { .. } => {
                 self.release();
                 self.gripper.touching = None;
+                self.gripper.blocked = 0;
                 self.gripper.outcome = Some(GraspOutcome::Closing);
                 self.gripper.mode = GripperMode::Closing { target: 0.0, speed };
             }
@@ -531,6 +537,35 @@ impl SimWorld {
             .map(|(i, _)| i)
     }
 
+    /// The object or tool a finger pad presses deepest into, and how deep (m), if any.
+    fn deepest_pad_press(&self) -> Option<(usize, f32)> {
+        let pad = |finger: LinkId| {
+            &self.physics.colliders[self.bodies[self.links[finger.index()]].collider]
+        };
+        let pads = [pad(LinkId::LeftFinger), pad(LinkId::RightFinger)];
+        self.bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| matches!(b.kind, BodyKind::Object | BodyKind::Tool))
+            .flat_map(|(i, b)| {
+                let c = &self.physics.colliders[b.collider];
+                pads.iter().filter_map(move |f| {
+                    rapier3d::parry::query::contact(
+                        f.position(),
+                        f.shape(),
+                        c.position(),
+                        c.shape(),
+                        0.0,
+                    )
+                    .ok()
+                    .flatten()
+                    .map(|contact| (i, -contact.dist))
+                })
+            })
+            .filter(|&(_, depth)| depth > 0.0)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
     fn update_gripper(&mut self) {
         let dt = self.config.dt;
         match self.gripper.mode.clone() {
@@ -555,6 +590,21 @@ impl SimWorld {
                     }
                     // Fingers in contact stop pressing further while the contact settles.
                     return;
+                }
+                match self.deepest_pad_press() {
+                    Some((body, depth)) if depth > PAD_PRESS_DEPTH => {
+                        self.gripper.blocked += 1;
+                        if self.gripper.blocked >= BLOCKED_CYCLES {
+                            self.gripper.mode = GripperMode::Idle;
+                            self.gripper.outcome = Some(GraspOutcome::Blocked {
+                                body: self.bodies[body].name.clone(),
+                                width: self.gripper.width(),
+                            });
+                        }
+                        // The fingers wait for the body to give way rather than drive into it.
+                        return;
+                    }
+                    _ => self.gripper.blocked = 0,
                 }
                 if self.gripper.approach(target, speed, dt) {
                     self.gripper.mode = GripperMode::Idle;

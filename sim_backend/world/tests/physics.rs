@@ -116,6 +116,79 @@ fn grasped_cup_follows_the_hand_and_is_released_on_opening() {
     );
 }
 
+/// pick-place's cup grasped from above with the hand `dy` off its centre line (+y), in a
+/// scene with `wall` added: returns the world after closing and settling.
+fn off_centre_grasp(dy: f64, wall: Option<orl_scenario::Table>) -> orl_sim_world::SimWorld {
+    let mut scene = scene("pick-place");
+    scene.tables.extend(wall);
+    let mut w = orl_sim_world::SimWorld::new(&scene, orl_sim_world::SimConfig::default()).unwrap();
+    w.command_gripper(GripperCommand::Move {
+        width: 0.08,
+        speed: 0.2,
+    })
+    .unwrap();
+    move_tcp(&mut w, &down(0.55, 0.1 + dy, 0.32));
+    line_tcp(&mut w, &down(0.55, 0.1 + dy, 0.185), 1.0);
+    w.command_gripper(GripperCommand::Grasp {
+        width: 0.04,
+        speed: 0.1,
+        force: 20.0,
+    })
+    .unwrap();
+    settle(&mut w, 1.0);
+    w
+}
+
+#[test]
+fn a_finger_that_reaches_the_cup_first_pushes_it_over_and_the_grasp_holds_it_at_its_width() {
+    // The -y pad is 5 mm from the cup, the +y pad 35 mm: the first pushes the cup 15 mm along
+    // the table before the second arrives.
+    let w = off_centre_grasp(0.015, None);
+    match w.grasp_outcome() {
+        Some(GraspOutcome::Holding { body, width }) => {
+            assert_eq!(body, "cup");
+            assert!((width - 0.04).abs() < 0.003, "held at width {width}");
+        }
+        other => panic!("no grasp: {other:?}"),
+    }
+}
+
+#[test]
+fn a_finger_pressing_the_cup_against_a_wall_stops_the_hand_instead_of_driving_into_it() {
+    // A wall along the cup's +y face (y 0.12 to 0.135): the -y pad, first to arrive, pushes
+    // the cup against it. The hand stops there holding nothing, as the Franka Hand stops at its
+    // force; a kinematic pad would drive on into the cup, and the +y pad's arrival would then
+    // count as a hold 2 cm narrower than the cup.
+    let wall = orl_scenario::Table {
+        name: "wall".into(),
+        pose: nalgebra::Isometry3::translation(0.55, 0.1275, 0.20),
+        half_extents: Vector3::new(0.05, 0.0075, 0.05),
+        friction: 0.5,
+    };
+    let start = world("pick-place").body_position("cup").unwrap();
+    let mut w = off_centre_grasp(0.015, Some(wall));
+    match w.grasp_outcome() {
+        Some(GraspOutcome::Blocked { body, width }) => {
+            assert_eq!(body, "cup");
+            // The -y pad stopped within a few millimetres of the cup's face (5 mm away at the
+            // start; the hand closes both fingers alike).
+            assert!(*width > 0.06, "stopped at width {width}");
+        }
+        other => panic!("expected the hand to stop on the blocked cup: {other:?}"),
+    }
+    assert_eq!(w.held_body(), None);
+    // Reopened, the hand leaves the cup where it stood: no impulse from a pad deep inside it.
+    w.command_gripper(GripperCommand::Move {
+        width: 0.08,
+        speed: 0.2,
+    })
+    .unwrap();
+    settle(&mut w, 1.0);
+    let cup = w.body_position("cup").unwrap();
+    assert!((cup - start).norm() < 0.005, "cup moved {:?}", cup - start);
+    assert!(w.body_velocity("cup").unwrap().norm() < 1e-3);
+}
+
 #[test]
 fn hand_lowered_into_the_table_is_reported_as_a_contact() {
     let mut w = world("pick-place");

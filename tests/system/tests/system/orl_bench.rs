@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::support::{lane, json, namespace, stack_binaries, wait_gone, workspace_root};
+use crate::support::{json, lane, namespace, stack_binaries, wait_gone, workspace_root};
 
 /// First seed and count: 2, 3 and 4, three the stack once failed on (no estimate after the
 /// motion, twice; a grasp that held nothing).

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::support::{lane, json, namespace, stack_binaries, wait_gone, workspace_root};
+use crate::support::{json, lane, namespace, stack_binaries, wait_gone, workspace_root};
 
 #[test]
 fn orl_hil_smoke_suite_meets_its_expectations_and_reports_them() {
