@@ -8,7 +8,7 @@ use rapier3d::dynamics::{
     FixedJointBuilder, ImpulseJointHandle, RigidBodyBuilder, RigidBodyHandle,
 };
 use rapier3d::geometry::{
-    ActiveCollisionTypes, ColliderBuilder, ColliderHandle, Group, InteractionGroups,
+    ActiveCollisionTypes, Collider, ColliderBuilder, ColliderHandle, Group, InteractionGroups,
     InteractionTestMode, SharedShape,
 };
 use rapier3d::math::Vector;
@@ -511,20 +511,28 @@ impl SimWorld {
         }
     }
 
-    /// The dynamic body both finger pads touch, if the same one. Gaps are measured with
-    /// parry at the current poses: rapier's cached manifolds lag behind kinematic motion.
-    fn body_between_fingers(&self) -> Option<usize> {
-        let pad = |finger: LinkId| {
-            &self.physics.colliders[self.bodies[self.links[finger.index()]].collider]
-        };
-        let (left, right) = (pad(LinkId::LeftFinger), pad(LinkId::RightFinger));
+    /// The two finger pads' colliders.
+    fn finger_pads(&self) -> [&Collider; 2] {
+        [LinkId::LeftFinger, LinkId::RightFinger]
+            .map(|finger| &self.physics.colliders[self.bodies[self.links[finger.index()]].collider])
+    }
+
+    /// The bodies a grasp can take (objects and tools), by index, with their colliders.
+    fn graspable(&self) -> impl Iterator<Item = (usize, &Collider)> {
         self.bodies
             .iter()
             .enumerate()
             .filter(|(_, b)| matches!(b.kind, BodyKind::Object | BodyKind::Tool))
-            .find(|(_, b)| {
-                let c = &self.physics.colliders[b.collider];
-                [left, right].iter().all(|f| {
+            .map(|(i, b)| (i, &self.physics.colliders[b.collider]))
+    }
+
+    /// The dynamic body both finger pads touch, if the same one. Gaps are measured with
+    /// parry at the current poses: rapier's cached manifolds lag behind kinematic motion.
+    fn body_between_fingers(&self) -> Option<usize> {
+        let pads = self.finger_pads();
+        self.graspable()
+            .find(|(_, c)| {
+                pads.iter().all(|f| {
                     rapier3d::parry::query::distance(
                         f.position(),
                         f.shape(),
@@ -539,17 +547,10 @@ impl SimWorld {
 
     /// The object or tool a finger pad presses deepest into, and how deep (m), if any.
     fn deepest_pad_press(&self) -> Option<(usize, f32)> {
-        let pad = |finger: LinkId| {
-            &self.physics.colliders[self.bodies[self.links[finger.index()]].collider]
-        };
-        let pads = [pad(LinkId::LeftFinger), pad(LinkId::RightFinger)];
-        self.bodies
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| matches!(b.kind, BodyKind::Object | BodyKind::Tool))
-            .flat_map(|(i, b)| {
-                let c = &self.physics.colliders[b.collider];
-                pads.iter().filter_map(move |f| {
+        let pads = self.finger_pads();
+        self.graspable()
+            .flat_map(|(i, c)| {
+                pads.into_iter().filter_map(move |f| {
                     rapier3d::parry::query::contact(
                         f.position(),
                         f.shape(),

@@ -122,20 +122,9 @@ fn off_centre_grasp(dy: f64, wall: Option<orl_scenario::Table>) -> orl_sim_world
     let mut scene = scene("pick-place");
     scene.tables.extend(wall);
     let mut w = orl_sim_world::SimWorld::new(&scene, orl_sim_world::SimConfig::default()).unwrap();
-    w.command_gripper(GripperCommand::Move {
-        width: 0.08,
-        speed: 0.2,
-    })
-    .unwrap();
-    move_tcp(&mut w, &down(0.55, 0.1 + dy, 0.32));
-    line_tcp(&mut w, &down(0.55, 0.1 + dy, 0.185), 1.0);
-    w.command_gripper(GripperCommand::Grasp {
-        width: 0.04,
-        speed: 0.1,
-        force: 20.0,
-    })
-    .unwrap();
-    settle(&mut w, 1.0);
+    grasp_cup_from(&mut w, dy);
+    // The off-centre grasp pushes the cup first, or waits on it: longer than a centred one.
+    settle(&mut w, 0.4);
     w
 }
 

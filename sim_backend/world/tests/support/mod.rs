@@ -107,13 +107,18 @@ pub fn settle(world: &mut SimWorld, seconds: f64) {
 /// pick-place's cup (a 4 x 4 x 6 cm box at (0.55, 0.1) on the low table) grasped from above:
 /// the hand opened, brought over the cup and down around it, closed, and left to settle.
 pub fn grasp_cup(w: &mut SimWorld) {
+    grasp_cup_from(w, 0.0);
+}
+
+/// [`grasp_cup`] with the hand `dy` (m, along +y) off the cup's centre line.
+pub fn grasp_cup_from(w: &mut SimWorld, dy: f64) {
     w.command_gripper(GripperCommand::Move {
         width: 0.08,
         speed: 0.2,
     })
     .unwrap();
-    move_tcp(w, &down(0.55, 0.1, 0.32));
-    line_tcp(w, &down(0.55, 0.1, 0.185), 1.0);
+    move_tcp(w, &down(0.55, 0.1 + dy, 0.32));
+    line_tcp(w, &down(0.55, 0.1 + dy, 0.185), 1.0);
     w.command_gripper(GripperCommand::Grasp {
         width: 0.0,
         speed: 0.1,
