@@ -553,6 +553,9 @@ impl Env for EdgePushEnv {
         let info = StepInfo {
             success: graspable && at_goal,
             off_table,
+            // A plate pushed out over the edge tilts as it should; one pushed too far falls
+            // (off the table).
+            toppled: false,
             execution_failure: failure,
             episode_step: e.steps,
             sim_time: e.cell.time() - t0,

@@ -57,6 +57,9 @@ pub struct EffectState {
     pub goal: Option<[f64; 2]>,
 }
 
+/// Tilt of an object's up axis beyond which it counts as tipped over, degrees.
+pub const TOPPLED_TILT_DEG: f64 = 30.0;
+
 /// What one step reports besides the observation and reward.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepInfo {
@@ -65,6 +68,11 @@ pub struct StepInfo {
     pub success: bool,
     /// The object or the tool left the table (fell below its top).
     pub off_table: bool,
+    /// The object lies tipped over (Retrieve: its up axis more than [`TOPPLED_TILT_DEG`]
+    /// from the vertical): like off the table, a failure no later step undoes, since
+    /// what follows the skill grasps it from above.
+    #[serde(default)]
+    pub toppled: bool,
     /// Why the arm could not carry out the action ([`ExecutionMode::Arm`]: an unreachable
     /// pose, a reflex, a failed grasp; [`ExecutionMode::KinematicInReach`]: a pose out of
     /// reach). The episode is truncated.

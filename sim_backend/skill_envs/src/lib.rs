@@ -44,7 +44,9 @@ pub mod vec_env;
 pub use cell::EffectorSpeed;
 pub use edge_grasp::{BoxObstacle, EdgeGraspCheck};
 pub use edge_push::{EdgePushConfig, EdgePushEnv, EdgePushGoal, LabelSource};
-pub use env::{EffectState, Env, EnvError, ExecutionMode, GoalLayout, Step, StepInfo};
+pub use env::{
+    EffectState, Env, EnvError, ExecutionMode, GoalLayout, Step, StepInfo, TOPPLED_TILT_DEG,
+};
 pub use orl_depth_camera::top_down::TopDownDepth;
 pub use retrieve::{
     PullFrame, RetrieveAction, RetrieveConfig, RetrieveEnv, Sweep, SweepConfig, TableTop,

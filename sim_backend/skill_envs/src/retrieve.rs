@@ -179,6 +179,55 @@ struct Episode {
     done: bool,
 }
 
+/// Angle of a pose's z axis (an object's up axis: scenarios stand them along z) from the
+/// vertical, degrees.
+fn tilt_deg(pose: &Isometry3<f64>) -> f64 {
+    (pose.rotation * nalgebra::Vector3::z())
+        .z
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+/// The sweep demonstrator's grid: the grip set down at `SWEEP_GRID.0 + 1` distances short of
+/// the cup across the action's range, turned by `SWEEP_GRID.1 + 1` angles across its range.
+const SWEEP_GRID: (u32, u32) = (8, 26);
+/// The demonstrator's gap between the bar and the cup's footprint at the set-down, m.
+const SWEEP_GAP: f64 = 0.01;
+/// Half-size of the table [`SweepEnds`] are measured on, m: wider than any sweep reaches.
+const SWEEP_MODEL_TABLE_HALF: f64 = 1.5;
+
+/// Where each sweep of the demonstrator's grid leaves the cup, in the pull frame (the cup at
+/// its origin, the goal along +x), as measured in the kinematic cell; `None` where the cup
+/// slid off the bar's far end or the cell refused the sweep. Measured, not modelled: a cup
+/// does not ride round the grip at its distance (the arc the first demonstrator assumed) but
+/// slides out along the bar as it turns (at 0.08 m from the grip by 0.03 m, at 0.16 m by
+/// 0.08 m), and from 0.2 m it slides off the end: the model's ends were 0.14 m from where
+/// the cups went (median), and 40 of 720 steps swept the cup off the table.
+struct SweepEnds {
+    gap: f64,
+    /// Row-major over (short, turn).
+    ends: Vec<Option<nalgebra::Vector2<f64>>>,
+}
+
+impl SweepEnds {
+    /// The action of grid cell `(i, k)`.
+    fn action(&self, w: &SweepConfig, i: u32, k: u32) -> Vec<f32> {
+        let short = w.short[0] + (w.short[1] - w.short[0]) * f64::from(i) / f64::from(SWEEP_GRID.0);
+        let turn = w.turn[0] + (w.turn[1] - w.turn[0]) * f64::from(k) / f64::from(SWEEP_GRID.1);
+        vec![
+            unspan(w.short, short) as f32,
+            unspan(w.gap, self.gap) as f32,
+            unspan(w.turn, turn) as f32,
+        ]
+    }
+
+    /// Where grid cell `(i, k)` left the cup, if it stayed on the bar.
+    fn at(&self, i: u32, k: u32) -> Option<nalgebra::Vector2<f64>> {
+        *self.ends.get((i * (SWEEP_GRID.1 + 1) + k) as usize)?
+    }
+}
+
 /// The Retrieve environment.
 pub struct RetrieveEnv {
     scenario: Scenario,
@@ -188,6 +237,8 @@ pub struct RetrieveEnv {
     observation_space: BoxSpace,
     action_space: BoxSpace,
     episode: Option<Episode>,
+    /// The sweep demonstrator's model, measured once on first use.
+    sweep_ends: std::sync::OnceLock<SweepEnds>,
 }
 
 impl RetrieveEnv {
@@ -298,6 +349,7 @@ impl RetrieveEnv {
             observation_space,
             action_space: BoxSpace::uniform(vec![3], -1.0, 1.0),
             episode: None,
+            sweep_ends: std::sync::OnceLock::new(),
         })
     }
 
@@ -521,49 +573,109 @@ impl Env for RetrieveEnv {
 
 impl RetrieveEnv {
     /// The sweep demonstrator: of a grid of set-down places (the grip 5 to 25 cm short of
-    /// the cup, 1 cm beside it), the sweep whose turn leaves the cup nearest its goal, the
-    /// cup taken to ride round the grip at its distance from it, just ahead of the bar.
-    /// Greedy: a goal farther than one sweep brings the cup is approached step by step.
+    /// the cup, 1 cm beside it) and turns, the sweep that leaves the cup nearest its goal by
+    /// [`SweepEnds`] (where each sweep of the grid was measured to leave a cup in this
+    /// cell); sweeps the cup slid off the bar's end in are not proposed. Greedy: a goal
+    /// farther than one sweep brings the cup is approached step by step.
     fn sweep_demonstration(&self) -> Option<Vec<f32>> {
         let e = self.episode.as_ref().filter(|e| !e.done)?;
-        let c = &self.config;
-        let w = &c.sweep;
+        let w = &self.config.sweep;
         let obs = self.observe();
         let frame = PullFrame::of_observation(&obs, &self.table);
         let goal = frame.to_local(nalgebra::Vector2::from(e.goal), 0.0);
         let goal = nalgebra::Vector2::new(goal.0, goal.1);
-        let gap = 0.01f64.clamp(w.gap[0], w.gap[1]);
-        let lateral = self.sweep_lateral(&e.scene, gap);
-        // Every set-down and turn of the grid, by how near its goal it leaves the cup; the
-        // first the hand can carry out (as far as the arm's reach tells) is proposed.
-        let mut grid = Vec::new();
-        for i in 0..=8 {
-            let short = w.short[0] + (w.short[1] - w.short[0]) * f64::from(i) / 8.0;
-            let grip = nalgebra::Vector2::new(short, lateral);
-            let rho = grip.norm();
-            // The cup rests against the bar's leading side, ahead of its axis.
-            let ahead = ((-lateral - gap) / rho).clamp(-1.0, 1.0).asin();
-            for k in 0..=26 {
-                let turn = w.turn[0] + (w.turn[1] - w.turn[0]) * f64::from(k) / 26.0;
-                let angle = PI - turn - ahead;
-                let at = grip + nalgebra::Vector2::new(angle.cos(), angle.sin()) * rho;
-                grid.push(((at - goal).norm(), short, turn));
-            }
-        }
+        let ends = self
+            .sweep_ends
+            .get_or_init(|| self.measure_sweep_ends(&e.scene));
+        let mut grid: Vec<_> = (0..=SWEEP_GRID.0)
+            .flat_map(|i| (0..=SWEEP_GRID.1).map(move |k| (i, k)))
+            .filter_map(|(i, k)| {
+                let at = ends.at(i, k)?;
+                Some(((at - goal).norm(), ends.action(w, i, k)))
+            })
+            .collect();
         grid.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let action = |&(_, short, turn): &(f64, f64, f64)| {
-            vec![
-                unspan(w.short, short) as f32,
-                unspan(w.gap, gap) as f32,
-                unspan(w.turn, turn) as f32,
-            ]
-        };
-        let in_reach = grid.iter().map(action).find(|a| {
-            self.sweep_of(a)
-                .is_ok_and(|s| e.cell.sweep_in_reach(&e.scene, &c.tool, &s).is_ok())
+        let in_reach = grid.iter().map(|(_, a)| a).find(|a| {
+            self.sweep_of(a).is_ok_and(|s| {
+                e.cell
+                    .sweep_in_reach(&e.scene, &self.config.tool, &s)
+                    .is_ok()
+            })
         });
         // None in reach: the nearest, which the step refuses with the reason.
-        in_reach.or_else(|| grid.first().map(action))
+        in_reach.or_else(|| grid.first().map(|(_, a)| a)).cloned()
+    }
+
+    /// Measures [`SweepEnds`] for `scene`'s cup and bar: each sweep of the demonstrator's grid
+    /// carried out once in the kinematic cell, from the cup alone at the centre of its
+    /// table, the table widened so that no sweep reaches its border.
+    fn measure_sweep_ends(&self, scene: &SceneInstance) -> SweepEnds {
+        let c = &self.config;
+        let w = &c.sweep;
+        let gap = SWEEP_GAP.clamp(w.gap[0], w.gap[1]);
+        let mut scene = scene.clone();
+        scene
+            .objects
+            .retain(|o| o.name == c.object || o.name == c.tool);
+        let (cup_radius, bar_half_width) = self.sweep_sizes(&scene);
+        let bar_half_length = match scene.object(&c.tool).map(|o| o.shape) {
+            Some(orl_scenario::Shape::Cuboid { half_extents }) => half_extents.x,
+            Some(s) => s.footprint_radius(),
+            None => 0.0,
+        };
+        let mut ends = SweepEnds {
+            gap,
+            ends: Vec::new(),
+        };
+        let Some(support) = scene.object(&c.object).map(|o| o.support.clone()) else {
+            return ends;
+        };
+        let Some(table) = scene.tables.iter_mut().find(|t| t.name == support) else {
+            return ends;
+        };
+        table.half_extents.x = SWEEP_MODEL_TABLE_HALF;
+        table.half_extents.y = SWEEP_MODEL_TABLE_HALF;
+        let centre = table.pose.translation.vector.xy();
+        let top = TableTop {
+            centre,
+            half: nalgebra::Vector2::repeat(SWEEP_MODEL_TABLE_HALF),
+        };
+        if let Some(cup) = scene.objects.iter_mut().find(|o| o.name == c.object) {
+            cup.pose.translation.x = centre.x;
+            cup.pose.translation.y = centre.y;
+        }
+        // The goal towards the robot's base, as the scenarios' rings put it.
+        let towards_base = if centre.norm() > 1e-6 {
+            -centre.normalize()
+        } else {
+            nalgebra::Vector2::x()
+        };
+        let frame = PullFrame::new(centre, centre + towards_base * 0.3, &top);
+        for i in 0..=SWEEP_GRID.0 {
+            for k in 0..=SWEEP_GRID.1 {
+                let action = ends.action(w, i, k);
+                let sweep = w.sweep(&action, &frame, cup_radius, bar_half_width);
+                let end = Cell::new(&scene, ExecutionMode::Kinematic, c.kinematic_dt)
+                    .ok()
+                    .and_then(|mut cell| {
+                        cell.set_down_and_turn(&scene, &c.tool, &sweep, &c.speed)
+                            .ok()?;
+                        cell.settle(&[&c.object, &c.tool], c.settle_time);
+                        let cup = cell.body_pose(&c.object).translation.vector;
+                        // Slid off the bar's end: where it stops is no sweep's doing.
+                        let along = (cell
+                            .body_pose(&c.tool)
+                            .inverse_transform_point(&nalgebra::Point3::from(cup)))
+                        .x;
+                        (along.abs() <= bar_half_length).then(|| {
+                            let (a, l, _) = frame.to_local(cup.xy(), 0.0);
+                            nalgebra::Vector2::new(a, l)
+                        })
+                    });
+                ends.ends.push(end);
+            }
+        }
+        ends
     }
 
     /// One step of the running episode whose action is a slide of the bar held at `grip` (m
@@ -596,14 +708,6 @@ impl RetrieveEnv {
         })
     }
 
-    /// Where across the pull frame a sweep sets the bar's grip down, `gap` beside the cup's
-    /// footprint: on the -n side, the table's border side, so that turned towards the cup
-    /// the bar carries it round towards the table's middle, not over the border.
-    fn sweep_lateral(&self, scene: &SceneInstance, gap: f64) -> f64 {
-        let (cup, bar) = self.sweep_sizes(scene);
-        SweepConfig::lateral(cup, bar, gap)
-    }
-
     /// The cup's footprint radius and the bar's half-width in `scene`.
     fn sweep_sizes(&self, scene: &SceneInstance) -> (f64, f64) {
         let c = &self.config;
@@ -623,6 +727,24 @@ impl RetrieveEnv {
         let e = self.episode.as_ref().expect("running");
         let (cup, bar) = self.sweep_sizes(&e.scene);
         Ok(self.config.sweep.sweep(action, &frame, cup, bar))
+    }
+
+    /// Where the sweep demonstrator expects its action `action` to leave the cup, in world
+    /// terms, from the running episode's state: the measured end ([`SweepEnds`]) of the grid
+    /// cell nearest the action; `None` where that cell slid the cup off the bar.
+    pub fn expected_cup_end(&self, action: &[f32]) -> Result<Option<[f64; 2]>, EnvError> {
+        let obs = self.observe_running()?;
+        let frame = PullFrame::of_observation(&obs, &self.table);
+        let e = self.episode.as_ref().expect("running");
+        let ends = self
+            .sweep_ends
+            .get_or_init(|| self.measure_sweep_ends(&e.scene));
+        let cell = |x: f32, n: u32| (((x + 1.0) / 2.0 * n as f32).round() as u32).min(n);
+        let (i, k) = (cell(action[0], SWEEP_GRID.0), cell(action[2], SWEEP_GRID.1));
+        Ok(ends.at(i, k).map(|at| {
+            let world = frame.to_world(at.x, at.y, 0.0).0;
+            [world.x, world.y]
+        }))
     }
 
     fn move_bar(&mut self, motion: BarMotion) -> Result<Step, EnvError> {
@@ -653,21 +775,23 @@ impl RetrieveEnv {
         let bar = e.cell.body_pose(&c.tool);
         let off_table =
             Self::fell(&e.scene, &c.object, &obj) || Self::fell(&e.scene, &c.tool, &bar);
+        let toppled = tilt_deg(&obj) > crate::env::TOPPLED_TILT_DEG;
         let distance = (obj.translation.vector.xy() - nalgebra::Vector2::from(e.goal)).norm();
-        let success = !off_table && distance <= c.goal_tolerance;
+        let success = !off_table && !toppled && distance <= c.goal_tolerance;
         let reward = if success {
             c.success_reward
-        } else if off_table {
+        } else if off_table || toppled {
             -c.off_table_penalty
         } else {
             -c.step_cost
         };
-        let terminated = success || off_table;
+        let terminated = success || off_table || toppled;
         let truncated = !terminated && (failure.is_some() || e.steps >= c.max_steps);
         e.done = terminated || truncated;
         let info = StepInfo {
             success,
             off_table,
+            toppled,
             execution_failure: failure,
             episode_step: e.steps,
             sim_time: e.cell.time() - start,

@@ -93,6 +93,10 @@ impl TabletopCell {
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = dt as f32;
         physics.integration_parameters.num_solver_iterations = solver_iterations.max(1);
+        // Contacts recomputed every step, as in orl-sim's world (rapier reuses a touching
+        // pair's contacts until the pair has drifted 5 cm, so a bar turning against a cup
+        // pushed it from where it had been).
+        physics.integration_parameters.contact_recycling = false;
         let mut cell = Self {
             physics,
             bodies: Vec::new(),

@@ -123,6 +123,8 @@ pub struct EpisodeResult {
     pub success: bool,
     /// The object or the tool fell off its table.
     pub off_table: bool,
+    /// The object lies tipped over.
+    pub toppled: bool,
     /// The arm could not execute an action (Arm mode), with the reason.
     pub execution_failure: Option<String>,
     /// Steps taken.
@@ -149,6 +151,7 @@ pub fn run_episode<E: Env, A: Actor + ?Sized>(
             return Ok(EpisodeResult {
                 success: step.info.success,
                 off_table: step.info.off_table,
+                toppled: step.info.toppled,
                 execution_failure: step.info.execution_failure,
                 steps: step.info.episode_step,
                 episode_return,
@@ -172,6 +175,126 @@ pub fn wilson_interval(successes: usize, n: usize) -> [f64; 2] {
     [(centre - half).max(0.0), (centre + half).min(1.0)]
 }
 
+/// Why an episode failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailureCause {
+    /// The object or the tool fell off its table.
+    OffTable,
+    /// The object lies tipped over on its table.
+    Toppled,
+    /// The arm met a reflex (its limits or a contact force) while moving.
+    Reflex,
+    /// No motion free of collisions (with the scene or the held tool) was found.
+    Collision,
+    /// A pose of the action lies outside the arm's reach or joint ranges.
+    OutOfReach,
+    /// The arm could not carry out the action for another reason (a failed grasp...).
+    OtherExecution,
+    /// The episode ran to its step limit without reaching the goal.
+    GoalMissed,
+}
+
+impl FailureCause {
+    /// The cause of `r`'s failure, `None` when it succeeded. An execution failure is
+    /// classified by its reason's words (the arm's errors are text: "reflex: ...", "all 18
+    /// IK solutions collide ...", "... unreachable", "no grasp of the tool in reach"), a
+    /// collision before a reach, since an unreachable pose for want of a collision-free IK
+    /// solution is the scene's doing.
+    pub fn of(r: &EpisodeResult) -> Option<Self> {
+        if r.success {
+            return None;
+        }
+        Some(if r.off_table {
+            Self::OffTable
+        } else if r.toppled {
+            Self::Toppled
+        } else if let Some(reason) = &r.execution_failure {
+            let has = |w: &str| reason.contains(w);
+            if has("reflex") {
+                Self::Reflex
+            } else if has("collide") || has("collision") || has("overlaps") {
+                Self::Collision
+            } else if has("reach") || has("IK") || has("joint range") || has("limit") {
+                Self::OutOfReach
+            } else {
+                Self::OtherExecution
+            }
+        } else {
+            Self::GoalMissed
+        })
+    }
+}
+
+/// The failed episodes of an evaluation by [`FailureCause`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FailureCauses {
+    /// Episodes of [`FailureCause::OffTable`].
+    pub off_table: usize,
+    /// Episodes of [`FailureCause::Toppled`].
+    pub toppled: usize,
+    /// Episodes of [`FailureCause::Reflex`].
+    pub reflex: usize,
+    /// Episodes of [`FailureCause::Collision`].
+    pub collision: usize,
+    /// Episodes of [`FailureCause::OutOfReach`].
+    pub out_of_reach: usize,
+    /// Episodes of [`FailureCause::OtherExecution`].
+    pub other_execution: usize,
+    /// Episodes of [`FailureCause::GoalMissed`].
+    pub goal_missed: usize,
+    /// How far the object ended from its goal in the [`FailureCause::GoalMissed`] episodes
+    /// that had one: median, 90th percentile and largest, m.
+    pub goal_missed_by_m: Option<[f64; 3]>,
+}
+
+impl FailureCauses {
+    /// Counts `results`' failures.
+    pub fn of(results: &[EpisodeResult]) -> Self {
+        let mut c = Self::default();
+        let mut missed_by = Vec::new();
+        for r in results {
+            let Some(cause) = FailureCause::of(r) else {
+                continue;
+            };
+            *match cause {
+                FailureCause::OffTable => &mut c.off_table,
+                FailureCause::Toppled => &mut c.toppled,
+                FailureCause::Reflex => &mut c.reflex,
+                FailureCause::Collision => &mut c.collision,
+                FailureCause::OutOfReach => &mut c.out_of_reach,
+                FailureCause::OtherExecution => &mut c.other_execution,
+                FailureCause::GoalMissed => &mut c.goal_missed,
+            } += 1;
+            if let (FailureCause::GoalMissed, Some(goal)) = (cause, r.effect.goal) {
+                let at = r.effect.object.translation.vector.xy();
+                missed_by.push((at - nalgebra::Vector2::from(goal)).norm());
+            }
+        }
+        missed_by.sort_by(f64::total_cmp);
+        let q = |p: f64| missed_by[((missed_by.len() - 1) as f64 * p).round() as usize];
+        c.goal_missed_by_m = (!missed_by.is_empty()).then(|| [q(0.5), q(0.9), q(1.0)]);
+        c
+    }
+
+    /// One line: `off table 3, toppled 1, ..., goal missed 4 (by 0.08 m median)`.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "off table {}, toppled {}, reflex {}, collision {}, out of reach {}, other execution {}, goal missed {}",
+            self.off_table,
+            self.toppled,
+            self.reflex,
+            self.collision,
+            self.out_of_reach,
+            self.other_execution,
+            self.goal_missed
+        );
+        if let Some([p50, p90, max]) = self.goal_missed_by_m {
+            s += &format!(" (by {p50:.3} m median, {p90:.3} p90, {max:.3} max)");
+        }
+        s
+    }
+}
+
 /// The figures of an evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvaluationReport {
@@ -187,6 +310,9 @@ pub struct EvaluationReport {
     pub success_wilson95: [f64; 2],
     /// Share of episodes in which the object or the tool fell off the table.
     pub off_table_rate: f64,
+    /// The failed episodes by cause.
+    #[serde(default)]
+    pub failures: FailureCauses,
     /// Episodes truncated because the arm could not execute an action.
     pub execution_failures: usize,
     /// The first few execution failures' reasons, for diagnosis.
@@ -225,6 +351,7 @@ impl EvaluationReport {
             success_rate: successes as f64 / nf,
             success_wilson95: wilson_interval(successes, n),
             off_table_rate: results.iter().filter(|r| r.off_table).count() as f64 / nf,
+            failures: FailureCauses::of(results),
             execution_failures: failures.len(),
             execution_failure_examples: failures.iter().take(5).map(|s| (*s).clone()).collect(),
             mean_steps: results.iter().map(|r| f64::from(r.steps)).sum::<f64>() / nf,

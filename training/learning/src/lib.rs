@@ -61,7 +61,10 @@ pub use sac::{Sac, SacConfig, SacLosses, SacOutcome, train_sac};
 pub use bundle_writer::{BundleSpec, write_bundle};
 pub use datagen::{DataConfig, generate_dataset};
 pub use discriminator::train_discriminator_grouped;
-pub use evaluate::{Actor, EvaluationReport, OnnxActor, SacActor, evaluate, wilson_interval};
+pub use evaluate::{
+    Actor, EvaluationReport, FailureCause, FailureCauses, OnnxActor, SacActor, evaluate,
+    wilson_interval,
+};
 pub use export::export_image_policy_onnx;
 pub use optimism::{OptimismConfig, OptimismReport, TopGraspReachable, measure_optimism};
 pub use recipe::{RecipeOptions, RecipeReport, RetrieveRecipe, Stage, run_retrieve};

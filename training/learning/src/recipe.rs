@@ -732,6 +732,17 @@ pub(crate) fn eval_row(e: &EvaluationReport) -> String {
     )
 }
 
+/// The evaluations' failures by cause, one line each.
+pub(crate) fn failures_markdown<'a>(
+    evaluations: impl Iterator<Item = &'a EvaluationReport>,
+) -> String {
+    let mut s = String::from("\nFailures by cause:\n\n");
+    for e in evaluations {
+        s += &format!("- {:?}: {}\n", e.mode, e.failures.summary());
+    }
+    s + "\n"
+}
+
 /// `report.md` of a report.
 pub fn report_markdown(r: &RecipeReport) -> String {
     let mut s = String::from("# Retrieve bundle report\n\n");
@@ -778,6 +789,15 @@ pub fn report_markdown(r: &RecipeReport) -> String {
     {
         s += &eval_row(e);
     }
+    s += &failures_markdown(
+        [
+            Some(&r.evaluation),
+            r.arm_evaluation.as_ref(),
+            r.in_reach_evaluation.as_ref(),
+        ]
+        .into_iter()
+        .flatten(),
+    );
     let d = &r.dataset;
     s += &format!(
         "\n## Dataset\n\n{} pairs x {} episodes = {} records; {} successful; {} pairs with a success.\n\n",

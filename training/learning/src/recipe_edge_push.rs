@@ -22,8 +22,8 @@ use crate::evaluate::{EvaluationReport, OnnxActor};
 use crate::export::{ExportNames, export_image_policy_onnx};
 use crate::optimism::{OptimismConfig, OptimismReport};
 use crate::recipe::{
-    DatasetSummary, EvaluationConfig, RecipeOptions, TrainingSummary, eval_row, log, merge, opt,
-    over_defaults, pct, write_json,
+    DatasetSummary, EvaluationConfig, RecipeOptions, TrainingSummary, eval_row, failures_markdown,
+    log, merge, opt, over_defaults, pct, write_json,
 };
 use crate::recipe_stages::{
     PpoSummary, Stages, dataset_stage, evaluate_modes, optimism_stage, ppo_markdown, ppo_stage,
@@ -364,6 +364,15 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
     {
         s += &eval_row(e);
     }
+    s += &failures_markdown(
+        [
+            Some(&r.evaluation),
+            r.arm_evaluation.as_ref(),
+            r.in_reach_evaluation.as_ref(),
+        ]
+        .into_iter()
+        .flatten(),
+    );
     let d = &r.dataset;
     s += &format!(
         "\n## Dataset\n\n{} initial states x {} episodes = {} records; {} successful; {} with a success. x_g of a pair = mean [x, y] of its successful effect states (EdgePush's sub-goal is implicit: the nearest edge).\n\n",

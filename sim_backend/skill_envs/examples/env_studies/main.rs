@@ -4,6 +4,7 @@
 //! - `retrieve_expert`
 //! - `retrieve_reach`
 //! - `retrieve_sweep_reach`
+//! - `retrieve_sweep_model`
 //!
 //! `cargo run --profile test -p orl-skill-envs --example env_studies -- <study> [its arguments]`;
 //! each study's arguments are in its module's header. One example binary rather than one per
@@ -13,13 +14,15 @@
 mod edge_push_expert;
 mod retrieve_expert;
 mod retrieve_reach;
+mod retrieve_sweep_model;
 mod retrieve_sweep_reach;
 
-const STUDIES: [&str; 4] = [
+const STUDIES: [&str; 5] = [
     "edge_push_expert",
     "retrieve_expert",
     "retrieve_reach",
     "retrieve_sweep_reach",
+    "retrieve_sweep_model",
 ];
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -29,6 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("retrieve_expert") => retrieve_expert::main(args),
         Some("retrieve_reach") => retrieve_reach::main(args),
         Some("retrieve_sweep_reach") => retrieve_sweep_reach::main(args),
+        Some("retrieve_sweep_model") => retrieve_sweep_model::main(args),
         other => Err(format!("study {other:?}: expected one of {}", STUDIES.join(", ")).into()),
     }
 }

@@ -29,7 +29,7 @@ pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::e
         };
     }
     let mut env = RetrieveEnv::load(&scenario, config)?;
-    let (mut success, mut fell, mut steps) = (0, 0, 0);
+    let (mut success, mut fell, mut steps, mut tipped) = (0, 0, 0, 0);
     // Success by the cup's starting distance from the base, m.
     let bands = [0.75, 0.8, 0.85, 0.9, 0.95, 1.15];
     let mut by_band = vec![(0usize, 0usize); bands.len() - 1];
@@ -61,6 +61,7 @@ pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::e
                     by_band[b].1 += usize::from(step.info.success);
                 }
                 fell += usize::from(step.info.off_table);
+                tipped += usize::from(step.info.toppled);
                 if !step.info.success && episodes <= 40 {
                     println!(
                         "seed {seed}: fail obs0 {obs:?} last {:?} {:?}",
@@ -73,9 +74,10 @@ pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::e
         }
     }
     println!(
-        "{episodes} episodes: success {:.3}, off table {:.3}, {:.2} steps/episode, {:.1} s",
+        "{episodes} episodes: success {:.3}, off table {:.3}, toppled {:.3}, {:.2} steps/episode, {:.1} s",
         success as f64 / episodes as f64,
         fell as f64 / episodes as f64,
+        tipped as f64 / episodes as f64,
         steps as f64 / episodes as f64,
         started.elapsed().as_secs_f64()
     );

@@ -323,3 +323,81 @@ fn a_sweep_grips_the_bar_at_the_end_the_hand_reaches() {
         );
     }
 }
+
+fn sweep_env(mode: ExecutionMode) -> RetrieveEnv {
+    RetrieveEnv::new(
+        scenario("retrieve"),
+        RetrieveConfig {
+            mode,
+            action: orl_skill_envs::RetrieveAction::Sweep,
+            ..RetrieveConfig::default()
+        },
+    )
+    .unwrap()
+}
+
+/// A cup lying on its side at its goal is no success: what follows grasps it from above.
+/// The episode ends as off the table does.
+#[test]
+fn a_toppled_cup_at_its_goal_fails_and_ends_the_episode() {
+    let mut env = sweep_env(ExecutionMode::Kinematic);
+    let mut scene = scenario("retrieve").nominal();
+    place(&mut scene, "cup", 0.6, 0.1, 0.0);
+    place(&mut scene, "bar", 0.45, -0.12, 0.0);
+    let cup = scene.objects.iter_mut().find(|o| o.name == "cup").unwrap();
+    let half_width = cup.shape.half_width();
+    let lying = cup.shape.half_height() - half_width;
+    cup.pose = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(0.6, 0.1, cup.pose.translation.z - lying),
+        nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), FRAC_PI_2),
+    );
+    env.reset_to(scene, [0.6, 0.1]).unwrap();
+    // A sweep that sets the bar down on the far side of the goal and turns it away.
+    let step = env.step(&[-1.0, 1.0, -1.0]).unwrap();
+    let cup = step.info.effect.object.translation.vector.xy();
+    assert!(
+        (cup - nalgebra::Vector2::new(0.6, 0.1)).norm() < 0.05,
+        "the cup stays at its goal: {cup}"
+    );
+    assert!(step.info.toppled && !step.info.off_table);
+    assert!(!step.info.success);
+    assert!(step.terminated);
+    assert_eq!(step.reward, -5.0);
+}
+
+/// The sweep demonstrator proposes the grid's sweep whose measured end is nearest the goal:
+/// the cups go where it expects them to (within 3 cm in 9 steps of 10) and come back in 9
+/// episodes of 10 in the kinematic mode (the arc it assumed before: 0.85, the cups 14 cm
+/// from its expectation at the median).
+#[test]
+fn the_sweep_demonstrator_leaves_the_cup_where_it_expects_and_brings_it_back() {
+    let mut env = sweep_env(ExecutionMode::Kinematic);
+    let (mut successes, mut near, mut steps) = (0, 0, 0);
+    let episodes = 30;
+    for seed in 0..episodes {
+        env.reset(2_000_000 + seed).unwrap();
+        loop {
+            let action = env.demonstration().expect("running");
+            let expected = env
+                .expected_cup_end(&action)
+                .unwrap()
+                .expect("the demonstrator keeps the cup on the bar");
+            let step = env.step(&action).unwrap();
+            let cup = step.info.effect.object.translation.vector.xy();
+            steps += 1;
+            near += usize::from((cup - nalgebra::Vector2::from(expected)).norm() < 0.03);
+            if step.terminated || step.truncated {
+                successes += usize::from(step.info.success);
+                break;
+            }
+        }
+    }
+    assert!(
+        successes * 10 >= episodes as usize * 9,
+        "{successes} of {episodes}"
+    );
+    assert!(
+        near * 10 >= steps * 9,
+        "{near} of {steps} steps within 3 cm"
+    );
+}

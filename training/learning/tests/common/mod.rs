@@ -99,6 +99,7 @@ impl Env for PointMass {
             info: StepInfo {
                 success,
                 off_table: false,
+                toppled: false,
                 execution_failure: None,
                 episode_step: self.steps,
                 sim_time: 0.0,
