@@ -8,7 +8,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
 use orl_grasps::{Grasp, HandGeometry};
 use orl_motion::{
-    CartesianOptions, CollisionOptions, CollisionWorld, JointPath, RrtOptions, pose_line,
+    Body, CartesianOptions, CollisionOptions, CollisionWorld, JointPath, RrtOptions, pose_line,
     rrt_connect,
 };
 use orl_robot_model::{IkOptions, JointVector, Panda};
@@ -180,6 +180,15 @@ pub(crate) fn plan_sweep(
                     continue;
                 }
             };
+            // The approach is a contact motion, unchecked against the bar it closes on, but
+            // the open fingers must not come down on what stands beside it: a cup a sweep
+            // left against the bar, which the hand would press down on and knock over.
+            if let Some(met) = beside_the_tool(&open, scene, tool, &approach.waypoints) {
+                fail(format!(
+                    "approach: the open hand meets `{met}` beside the bar"
+                ));
+                continue;
+            }
             let q_grasp = *approach.end().unwrap_or(&q_pre);
             let up = match line(&q_grasp, &lift(SweepMotion::CARRY_LIFT, tcp(&frame))) {
                 Ok(p) => p,
@@ -282,6 +291,7 @@ struct CarryPlan {
     carry_end: f64,
     set_down: JointPath,
     turn: JointPath,
+    back_off: JointPath,
     lower: JointPath,
     retreat: JointPath,
     to_home: Vec<JointVector>,
@@ -319,6 +329,12 @@ impl CarryPlan {
             ),
             step("skill_turn", self.turn, None, timed(moved, turn)),
             step(
+                "skill_back_off",
+                self.back_off,
+                None,
+                timed(0.0, BACK_OFF_TURN),
+            ),
+            step(
                 "skill_lower",
                 self.lower,
                 Some(Fingers::Move(HAND_OPEN)),
@@ -352,6 +368,20 @@ where
     let line = |q: &JointVector, to: &Isometry3<f64>| {
         pose_line(c.holding, q, to, c.contact).map_err(|e| e.to_string())
     };
+    // After the turn the bar is turned back a little about the grip, leaving the cup it
+    // carried standing clear of it: left against the bar, the cup is seen merged with it
+    // and no grasp of either comes down between them (multi-retrieve through the stack).
+    let grip = tcp(c.turned, 0.0).translation.vector;
+    let turned_by = c
+        .down
+        .rotation
+        .rotation_to(&c.turned.rotation)
+        .scaled_axis()
+        .z;
+    let back = Translation3::from(grip)
+        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -turned_by.signum() * BACK_OFF_TURN)
+        * Translation3::from(-grip);
+    let backed = back * c.turned;
     let mut failure = String::from("no IK above the set-down clear of the scene");
     for carry_end in [SweepMotion::CARRY_LIFT, SweepMotion::CLEARANCE] {
         for q in (c.ik)(&tcp(c.down, carry_end), &c.q_up)
@@ -364,12 +394,15 @@ where
                 let turn = line(&at, &tcp(c.turned, SweepMotion::TURN_LIFT))
                     .map_err(|e| format!("turn: {e}"))?;
                 let at = *turn.end().unwrap_or(&at);
-                let lower = line(&at, &tcp(c.turned, 0.0))?;
+                let back_off = line(&at, &tcp(&backed, SweepMotion::TURN_LIFT))
+                    .map_err(|e| format!("back-off: {e}"))?;
+                let at = *back_off.end().unwrap_or(&at);
+                let lower = line(&at, &tcp(&backed, 0.0))?;
                 let at = *lower.end().unwrap_or(&at);
-                let retreat = line(&at, &tcp(c.turned, SweepMotion::CLEARANCE))?;
-                Ok::<_, String>((set_down, turn, lower, retreat))
+                let retreat = line(&at, &tcp(&backed, SweepMotion::CLEARANCE))?;
+                Ok::<_, String>((set_down, turn, back_off, lower, retreat))
             })();
-            let (set_down, turn, lower, retreat) = match lines {
+            let (set_down, turn, back_off, lower, retreat) = match lines {
                 Ok(l) => l,
                 Err(e) => {
                     failure = e;
@@ -402,6 +435,7 @@ where
                 carry_end,
                 set_down,
                 turn,
+                back_off,
                 lower,
                 retreat,
                 to_home,
@@ -411,10 +445,30 @@ where
     Err(failure)
 }
 
+/// How far the bar is turned back about the grip after the sweep's turn, rad: 2.4 cm of room
+/// beside a cup 8 cm from the grip, 7.5 cm at 25 cm.
+const BACK_OFF_TURN: f64 = 0.3;
+
 /// A pose's position, mm precision.
 fn xyz(pose: &Isometry3<f64>) -> [f64; 3] {
     let p = pose.translation.vector;
     [p.x, p.y, p.z].map(|v| (v * 1000.0).round() / 1000.0)
+}
+
+/// The first object of `scene` other than `tool` (tables aside) that the arm touches at a
+/// configuration of `path` in `world`.
+fn beside_the_tool(
+    world: &CollisionWorld,
+    scene: &SceneInstance,
+    tool: &str,
+    path: &[JointVector],
+) -> Option<String> {
+    path.iter().find_map(|q| {
+        world.contacts(q).into_iter().find_map(|c| match c.second {
+            Body::Obstacle(name) if name != tool && scene.object(&name).is_some() => Some(name),
+            _ => None,
+        })
+    })
 }
 
 #[cfg(test)]
@@ -520,6 +574,47 @@ mod tests {
         }
     }
 
+    /// Multi-retrieve seeds 3 and 5 through the stack: the first cup, swept back, rests
+    /// against the bar where the next sweep grips it; the open hand came down on the cup and
+    /// knocked it over. Here the only end in reach has a cup against its side: the step is
+    /// refused before anything moves, naming the cup. Without it the same step is planned.
+    #[test]
+    fn the_bars_grasp_does_not_come_down_on_a_cup_beside_it() {
+        let mut scene = cup_beyond_reach();
+        let panda = Panda::new();
+        let home = scene.robot.home;
+        let action = vec![0.6, -0.6, 0.0];
+        let plan = |scene: &SceneInstance| {
+            plan_sweep(
+                scene,
+                &panda,
+                &motion(),
+                "bar",
+                "cup",
+                &[0.5, 0.05],
+                action.clone(),
+                &home,
+                &home,
+                1,
+            )
+        };
+        assert!(plan(&scene).is_ok());
+        // The bar lies along x at (0.72, -0.12), gripped 0.12 m from its centre: the end in
+        // reach is the one at x = 0.60. A cup of 4 cm touching its side there.
+        let mut other = scene.object("cup").unwrap().clone();
+        other.name = "cup2".into();
+        scene.objects.push(other);
+        place(&mut scene, "cup2", 0.60, -0.12 + 0.02 + 0.02 + 0.002, 0.0);
+        let refused = plan(&scene)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            refused.contains("the open hand meets `cup2`"),
+            "refused: {refused:?}"
+        );
+    }
+
     /// The step is the arm's whole sweep: the bar's named end lies beyond the reach, so the
     /// other is gripped; the grasp closes on the bar, the hand lets go after the turn, every
     /// configuration is within the joint ranges, and the turn ends with the grip where the
@@ -557,6 +652,7 @@ mod tests {
                 "skill_carry",
                 "skill_set_down",
                 "skill_turn",
+                "skill_back_off",
                 "skill_lower",
                 "skill_retreat",
                 "skill_home"
@@ -565,7 +661,7 @@ mod tests {
         assert!(
             matches!(motions[2].fingers, Some(Fingers::Grasp { width }) if (width - 0.04).abs() < 1e-9)
         );
-        assert_eq!(motions[7].fingers, Some(Fingers::Move(HAND_OPEN)));
+        assert_eq!(motions[8].fingers, Some(Fingers::Move(HAND_OPEN)));
         let limits = &panda.limits().joints;
         for m in &motions {
             for q in &m.path {
@@ -596,5 +692,15 @@ mod tests {
         // The grip kept its place while the bar turned: the TCP did not travel.
         let start = scene.robot.base * panda.tcp_pose(motions[6].path.first().unwrap());
         assert!((start.translation.vector - tcp.translation.vector).norm() < 1e-3);
+        // Then it turned back a little about the same place, against the turn.
+        let backed = scene.robot.base * panda.tcp_pose(motions[7].path.last().unwrap());
+        assert!((backed.translation.vector - tcp.translation.vector).norm() < 1e-3);
+        let yaw = |r: &UnitQuaternion<f64>| r.scaled_axis().z;
+        let turned = yaw(&start.rotation.rotation_to(&tcp.rotation));
+        let back = yaw(&tcp.rotation.rotation_to(&backed.rotation));
+        assert!(
+            (back.abs() - BACK_OFF_TURN).abs() < 1e-3 && back.signum() != turned.signum(),
+            "turned {turned} rad, then {back}"
+        );
     }
 }

@@ -237,7 +237,8 @@ pub struct RetrieveEnv {
     observation_space: BoxSpace,
     action_space: BoxSpace,
     episode: Option<Episode>,
-    /// The sweep demonstrator's model, measured once on first use.
+    /// The sweep demonstrator's model, measured once on first use with the cup and bar of
+    /// that episode (their sizes and frictions: the other episodes' cups differ a little).
     sweep_ends: std::sync::OnceLock<SweepEnds>,
 }
 

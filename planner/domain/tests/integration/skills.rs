@@ -1142,7 +1142,9 @@ fn a_sweep_is_done_once_the_cup_could_be_picked_but_for_the_bar_beside_it() {
 /// Serving seed 5 through the stack: the first sweep left the cup at the low table's side by
 /// the high table, and π's next sweep set the bar down where the hand holding it would meet
 /// the high table (π was trained without it): every grip failed, and the run ended. The step
-/// is the nearest sweep the arm can carry out there.
+/// is the nearest sweep the arm can carry out there. (The sweep bundle of 2026-12-25 asks
+/// for the grip 0.146 m short of the cup; the nearest the arm can make sets it down 0.25 m
+/// short, 0.526 of the action space away.)
 #[test]
 fn a_sweep_pi_asks_beside_the_high_table_becomes_the_nearest_the_arm_can_make() {
     use orl_domain::skill_step::{SkillStep, plan_skill_step};
@@ -1193,7 +1195,7 @@ fn a_sweep_pi_asks_beside_the_high_table_becomes_the_nearest_the_arm_can_make() 
         .sum::<f64>()
         .sqrt();
     assert!(
-        moved <= 0.5,
+        moved <= 0.6,
         "{action:?} is far from π's {wanted:?} ({moved})"
     );
     assert_eq!(motions.last().unwrap().path.last(), Some(&home));

@@ -11,7 +11,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use crate::support::{ArmMonitor, OrlRun, lane, namespace, wait_gone, workspace_root};
+use crate::support::{ArmMonitor, OrlRun, namespace, wait_gone, whole_machine, workspace_root};
 
 /// processes/sim.toml with orl-sim knocking the first grasp, written to `dir`.
 fn knocking_graph(dir: &Path) -> String {
@@ -34,7 +34,8 @@ fn knocking_graph(dir: &Path) -> String {
 
 #[test]
 fn orl_run_pick_place_recovers_a_knocked_grasp_and_reaches_the_goal() {
-    let _lane = lane();
+    // It records the run and checks that no message was dropped.
+    let _lanes = whole_machine();
     let ns = namespace("run_pick_place");
     let dir = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "pick_place");
     let graph = knocking_graph(&dir);

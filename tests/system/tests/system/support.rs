@@ -43,29 +43,40 @@ pub fn lanes() -> usize {
     }
 }
 
-/// A lane held by one test until dropped.
-pub struct Lane(&'static (Mutex<usize>, Condvar));
+/// Lanes held by one test until dropped.
+pub struct Lane(&'static (Mutex<usize>, Condvar), usize);
 
 impl Drop for Lane {
     fn drop(&mut self) {
         let (free, freed) = self.0;
-        *free.lock().unwrap_or_else(|e| e.into_inner()) += 1;
-        freed.notify_one();
+        *free.lock().unwrap_or_else(|e| e.into_inner()) += self.1;
+        freed.notify_all();
     }
 }
 
 /// Waits for one of the [`lanes`]: each test of this binary holds one for its whole length,
 /// so no more runs than that share the machine.
 pub fn lane() -> Lane {
+    lanes_held(1)
+}
+
+/// Waits for every lane: for a run that must have the machine to itself (one that records
+/// every 1 kHz topic: beside another whole run on 2 cores its writer fell behind and
+/// dropped 1,595 robot states).
+pub fn whole_machine() -> Lane {
+    lanes_held(lanes())
+}
+
+fn lanes_held(n: usize) -> Lane {
     static LANES: OnceLock<(Mutex<usize>, Condvar)> = OnceLock::new();
     let lanes = LANES.get_or_init(|| (Mutex::new(lanes()), Condvar::new()));
     let (free, freed) = lanes;
     let mut free = free.lock().unwrap_or_else(|e| e.into_inner());
-    while *free == 0 {
+    while *free < n {
         free = freed.wait(free).unwrap_or_else(|e| e.into_inner());
     }
-    *free -= 1;
-    Lane(lanes)
+    *free -= n;
+    Lane(lanes, n)
 }
 
 /// The stack's binaries, built when missing (cargo builds only the package under test's own
