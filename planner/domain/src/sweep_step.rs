@@ -8,7 +8,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector2, Vector3};
 use orl_grasps::{Grasp, HandGeometry};
 use orl_motion::{
-    Body, CartesianOptions, CollisionOptions, CollisionWorld, JointPath, RrtOptions, pose_line,
+    CartesianOptions, CollisionOptions, CollisionWorld, JointPath, RrtOptions, pose_line,
     rrt_connect,
 };
 use orl_robot_model::{IkOptions, JointVector, Panda};
@@ -17,6 +17,7 @@ use orl_skills::SweepMotion;
 use orl_skills::retrieve::{PullFrame, TableTop, box_clearance};
 
 use crate::skill_step::{Fingers, SkillStep, SkillStepError, StepMotion};
+use crate::streams::{SceneGeometry, StreamSettings};
 
 /// Extension rounds of a transit's RRT-Connect search.
 const TRANSIT_ITERATIONS: usize = 5_000;
@@ -157,6 +158,16 @@ pub(crate) fn plan_sweep(
 
     // Of the bar's two frames (its own, and turned half a turn) and the grip's grasps, the
     // first whose whole step the arm can make.
+    // The pick's own approach test (hand and open fingers along the approach), with the
+    // margin of the sweep's collision world.
+    let hand = SceneGeometry::new(
+        scene,
+        panda.clone(),
+        StreamSettings {
+            margin: CollisionOptions::default().margin,
+            ..StreamSettings::default()
+        },
+    )?;
     let half_turn = Isometry3::rotation(Vector3::z() * std::f64::consts::PI);
     let grasps = orl_grasps::top_grasps_at(&bar.shape, &HandGeometry::default(), sweep.grip);
     // Why each frame and grasp failed, for the message when all do.
@@ -165,6 +176,21 @@ pub(crate) fn plan_sweep(
         for (k, g) in grasps.iter().enumerate() {
             let mut fail = |e: String| failures.push(format!("end {end} grasp {k}: {e}"));
             let tcp = |pose: &Isometry3<f64>| g.tcp_pose(pose);
+            // The approach is a contact motion, unchecked against the bar it closes on, but
+            // the open fingers must not come down on what stands beside it: a cup a sweep
+            // left against the bar, which the hand would press down on and knock over.
+            if let Some(met) = scene
+                .objects
+                .iter()
+                .filter(|o| o.name != tool)
+                .find(|o| !hand.approach_clear(&frame, g, &o.name, &o.pose))
+            {
+                fail(format!(
+                    "approach: the open hand meets `{}` beside the bar",
+                    met.name
+                ));
+                continue;
+            }
             // To the bar and up with it.
             let Some(q_pre) = ik(&g.pregrasp_pose(&frame), start)
                 .into_iter()
@@ -180,15 +206,6 @@ pub(crate) fn plan_sweep(
                     continue;
                 }
             };
-            // The approach is a contact motion, unchecked against the bar it closes on, but
-            // the open fingers must not come down on what stands beside it: a cup a sweep
-            // left against the bar, which the hand would press down on and knock over.
-            if let Some(met) = beside_the_tool(&open, scene, tool, &approach.waypoints) {
-                fail(format!(
-                    "approach: the open hand meets `{met}` beside the bar"
-                ));
-                continue;
-            }
             let q_grasp = *approach.end().unwrap_or(&q_pre);
             let up = match line(&q_grasp, &lift(SweepMotion::CARRY_LIFT, tcp(&frame))) {
                 Ok(p) => p,
@@ -455,22 +472,6 @@ fn xyz(pose: &Isometry3<f64>) -> [f64; 3] {
     [p.x, p.y, p.z].map(|v| (v * 1000.0).round() / 1000.0)
 }
 
-/// The first object of `scene` other than `tool` (tables aside) that the arm touches at a
-/// configuration of `path` in `world`.
-fn beside_the_tool(
-    world: &CollisionWorld,
-    scene: &SceneInstance,
-    tool: &str,
-    path: &[JointVector],
-) -> Option<String> {
-    path.iter().find_map(|q| {
-        world.contacts(q).into_iter().find_map(|c| match c.second {
-            Body::Obstacle(name) if name != tool && scene.object(&name).is_some() => Some(name),
-            _ => None,
-        })
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -517,6 +518,24 @@ mod tests {
             .sweep(action, &frame, 0.02f64.hypot(0.02), 0.02)
     }
 
+    /// The sweep step `action` asks for the cup of [`cup_beyond_reach`] towards (0.5, 0.05),
+    /// from home to home, in `scene`.
+    fn plan_in(scene: &SceneInstance, action: &[f32]) -> Result<SkillStep, SkillStepError> {
+        let home = scene.robot.home;
+        plan_sweep(
+            scene,
+            &Panda::new(),
+            &motion(),
+            "bar",
+            "cup",
+            &[0.5, 0.05],
+            action.to_vec(),
+            &home,
+            &home,
+            1,
+        )
+    }
+
     fn motion() -> SweepMotion {
         let s = orl_skills::retrieve::SweepSpace::default();
         SweepMotion {
@@ -544,8 +563,6 @@ mod tests {
         let mut plate = scene.object("cup").unwrap().clone();
         plate.name = "plate".into();
         scene.objects.push(plate);
-        let panda = Panda::new();
-        let home = scene.robot.home;
         for (dz, refused) in [(0.0, true), (0.23, false)] {
             let [x, y] = sweep.set_down;
             place(&mut scene, "plate", x, y, 0.0);
@@ -555,18 +572,7 @@ mod tests {
                 .find(|o| o.name == "plate")
                 .unwrap();
             o.pose.translation.z = bar_z + dz;
-            let overlap = match plan_sweep(
-                &scene,
-                &panda,
-                &motion(),
-                "bar",
-                "cup",
-                &goal,
-                action.clone(),
-                &home,
-                &home,
-                1,
-            ) {
+            let overlap = match plan_in(&scene, &action) {
                 Ok(_) => false,
                 Err(e) => e.to_string().contains("the set-down overlaps `plate`"),
             };
@@ -581,23 +587,7 @@ mod tests {
     #[test]
     fn the_bars_grasp_does_not_come_down_on_a_cup_beside_it() {
         let mut scene = cup_beyond_reach();
-        let panda = Panda::new();
-        let home = scene.robot.home;
-        let action = vec![0.6, -0.6, 0.0];
-        let plan = |scene: &SceneInstance| {
-            plan_sweep(
-                scene,
-                &panda,
-                &motion(),
-                "bar",
-                "cup",
-                &[0.5, 0.05],
-                action.clone(),
-                &home,
-                &home,
-                1,
-            )
-        };
+        let plan = |scene: &SceneInstance| plan_in(scene, &[0.6, -0.6, 0.0]);
         assert!(plan(&scene).is_ok());
         // The bar lies along x at (0.72, -0.12), gripped 0.12 m from its centre: the end in
         // reach is the one at x = 0.60. A cup of 4 cm touching its side there.
@@ -623,21 +613,8 @@ mod tests {
     fn a_sweep_step_grips_the_reachable_end_and_turns_about_the_hand() {
         let scene = cup_beyond_reach();
         let panda = Panda::new();
-        let home = scene.robot.home;
         let action = vec![0.6, -0.6, 0.0];
-        let step = plan_sweep(
-            &scene,
-            &panda,
-            &motion(),
-            "bar",
-            "cup",
-            &[0.5, 0.05],
-            action.clone(),
-            &home,
-            &home,
-            1,
-        )
-        .unwrap();
+        let step = plan_in(&scene, &action).unwrap();
         let SkillStep::Motion { motions, push, .. } = step else {
             panic!("a motion")
         };

@@ -135,6 +135,21 @@ pub struct EpisodeResult {
     pub effect: EffectState,
 }
 
+impl EpisodeResult {
+    /// How an episode ended by its last `step`, with its undiscounted return.
+    pub fn ended_by(step: orl_skill_envs::Step, episode_return: f32) -> Self {
+        Self {
+            success: step.info.success,
+            off_table: step.info.off_table,
+            toppled: step.info.toppled,
+            execution_failure: step.info.execution_failure,
+            steps: step.info.episode_step,
+            episode_return,
+            effect: step.info.effect,
+        }
+    }
+}
+
 /// Runs `actor` in `env` from its current first observation `observation` until the
 /// episode terminates or is truncated.
 pub fn run_episode<E: Env, A: Actor + ?Sized>(
@@ -148,15 +163,7 @@ pub fn run_episode<E: Env, A: Actor + ?Sized>(
         let step = env.step(&action)?;
         episode_return += step.reward;
         if step.terminated || step.truncated {
-            return Ok(EpisodeResult {
-                success: step.info.success,
-                off_table: step.info.off_table,
-                toppled: step.info.toppled,
-                execution_failure: step.info.execution_failure,
-                steps: step.info.episode_step,
-                episode_return,
-                effect: step.info.effect,
-            });
+            return Ok(EpisodeResult::ended_by(step, episode_return));
         }
         observation = step.observation;
     }

@@ -717,7 +717,7 @@ pub(crate) fn opt(v: Option<f64>) -> String {
     v.map_or("n/a".into(), |v| format!("{v:.3}"))
 }
 
-pub(crate) fn eval_row(e: &EvaluationReport) -> String {
+fn eval_row(e: &EvaluationReport) -> String {
     format!(
         "| {:?} | {} | {} [{}, {}] | {} | {} | {:.2} | {:.2} |\n",
         e.mode,
@@ -732,12 +732,25 @@ pub(crate) fn eval_row(e: &EvaluationReport) -> String {
     )
 }
 
-/// The evaluations' failures by cause, one line each.
-pub(crate) fn failures_markdown<'a>(
-    evaluations: impl Iterator<Item = &'a EvaluationReport>,
+/// The evaluation table of a bundle's report (the mode it trained in, then the arm's and the
+/// in-reach mode's where run) and their failures by cause, one line each.
+pub(crate) fn evaluations_markdown(
+    evaluation: &EvaluationReport,
+    arm: Option<&EvaluationReport>,
+    in_reach: Option<&EvaluationReport>,
 ) -> String {
-    let mut s = String::from("\nFailures by cause:\n\n");
-    for e in evaluations {
+    let all: Vec<&EvaluationReport> = [Some(evaluation), arm, in_reach]
+        .into_iter()
+        .flatten()
+        .collect();
+    let mut s = String::from(
+        "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n",
+    );
+    for e in &all {
+        s += &eval_row(e);
+    }
+    s += "\nFailures by cause:\n\n";
+    for e in &all {
         s += &format!("- {:?}: {}\n", e.mode, e.failures.summary());
     }
     s + "\n"
@@ -781,22 +794,10 @@ pub fn report_markdown(r: &RecipeReport) -> String {
             r.recipe.selection.episodes
         );
     }
-    s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";
-    s += &eval_row(&r.evaluation);
-    for e in [&r.arm_evaluation, &r.in_reach_evaluation]
-        .into_iter()
-        .flatten()
-    {
-        s += &eval_row(e);
-    }
-    s += &failures_markdown(
-        [
-            Some(&r.evaluation),
-            r.arm_evaluation.as_ref(),
-            r.in_reach_evaluation.as_ref(),
-        ]
-        .into_iter()
-        .flatten(),
+    s += &evaluations_markdown(
+        &r.evaluation,
+        r.arm_evaluation.as_ref(),
+        r.in_reach_evaluation.as_ref(),
     );
     let d = &r.dataset;
     s += &format!(

@@ -22,8 +22,8 @@ use crate::evaluate::{EvaluationReport, OnnxActor};
 use crate::export::{ExportNames, export_image_policy_onnx};
 use crate::optimism::{OptimismConfig, OptimismReport};
 use crate::recipe::{
-    DatasetSummary, EvaluationConfig, RecipeOptions, TrainingSummary, eval_row, failures_markdown,
-    log, merge, opt, over_defaults, pct, write_json,
+    DatasetSummary, EvaluationConfig, RecipeOptions, TrainingSummary, evaluations_markdown, log,
+    merge, opt, over_defaults, pct, write_json,
 };
 use crate::recipe_stages::{
     PpoSummary, Stages, dataset_stage, evaluate_modes, optimism_stage, ppo_markdown, ppo_stage,
@@ -356,22 +356,10 @@ pub fn edge_push_report_markdown(r: &EdgePushReport) -> String {
         }
     }
     s += "## Evaluation (deterministic policy.onnx)\n\n";
-    s += "| mode | episodes | success [Wilson 95 %] | off table | execution failures | mean steps | mean return |\n|---|---|---|---|---|---|---|\n";
-    s += &eval_row(&r.evaluation);
-    for e in [&r.arm_evaluation, &r.in_reach_evaluation]
-        .into_iter()
-        .flatten()
-    {
-        s += &eval_row(e);
-    }
-    s += &failures_markdown(
-        [
-            Some(&r.evaluation),
-            r.arm_evaluation.as_ref(),
-            r.in_reach_evaluation.as_ref(),
-        ]
-        .into_iter()
-        .flatten(),
+    s += &evaluations_markdown(
+        &r.evaluation,
+        r.arm_evaluation.as_ref(),
+        r.in_reach_evaluation.as_ref(),
     );
     let d = &r.dataset;
     s += &format!(

@@ -85,15 +85,7 @@ pub fn main(mut args: impl Iterator<Item = String>) -> Result<(), Box<dyn std::e
                     );
                     lines.iter().for_each(|l| println!("{l}"));
                 }
-                results.push(EpisodeResult {
-                    success: step.info.success,
-                    off_table: step.info.off_table,
-                    toppled: step.info.toppled,
-                    execution_failure: step.info.execution_failure,
-                    steps: step.info.episode_step,
-                    episode_return,
-                    effect: step.info.effect,
-                });
+                results.push(EpisodeResult::ended_by(step, episode_return));
                 break;
             }
             obs = step.observation;
