@@ -555,6 +555,16 @@ pub fn stream_map(geometry: Arc<SceneGeometry>, seed: u64) -> StreamMap {
                 ..StreamInfo::default()
             },
         )
+        // Analytic IK and an approach line: tenths of a millisecond, and most (pose, grasp)
+        // pairs fail (an edge grasp is only on the rim over the edge). Called lazily, each
+        // failing pair cost the planner a search of its own.
+        .info(
+            "inverse-kinematics",
+            StreamInfo {
+                eager: true,
+                ..StreamInfo::default()
+            },
+        )
         .info(
             "plan-free-motion",
             StreamInfo {

@@ -145,6 +145,13 @@ pub struct StreamInfo {
     /// optimistic problem does not grow by a level of new objects at every complexity step.
     #[serde(default)]
     pub optimistic_by_objects: bool,
+    /// Called as soon as an instance has real inputs, while the optimistic problem is built,
+    /// instead of being assumed to succeed (PDDLStream's `eager`): for a cheap stream that
+    /// fails for most inputs, so that the search is not handed one failing choice after
+    /// another, each costing a search of its own. Not for fluent streams (they are called
+    /// in a plan's states), nor for costly ones (every real instance is called).
+    #[serde(default)]
+    pub eager: bool,
 }
 
 impl Default for StreamInfo {
@@ -154,6 +161,7 @@ impl Default for StreamInfo {
             overhead: 1.0,
             optimistic_value: 1.0,
             optimistic_by_objects: false,
+            eager: false,
         }
     }
 }

@@ -183,7 +183,25 @@ pub(crate) fn instantiate(
                         }
                         dom_c + store.fluent_calls.get(&key).copied().unwrap_or(0)
                     }
-                    Some(ids) => match store.instances.get(&(s, ids, 0)) {
+                    Some(ids) => match store.instances.get(&(s, ids.clone(), 0)) {
+                        // An eager stream is called now, once; what it certifies is real
+                        // from here on and is picked up when the facts are indexed again.
+                        None if stream.info.eager && dom_c < limit => {
+                            let before = store.facts.len();
+                            store.call(map, s, &ids, 0);
+                            for (k, c) in store.facts.iter().skip(before) {
+                                if *c <= limit {
+                                    w.facts.entry(k.clone()).or_insert(*c);
+                                }
+                            }
+                            changed = true;
+                            let inst = &store.instances[&(s, ids, 0)];
+                            if inst.exhausted {
+                                done.insert((s, inputs));
+                                continue;
+                            }
+                            dom_c + inst.num_calls
+                        }
                         Some(inst) if inst.exhausted => {
                             done.insert((s, inputs));
                             continue;

@@ -8,8 +8,8 @@ use std::time::{Duration, Instant};
 
 use line_world::{Scene, conf_of, pose_of};
 use orl_pddlstream::stream::{
-    AdaptiveOptions, IncrementalOptions, OptimisticObjects, PlanOutcome, PlanStatus, SetupError,
-    StreamMap, TimeAccounting, solve_adaptive, solve_incremental,
+    AdaptiveOptions, Fact, IncrementalOptions, OptimisticObjects, PlanOutcome, PlanStatus,
+    SetupError, StreamInfo, StreamMap, TimeAccounting, Value, solve_adaptive, solve_incremental,
 };
 
 fn options() -> AdaptiveOptions {
@@ -299,6 +299,52 @@ fn stream_failing_once_is_disabled_then_retried() {
     let ik = &out.stats.streams["inverse-kinematics"];
     assert!(ik.calls > ik.successes, "{ik:?}");
     assert_eq!(calls["inverse-kinematics"] as u64, ik.calls);
+}
+
+/// Six placements on the shelf are known from the start and only the nearest is in reach.
+/// Lazily, each one's inverse kinematics is assumed to succeed and the search tries them one
+/// after another, a search each; called eagerly, the unreachable ones never reach the search.
+#[test]
+fn an_eager_stream_keeps_its_failures_out_of_the_search() {
+    let scene = Scene {
+        regions: vec![("start", -1.0, 1.0), ("shelf", 4.0, 10.0)],
+        // Nothing more is sampled on the shelf than the placements below.
+        finite_slots: HashMap::from([("shelf", vec![])]),
+        reach: Some(5.0),
+        goal: vec![("b1", "shelf")],
+        ..line_world::transfer()
+    };
+    let placements = [4.5, 5.5, 6.5, 7.5, 8.5, 9.5].into_iter().flat_map(|x| {
+        let p = Value::custom(line_world::Pose(x));
+        [
+            Fact::new("Pose", ["b1".into(), p.clone()]),
+            Fact::new("Contained", ["b1".into(), p, "shelf".into()]),
+        ]
+    });
+    let problem = scene.problem().with_init(placements);
+    let run = |eager: bool| {
+        let calls = Arc::new(Mutex::new(HashMap::new()));
+        let mut map = scene.streams(calls.clone()).info(
+            "inverse-kinematics",
+            StreamInfo {
+                eager,
+                ..Default::default()
+            },
+        );
+        let out = solve_adaptive(&problem, &mut map, &options()).unwrap();
+        assert_eq!(out.status, PlanStatus::Solved, "eager {eager}: {out}");
+        let placed = out
+            .solution
+            .as_ref()
+            .unwrap()
+            .actions
+            .iter()
+            .find(|a| a.name == "place");
+        assert_eq!(pose_of(&placed.expect("a place").args[1]), 4.5, "{out}");
+        out.stats.searches
+    };
+    let (lazy, eager) = (run(false), run(true));
+    assert!(lazy >= eager + 4, "searches: lazy {lazy}, eager {eager}");
 }
 
 #[test]

@@ -32,6 +32,8 @@ pub struct Scene {
     pub robot: f64,
     /// Inverse kinematics fails on its first call for every pose (and succeeds after).
     pub flaky_ik: bool,
+    /// Inverse kinematics fails for every pose farther than this from the origin.
+    pub reach: Option<f64>,
     pub goal: Vec<(&'static str, &'static str)>,
 }
 
@@ -130,6 +132,9 @@ impl Scene {
             .stream("inverse-kinematics", move |inputs: &[Value]| {
                 c2("inverse-kinematics");
                 let x = pose_of(&inputs[1]);
+                if s2.reach.is_some_and(|r| x.abs() > r) {
+                    return StreamResult::exhausted();
+                }
                 if s2.flaky_ik && !tried.contains(&x.to_bits()) {
                     tried.push(x.to_bits());
                     return StreamResult::none();
@@ -177,6 +182,7 @@ pub fn transfer() -> Scene {
         wall: None,
         robot: -2.0,
         flaky_ik: false,
+        reach: None,
         goal: vec![("b1", "goal")],
     }
 }
