@@ -289,6 +289,7 @@ struct CsvRow<'a> {
     refinements: u32,
     grasp_replans: u32,
     surveys: u32,
+    task_reorders: u32,
     ticks_lost: Option<u64>,
 }
 
@@ -312,6 +313,7 @@ fn write_csv(path: &Path, tally: &Tally, reports: &[RunReport]) -> anyhow::Resul
             refinements: r.refinements,
             grasp_replans: r.grasp_replans,
             surveys: r.surveys,
+            task_reorders: r.task_reorders,
             ticks_lost: r.ticks_lost,
         })
         .with_context(|| format!("{}: cannot write", path.display()))?;

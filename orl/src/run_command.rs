@@ -451,6 +451,9 @@ fn supervise(
         false => 0,
     };
     let mut done_at_once = 0u32;
+    // Times the task was planned again with the goal facts in another order, after a skill's
+    // step was refused where it stood.
+    let mut reorders = 0u32;
     // CLOCK_MONOTONIC time the arm last came to rest (0: it has not moved yet).
     let mut rest_ns = 0u64;
     let mut measured: Option<[f64; orl_messages::JOINTS]> = None;
@@ -692,6 +695,30 @@ fn supervise(
                     .map_err(ipc)?;
                     phase = Phase::Planning;
                 }
+                // A skill's step refused before any motion of it (another object where the
+                // tool would be set down): the other goal facts may be planned first, which
+                // moves that object out of the way.
+                PlanOutcome::Infeasible
+                    if stepping
+                        && reorders < MAX_TASK_REORDERS
+                        && goals_naming_last(&mut current) =>
+                {
+                    reorders += 1;
+                    report.task_reorders += 1;
+                    tracing::warn!(
+                        "{what} is refused ({}); the task is planned again from what is seen \
+                         with the goal facts in the order {} (re-order {reorders} of \
+                         {MAX_TASK_REORDERS})",
+                        plan.reason.as_str(),
+                        current
+                            .goals()
+                            .iter()
+                            .map(|g| g.as_str())
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    );
+                    act = Some((Then::Replan, rest_ns));
+                }
                 PlanOutcome::Infeasible | PlanOutcome::TimedOut => {
                     let reason = plan.reason.as_str();
                     let why = if plan.outcome == PlanOutcome::TimedOut {
@@ -910,6 +937,29 @@ fn fire_faults(
     Ok(())
 }
 
+/// Most times one run plans its task again with the goal facts re-ordered.
+const MAX_TASK_REORDERS: u32 = 2;
+
+/// Moves the goal facts of `request` that name one of its skill call's objects after the
+/// others, keeping each group's order; false (and nothing moved) where no such fact comes
+/// before another.
+fn goals_naming_last(request: &mut PlanRequest) -> bool {
+    let call = request.skill;
+    let names = |g: &orl_messages::plan::GoalFact| {
+        let fact = g.as_str().trim_matches(|c| c == '(' || c == ')');
+        fact.split_whitespace()
+            .skip(1)
+            .any(|arg| call.objects().any(|o| o == arg))
+    };
+    let goals = request.goals_mut();
+    let naming: Vec<bool> = goals.iter().map(names).collect();
+    if !naming.windows(2).any(|w| w[0] && !w[1]) {
+        return false;
+    }
+    goals.sort_by_key(names);
+    true
+}
+
 /// Sends `current` as the run's next request: numbered on, as `kind` (with `skill`), from
 /// the arm's measured configuration `start`, planned from an estimate captured after
 /// `observed_after_ns`; its scenario, seed, limit and goal stay the run's.
@@ -1079,4 +1129,40 @@ fn judge(
         cause,
         format!("goal not reached: {}", failed.join("; ")),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// After a refused step of the skill on cup1, the facts naming cup1 go last, each group
+    /// in its order; once they are last, nothing is moved and no re-order is offered.
+    #[test]
+    fn the_goal_facts_of_a_refused_skill_call_go_last_once() {
+        let mut request = PlanRequest::new("multi-retrieve", 1, 10.0).unwrap();
+        for fact in [
+            "(on cup1 goal_region)",
+            "(on cup2 goal_region)",
+            "(on cup3 goal_region)",
+        ] {
+            request.push_goal(fact).unwrap();
+        }
+        request.skill = SkillCall::new("retrieve", &["bar", "cup1"], &[0.5, 0.0]).unwrap();
+        let order = |r: &PlanRequest| -> Vec<String> {
+            r.goals().iter().map(|g| g.as_str().to_owned()).collect()
+        };
+        assert!(goals_naming_last(&mut request));
+        assert_eq!(
+            order(&request),
+            [
+                "(on cup2 goal_region)",
+                "(on cup3 goal_region)",
+                "(on cup1 goal_region)"
+            ]
+        );
+        assert!(!goals_naming_last(&mut request));
+        // A call on no object of the goal moves nothing.
+        request.skill = SkillCall::new("retrieve", &["bar", "mug"], &[0.5, 0.0]).unwrap();
+        assert!(!goals_naming_last(&mut request));
+    }
 }

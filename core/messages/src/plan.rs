@@ -183,6 +183,11 @@ impl PlanRequest {
         &self.goals[..clamp_count(self.goal_count, REQUEST_MAX_GOALS)]
     }
 
+    /// The goal facts, to put in another order (the planner plans them in this one).
+    pub fn goals_mut(&mut self) -> &mut [GoalFact] {
+        &mut self.goals[..clamp_count(self.goal_count, REQUEST_MAX_GOALS)]
+    }
+
     pub fn push_goal(&mut self, fact: &str) -> Result<(), PlanBuildError> {
         let n = self.goals().len();
         if n == REQUEST_MAX_GOALS {

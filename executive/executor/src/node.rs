@@ -10,7 +10,9 @@ use std::time::Duration;
 use orl_drivers::{ArmDriver, ArmError, GripperDriver, GripperError};
 use orl_messages::clock::monotonic_ns;
 use orl_messages::services::{EXEC_EVENT, JOINT_COMMAND, LAUNCHER_HEARTBEAT, PLAN, ROBOT_STATE};
-use orl_messages::{ExecEvent, ExecEventKind, ExecFault, FixedString, Ipc, Plan, RobotState};
+use orl_messages::{
+    ExecEvent, ExecEventKind, ExecFault, FixedString, Ipc, Plan, PlanOutcome, RobotState,
+};
 
 use crate::executor::{
     ControlLoop, LoopConfig, LoopEvent, LoopPeer, LoopPorts, Reason, gripper_link, loop_ports,
@@ -258,6 +260,17 @@ pub fn serve(
                     "plan {}: no motion before the skill `{}` ({:?})",
                     plan.sequence,
                     plan.skill.skill.as_str(),
+                    plan.outcome
+                );
+            } else if matches!(
+                plan.outcome,
+                PlanOutcome::Infeasible | PlanOutcome::TimedOut
+            ) {
+                // The planner's answer that it found none: the run that asked decides what
+                // follows (it may ask again); there is nothing here to run or to refuse.
+                tracing::info!(
+                    "plan {}: the planner found none ({:?}); nothing to run",
+                    plan.sequence,
                     plan.outcome
                 );
             } else if shared.busy.load(Ordering::Acquire)

@@ -196,6 +196,10 @@ pub struct RunReport {
     /// scene estimate.
     #[serde(default)]
     pub surveys: u32,
+    /// Times the task was planned again with its goal facts re-ordered, a skill's step having
+    /// been refused where it stood.
+    #[serde(default)]
+    pub task_reorders: u32,
     /// What `--record` wrote.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<RecordingReport>,
@@ -272,7 +276,7 @@ impl RunReport {
         };
         format!(
             "{} seed {}: planned in {}, executed in {}, {} skill step(s), {} refinement(s), \
-             {} survey view(s), {} grasp re-plan(s): {outcome}",
+             {} survey view(s), {} grasp re-plan(s){}: {outcome}",
             self.scenario,
             self.seed,
             secs(self.planning_time_s),
@@ -281,6 +285,10 @@ impl RunReport {
             self.refinements,
             self.surveys,
             self.grasp_replans,
+            match self.task_reorders {
+                0 => String::new(),
+                n => format!(", {n} task re-order(s)"),
+            },
         )
     }
 
@@ -307,6 +315,7 @@ impl RunReport {
             refinements: 0,
             grasp_replans: 0,
             surveys: 0,
+            task_reorders: 0,
             recording: None,
             arm: None,
             reflex: None,

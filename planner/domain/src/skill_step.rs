@@ -20,7 +20,7 @@ use orl_robot_model::{IkOptions, JointVector, Panda};
 use orl_scenario::{Object, SceneInstance, Table};
 use orl_skills::{EdgePushMotion, MotionSpec, SkillError};
 
-use crate::sampled::split_sample;
+use crate::sampled::{ActionSimulator, split_sample};
 use crate::skill_actions::{PlanningSkill, yaw_of};
 use crate::streams::{SceneGeometry, StreamSettings};
 
@@ -154,9 +154,14 @@ const TRANSIT_ITERATIONS: usize = 5_000;
 /// IK solutions above the push's start a step chooses from.
 const IK_SOLUTIONS: usize = 8;
 
+/// Sweeps the arm can make that a refused one's replacement is chosen among by their
+/// simulated effect: the nearest this many to π's action.
+const FALLBACK_CHOICES: usize = 6;
+
 /// The next step of `skill` on `objects` (the call's order) towards `goal`, in `scene` (the
 /// believed one), with the arm at `start`; `home` is where the step ends. `step` counts the
-/// steps taken before in this call.
+/// steps taken before in this call. `effects`, where given, is the model a sweep the arm
+/// cannot make is replaced by its effect with (else by the nearest the arm can make).
 #[allow(clippy::too_many_arguments)]
 pub fn plan_skill_step(
     scene: &SceneInstance,
@@ -168,6 +173,7 @@ pub fn plan_skill_step(
     home: &JointVector,
     step: u32,
     seed: u64,
+    effects: Option<&dyn ActionSimulator>,
 ) -> Result<SkillStep, SkillStepError> {
     let spec = motion_of_call(skill, objects)?;
     let max_steps = match spec {
@@ -220,18 +226,37 @@ pub fn plan_skill_step(
                 done => return done,
             };
             // π never saw what stands beside the table (the high table the hand would meet
-            // setting the bar down by it): the nearest action the arm can carry out here.
+            // setting the bar down by it, a second cup where the bar would be set down):
+            // among the nearest actions the arm can carry out here, the first whose effect
+            // lets the cup be picked, as the effect model has it.
             let space = &skill.manifest.spaces.action;
+            let mut feasible = Vec::new();
             for candidate in nearest_actions(&action, space.low(), space.high()) {
                 if let Ok(step) = sweep(candidate.clone()) {
-                    tracing::info!(
-                        "π's sweep {action:?} cannot be carried out ({refused}); the nearest \
-                         that can: {candidate:?}"
-                    );
-                    return Ok(step);
+                    feasible.push((candidate, step));
+                    if effects.is_none() || feasible.len() == FALLBACK_CHOICES {
+                        break;
+                    }
                 }
             }
-            return Err(refused);
+            let (chosen, why) = match effects {
+                Some(model) if feasible.len() > 1 => {
+                    let end = [0, 1].map(|k| goal.get(k).copied().unwrap_or(f64::NAN));
+                    choose_by_effect(&feasible, end, |a| {
+                        let poses = model.simulate(skill, scene, objects, Some(end), a)?;
+                        let pose = poses[skill.spec.target_index];
+                        Ok((geometry.pick_possible(target, &pose, &others), pose))
+                    })
+                }
+                _ => (0, "the nearest that can".to_string()),
+            };
+            let Some((candidate, step)) = feasible.into_iter().nth(chosen) else {
+                return Err(refused);
+            };
+            tracing::info!(
+                "π's sweep {action:?} cannot be carried out ({refused}); {why}: {candidate:?}"
+            );
+            return Ok(step);
         }
     };
 
@@ -239,6 +264,60 @@ pub fn plan_skill_step(
     action_push(
         scene, panda, motion, object, table, action, start, home, seed,
     )
+}
+
+/// Which of `feasible` (nearest to π's action first) to carry out, and why: the first whose
+/// effect (`effect` of its action: whether the target can then be picked, and its pose) lets
+/// the target be picked; else the one that leaves it nearest `goal` among those whose effect
+/// the model gives at all (the cup stayed on its table, the hand could follow); else the
+/// nearest.
+fn choose_by_effect<S>(
+    feasible: &[(Vec<f32>, S)],
+    goal: [f64; 2],
+    mut effect: impl FnMut(&[f32]) -> Result<(bool, Isometry3<f64>), String>,
+) -> (usize, String) {
+    let mut kept: Option<(f64, usize)> = None;
+    for (i, (action, _)) in feasible.iter().enumerate() {
+        match effect(action) {
+            Ok((true, pose)) => {
+                let at = pose.translation.vector;
+                return (
+                    i,
+                    format!(
+                        "the nearest of {} that can whose simulated effect leaves the cup \
+                         where it can be picked, ({:.3}, {:.3})",
+                        feasible.len(),
+                        at.x,
+                        at.y
+                    ),
+                );
+            }
+            Ok((false, pose)) => {
+                let d = (pose.translation.vector.xy() - nalgebra::Vector2::from(goal)).norm();
+                if kept.is_none_or(|(best, _)| d < best) {
+                    kept = Some((d, i));
+                }
+            }
+            Err(e) => tracing::debug!(?action, "simulated sweep: {e}"),
+        }
+    }
+    match kept {
+        Some((d, i)) => (
+            i,
+            format!(
+                "none of the {} nearest that can is simulated to leave the cup where it can be \
+                 picked; the one that leaves it nearest its goal ({d:.3} m)",
+                feasible.len()
+            ),
+        ),
+        None => (
+            0,
+            format!(
+                "every one of the {} nearest that can loses the cup in simulation; the nearest",
+                feasible.len()
+            ),
+        ),
+    }
 }
 
 /// The step of the push `action` asks for on `object` (standing on `table`, as it is seen),
@@ -577,6 +656,30 @@ pub(crate) fn push_motions(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A refused sweep's replacement: the first the effect model lets the cup be picked
+    /// after; else the one it leaves nearest the goal; else the nearest to π's.
+    #[test]
+    fn a_replacement_sweep_is_chosen_by_its_simulated_effect() {
+        let feasible: Vec<(Vec<f32>, ())> = (0..4).map(|i| (vec![i as f32], ())).collect();
+        let at = |x: f64| Isometry3::translation(x, 0.0, 0.7);
+        let goal = [0.5, 0.0];
+        // Lost, kept 0.4 m from the goal, kept 0.1 m from it, pickable (else 0.3 m from it).
+        let effect = |pickable: bool| {
+            move |a: &[f32]| match a[0] as usize {
+                0 => Err("off the table".to_string()),
+                1 => Ok((false, at(0.9))),
+                2 => Ok((false, at(0.6))),
+                _ => Ok((pickable, at(if pickable { 0.55 } else { 0.8 }))),
+            }
+        };
+        assert_eq!(choose_by_effect(&feasible, goal, effect(true)).0, 3);
+        let (i, why) = choose_by_effect(&feasible, goal, effect(false));
+        assert_eq!(i, 2, "{why}");
+        assert!(why.contains("(0.100 m)"), "{why}");
+        let lost = choose_by_effect(&feasible, goal, |_| Err("off the table".to_string()));
+        assert_eq!(lost.0, 0, "{}", lost.1);
+    }
 
     #[test]
     fn nearer_actions_come_first_each_once_within_the_box() {

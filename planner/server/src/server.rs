@@ -224,7 +224,8 @@ pub struct Planner {
     scenario: Scenario,
     panda: Panda,
     skills: Vec<Arc<PlanningSkill>>,
-    /// SB's effect model; only `--method sb` builds one.
+    /// The skills' effect model (their training cells): SB's effects in planning; for ORL and
+    /// SRL, what a sweep the arm cannot make is replaced by in execution. HB has none.
     simulator: Option<SharedSimulator>,
 }
 
@@ -268,7 +269,16 @@ impl Planner {
         }
         let simulator = match config.method {
             Method::Sb => Some(CellSimulator::shared(&scenario, &skills)?),
-            Method::Orl | Method::Hb | Method::Srl => None,
+            // Only a fallback in execution: without it, the nearest sweep the arm can make.
+            Method::Orl | Method::Srl => CellSimulator::shared(&scenario, &skills)
+                .inspect_err(|e| {
+                    tracing::warn!(
+                        "no effect model for the skills ({e}): a sweep the arm cannot make is \
+                         replaced by the nearest it can, whatever its effect"
+                    )
+                })
+                .ok(),
+            Method::Hb => None,
         };
         Ok(Self {
             config,
@@ -379,7 +389,10 @@ impl Planner {
             },
             skill_settings: SkillSettings {
                 method: self.config.method,
-                simulator: self.simulator.clone(),
+                simulator: match self.config.method {
+                    Method::Sb => self.simulator.clone(),
+                    Method::Orl | Method::Hb | Method::Srl => None,
+                },
                 ..SkillSettings::default()
             },
             ..PlanningOptions::default()
@@ -650,22 +663,48 @@ impl Planner {
         let home = self.scenario.nominal().robot.home;
         // HB's x_g is the push it planned, SB's the action it sampled; the others' is π's
         // goal, run closed loop.
-        let plan_step = match self.config.method {
-            Method::Hb => plan_planned_push,
-            Method::Sb => plan_sampled_action,
-            Method::Orl | Method::Srl => plan_skill_step,
-        };
-        let step = match plan_step(
-            &scene,
-            &self.panda,
-            skill,
-            &objects,
-            call.goal(),
+        let (start, seed) = (
             &scene.robot.home,
-            &home,
-            call.step,
             request.seed.wrapping_add(u64::from(call.step)),
-        ) {
+        );
+        let (goal, steps) = (call.goal(), call.step);
+        let planned = match self.config.method {
+            Method::Hb => plan_planned_push(
+                &scene,
+                &self.panda,
+                skill,
+                &objects,
+                goal,
+                start,
+                &home,
+                steps,
+                seed,
+            ),
+            Method::Sb => plan_sampled_action(
+                &scene,
+                &self.panda,
+                skill,
+                &objects,
+                goal,
+                start,
+                &home,
+                steps,
+                seed,
+            ),
+            Method::Orl | Method::Srl => plan_skill_step(
+                &scene,
+                &self.panda,
+                skill,
+                &objects,
+                goal,
+                start,
+                &home,
+                steps,
+                seed,
+                self.simulator.as_ref().map(|s| s.0.as_ref()),
+            ),
+        };
+        let step = match planned {
             // A trial of SRL's ends when its steps are spent; the task is then planned again
             // from what it left.
             Err(e @ SkillStepError::OutOfSteps { .. }) if self.config.method == Method::Srl => {

@@ -897,7 +897,19 @@ fn an_edge_push_step_is_the_policys_push_carried_out_by_the_arm_and_done_once_th
     let objects = ["plate".to_string()];
     let scene = scenario.instantiate(3).unwrap();
     let home = scene.robot.home;
-    let step = plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 0, 3).unwrap();
+    let step = plan_skill_step(
+        &scene,
+        &panda,
+        &skill,
+        &objects,
+        &[],
+        &home,
+        &home,
+        0,
+        3,
+        None,
+    )
+    .unwrap();
     let SkillStep::Motion {
         action,
         push,
@@ -960,11 +972,34 @@ fn an_edge_push_step_is_the_policys_push_carried_out_by_the_arm_and_done_once_th
         nalgebra::Translation3::new(0.6665, 0.2083, plate.pose.translation.z),
         nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, -1.181),
     );
-    let done = plan_skill_step(&over, &panda, &skill, &objects, &[], &home, &home, 0, 3).unwrap();
+    let done = plan_skill_step(
+        &over,
+        &panda,
+        &skill,
+        &objects,
+        &[],
+        &home,
+        &home,
+        0,
+        3,
+        None,
+    )
+    .unwrap();
     assert_eq!(done, SkillStep::Done);
     // A budget spent is an error naming the skill, never another push.
-    let err =
-        plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 20, 3).unwrap_err();
+    let err = plan_skill_step(
+        &scene,
+        &panda,
+        &skill,
+        &objects,
+        &[],
+        &home,
+        &home,
+        20,
+        3,
+        None,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("20 steps"), "{err}");
 }
 
@@ -1024,7 +1059,19 @@ fn an_edge_push_is_done_only_where_the_tasks_problem_offers_a_grasp_of_the_plate
         let offered = problem.problem.init.iter().any(|f| {
             f.predicate.eq_ignore_ascii_case("anygrasp") && f.args[0].as_name() == Some("plate")
         });
-        let s = plan_skill_step(&scene, &panda, &skill, &objects, &[], &home, &home, 2, 3).unwrap();
+        let s = plan_skill_step(
+            &scene,
+            &panda,
+            &skill,
+            &objects,
+            &[],
+            &home,
+            &home,
+            2,
+            3,
+            None,
+        )
+        .unwrap();
         if s == SkillStep::Done {
             done += 1;
             assert!(
@@ -1132,6 +1179,7 @@ fn a_sweep_is_done_once_the_cup_could_be_picked_but_for_the_bar_beside_it() {
         &home,
         1,
         9,
+        None,
     )
     .unwrap();
     if let SkillStep::Motion { push, .. } = step {
@@ -1174,6 +1222,7 @@ fn a_sweep_pi_asks_beside_the_high_table_becomes_the_nearest_the_arm_can_make() 
         &home,
         1,
         5,
+        None,
     )
     .unwrap_or_else(|e| panic!("no sweep for π's {wanted:?}: {e}"));
     let SkillStep::Motion {
