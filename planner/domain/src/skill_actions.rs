@@ -30,7 +30,9 @@ use std::sync::{Arc, Mutex};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use orl_depth_camera::scene_shapes;
 use orl_depth_camera::top_down::TopDownDepth;
-use orl_pddlstream::pddl::{Formula, PredicateDecl, TypedName, parse_domain, parse_stream_file};
+use orl_pddlstream::pddl::{
+    Atom, Formula, PredicateDecl, TypedName, parse_domain, parse_stream_file,
+};
 use orl_pddlstream::stream::{Fact, StreamInfo, StreamMap, StreamProblem, StreamResult, Value};
 use orl_scenario::{SceneInstance, Shape};
 use orl_skills::{
@@ -592,12 +594,23 @@ pub fn add_skills(
                 ),
             )
         })?;
-        let Some(action) = parsed.actions.into_iter().next() else {
+        let Some(mut action) = parsed.actions.into_iter().next() else {
             return Err(SkillLoadError::unusable(
                 m,
                 "field `operator` holds no action",
             ));
         };
+        // A skill's steps start wherever the arm is and end at home: a motion just before a
+        // skill would move the arm where nothing uses it (and the arm would make it before
+        // handing over). The cell asks every skill what it asks pick and place between
+        // motions, (CanMove).
+        action.precondition = Formula::And(vec![
+            action.precondition,
+            Formula::Atom(Atom {
+                predicate: "canmove".into(),
+                args: Vec::new(),
+            }),
+        ]);
         if problem
             .domain
             .actions

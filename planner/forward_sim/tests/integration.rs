@@ -198,3 +198,87 @@ fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
         }
     }
 }
+
+/// Multi-retrieve seed 1 as the stack saw it at the sweep's first step: the two cups 0.13 m
+/// apart, so that π's sweep for cup1 sets the bar down on cup2 and cannot be made. Its
+/// replacement, chosen by the simulated effects of the nearest sweeps the arm can make, keeps
+/// cup1 on its table and at least as near the sweep's goal as the nearest sweep alone does
+/// (here the two are the same sweep; the choice among several is the unit test's).
+#[test]
+fn a_sweep_the_arm_cannot_make_is_replaced_by_the_one_whose_simulated_effect_is_best() {
+    use orl_domain::skill_step::plan_skill_step;
+    if !orl_test_support::onnxruntime() {
+        return;
+    }
+    let skill = open("retrieve-sweep");
+    let scenario = scenario("multi-retrieve");
+    let scene = orl_test_support::scene_at(
+        "multi-retrieve",
+        1,
+        &[
+            ("bar", [0.6660, 0.0, 0.17, -0.005]),
+            ("cup1", [0.9404, -0.0250, 0.18, 0.478]),
+            ("cup2", [0.8840, -0.1438, 0.18, 0.082]),
+        ],
+    );
+    let panda = Panda::new();
+    let options = PlanningOptions {
+        seed: 1,
+        skills: vec![skill.clone()],
+        ..PlanningOptions::default()
+    };
+    let plan = plan_scene(&scene, &panda, &options).unwrap_or_else(|e| panic!("{e}"));
+    let call = plan
+        .steps
+        .iter()
+        .find_map(|s| match &s.motion {
+            Motion::Skill(call) => Some(call.clone()),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("the plan sweeps a cup first: {plan}"));
+    let t = skill.spec.target_index;
+    assert_eq!(call.objects[t], "cup1", "{plan}");
+    let simulator = CellSimulator::open(&scenario, std::slice::from_ref(&skill)).unwrap();
+    let home = scene.robot.home;
+    let step = |model: Option<&dyn ActionSimulator>| match plan_skill_step(
+        &scene,
+        &panda,
+        &skill,
+        &call.objects,
+        &call.sub_goal,
+        &home,
+        &home,
+        0,
+        1,
+        model,
+    ) {
+        Ok(SkillStep::Motion { action, .. }) => action,
+        other => panic!("a sweep is made: {other:?}"),
+    };
+    let wanted = skill.act_in(&scene, &call.objects, &call.sub_goal).unwrap();
+    let (chosen, nearest) = (step(Some(&simulator)), step(None));
+    assert_ne!(
+        chosen, wanted,
+        "π's own sweep can be made: the test shows nothing"
+    );
+    let goal = [call.sub_goal[0], call.sub_goal[1]];
+    let off_goal = |action: &[f32]| {
+        simulator
+            .simulate(&skill, &scene, &call.objects, Some(goal), action)
+            .map(|poses| (poses[t].translation.vector.xy() - nalgebra::Vector2::from(goal)).norm())
+    };
+    let by_model = off_goal(&chosen)
+        .unwrap_or_else(|e| panic!("the chosen sweep {chosen:?} loses the cup: {e}"));
+    eprintln!(
+        "π's {wanted:?} refused; by the model {chosen:?} ({by_model:.3} m from the goal), the \
+         nearest {nearest:?} ({:?})",
+        off_goal(&nearest)
+    );
+    if let Ok(by_nearest) = off_goal(&nearest) {
+        assert!(
+            by_model <= by_nearest + 1e-6,
+            "{chosen:?} leaves the cup {by_model:.3} m from its goal, the nearest sweep \
+             {nearest:?} {by_nearest:.3} m"
+        );
+    }
+}

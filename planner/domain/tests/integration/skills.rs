@@ -1498,7 +1498,10 @@ fn hb_runs_what_follows_its_push_from_where_the_arm_is_not_from_where_the_plan_b
         Motion::Path { path } => path[0],
         other => panic!("{} first: {other:?}", steps[0].action),
     };
-    assert!(orl_motion::joint_distance(&first_start(following), &away) < 1e-9);
+    assert!(
+        orl_motion::joint_distance(&first_start(following), &away) < 1e-9,
+        "{plan}"
+    );
     let done = orl_domain::plan::Plan {
         steps: plan.steps[..plan.steps.len() - following.len()].to_vec(),
         ..plan.clone()
