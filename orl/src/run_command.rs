@@ -451,9 +451,6 @@ fn supervise(
         false => 0,
     };
     let mut done_at_once = 0u32;
-    // Times the task was planned again with the goal facts in another order, after a skill's
-    // step was refused where it stood.
-    let mut reorders = 0u32;
     // CLOCK_MONOTONIC time the arm last came to rest (0: it has not moved yet).
     let mut rest_ns = 0u64;
     let mut measured: Option<[f64; orl_messages::JOINTS]> = None;
@@ -560,12 +557,7 @@ fn supervise(
                 "every process is ready after {:.1} s; asked for a plan of {} with goal {}",
                 start.elapsed().as_secs_f64(),
                 scene.scenario,
-                request
-                    .goals()
-                    .iter()
-                    .map(|g| g.as_str())
-                    .collect::<Vec<_>>()
-                    .join(" ")
+                goal_text(request)
             );
             report.start_up_s = Some(start.elapsed().as_secs_f64());
             phase = Phase::Planning;
@@ -700,22 +692,17 @@ fn supervise(
                 // moves that object out of the way.
                 PlanOutcome::Infeasible
                     if stepping
-                        && reorders < MAX_TASK_REORDERS
+                        && report.task_reorders < MAX_TASK_REORDERS
                         && goals_naming_last(&mut current) =>
                 {
-                    reorders += 1;
                     report.task_reorders += 1;
                     tracing::warn!(
                         "{what} is refused ({}); the task is planned again from what is seen \
-                         with the goal facts in the order {} (re-order {reorders} of \
+                         with the goal facts in the order {} (re-order {} of \
                          {MAX_TASK_REORDERS})",
                         plan.reason.as_str(),
-                        current
-                            .goals()
-                            .iter()
-                            .map(|g| g.as_str())
-                            .collect::<Vec<_>>()
-                            .join(" ")
+                        goal_text(&current),
+                        report.task_reorders
                     );
                     act = Some((Then::Replan, rest_ns));
                 }
@@ -937,6 +924,12 @@ fn fire_faults(
     Ok(())
 }
 
+/// The goal facts of `request`, in its order, as one line.
+fn goal_text(request: &PlanRequest) -> String {
+    let facts: Vec<&str> = request.goals().iter().map(|g| g.as_str()).collect();
+    facts.join(" ")
+}
+
 /// Most times one run plans its task again with the goal facts re-ordered.
 const MAX_TASK_REORDERS: u32 = 2;
 
@@ -1148,17 +1141,10 @@ mod tests {
             request.push_goal(fact).unwrap();
         }
         request.skill = SkillCall::new("retrieve", &["bar", "cup1"], &[0.5, 0.0]).unwrap();
-        let order = |r: &PlanRequest| -> Vec<String> {
-            r.goals().iter().map(|g| g.as_str().to_owned()).collect()
-        };
         assert!(goals_naming_last(&mut request));
         assert_eq!(
-            order(&request),
-            [
-                "(on cup2 goal_region)",
-                "(on cup3 goal_region)",
-                "(on cup1 goal_region)"
-            ]
+            goal_text(&request),
+            "(on cup2 goal_region) (on cup3 goal_region) (on cup1 goal_region)"
         );
         assert!(!goals_naming_last(&mut request));
         // A call on no object of the goal moves nothing.
