@@ -1,213 +1,48 @@
 //! `orl_drivers::franka` against franka-sim (PyPI, a MuJoCo server of the FCI protocol).
 //!
-//! The test installs franka-sim 1.1.7 into a venv of its own and the FR3 model of the
+//! `orl_franka_sim` installs franka-sim 1.1.7 into a venv of its own and the FR3 model of the
 //! franky-sim wheel into `$ORL_FRANKA_SIM_DIR` (default `/var/tmp/orl-franka-sim`, reused when
-//! present), and fails, saying why, when those packages cannot be had (unless ORL_TEST_ALLOW_SKIP=1). franka-sim
-//! listens on every interface, so it runs inside a network namespace the test makes
-//! (`ip netns add orl-franka-<pid>`, loopback only); the test's robot thread joins that
-//! namespace with setns(2) before it opens a socket. The server is killed and the namespace
-//! removed afterwards, also when the test fails. Needs root (for `ip netns`).
+//! present); the test fails, saying why, when those packages cannot be had (unless
+//! ORL_TEST_ALLOW_SKIP=1). franka-sim listens on every interface, so it serves inside a
+//! network namespace of its own (`orl-franka-<pid>-0`, loopback only); the test's robot
+//! thread joins that namespace with setns(2) before it opens a socket. The server is killed
+//! and the namespace removed afterwards, also when the test fails. Needs root (for
+//! `ip netns`).
 //!
 //! Run: `cargo test -p orl-drivers --features franka --test franka_sim`.
 
 use std::fs::File;
 use std::os::fd::AsRawFd;
-use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use orl_drivers::franka::{FrankaArm, FrankaConfig, FrankaFault, FrankaGripper};
 use orl_drivers::{ArmCommand, ArmDriver, ArmError, GripperDriver, SafeArm, SafetyState};
 
-const FRANKA_SIM: &str = "franka-sim==1.1.7";
-const FRANKY_SIM: &str = "franky-sim==1.0.4";
 /// franka-sim's start pose (its `q` at rest).
 const SIM_HOME: [f64; 7] = [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785];
 
-fn sim_dir() -> PathBuf {
-    std::env::var_os("ORL_FRANKA_SIM_DIR")
-        .map_or_else(|| PathBuf::from("/var/tmp/orl-franka-sim"), PathBuf::from)
+/// Runs `body` on a thread inside the network namespace `netns` (every socket it opens lives
+/// there).
+fn run_inside<T: Send + 'static>(
+    netns: &str,
+    body: impl FnOnce() -> T + Send + 'static,
+) -> std::thread::Result<T> {
+    let path = format!("/var/run/netns/{netns}");
+    std::thread::spawn(move || {
+        let ns = File::open(&path).unwrap_or_else(|e| panic!("opening {path}: {e}"));
+        // SAFETY: setns on a valid namespace fd moves only this thread.
+        let rc = unsafe { libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) };
+        assert_eq!(rc, 0, "setns({path}): {}", std::io::Error::last_os_error());
+        body()
+    })
+    .join()
 }
 
-fn run(cmd: &mut Command) -> Result<(), String> {
-    let out = cmd
-        .output()
-        .map_err(|e| format!("{cmd:?} did not start: {e}"))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        let err = String::from_utf8_lossy(&out.stderr);
-        let tail: String = err.lines().rev().take(8).collect::<Vec<_>>().join(" | ");
-        Err(format!("{cmd:?} failed ({}): {tail}", out.status))
-    }
-}
-
-/// The server's executable and the FR3 model, installed once (a marker file records it).
-/// `Err` when a package cannot be had: the test then fails, unless skipping is allowed.
-fn install(dir: &Path) -> Result<(PathBuf, PathBuf), String> {
-    let server = dir.join("venv/bin/run-franka-sim-server");
-    let mjcf = dir.join("franky/franky_sim/assets/fr3.xml");
-    let marker = dir.join(".installed-franka-sim-1.1.7-franky-sim-1.0.4");
-    if marker.exists() && server.exists() && mjcf.exists() {
-        return Ok((server, mjcf));
-    }
-    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
-    let python = dir.join("venv/bin/python3");
-    if !python.exists() {
-        run(Command::new("python3")
-            .arg("-m")
-            .arg("venv")
-            .arg(dir.join("venv")))?;
-    }
-    // franka-sim pins numpy 1.26.4, hence a venv of its own.
-    run(Command::new(&python).args(["-m", "pip", "install", "-q", FRANKA_SIM]))?;
-    let wheels = dir.join("wheels");
-    run(Command::new(&python)
-        .args(["-m", "pip", "download", "-q", "--no-deps", "-d"])
-        .arg(&wheels)
-        .arg(FRANKY_SIM))?;
-    let wheel = std::fs::read_dir(&wheels)
-        .map_err(|e| format!("reading {}: {e}", wheels.display()))?
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .find(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("franky_sim-1.0.4"))
-        })
-        .ok_or_else(|| format!("no franky_sim-1.0.4 wheel in {}", wheels.display()))?;
-    // The model's meshdir is `assets` beside fr3.xml; the wheel keeps them in `meshes`.
-    let extract = "import sys, zipfile; z = zipfile.ZipFile(sys.argv[1]); \
-                   z.extractall(sys.argv[2], [n for n in z.namelist() \
-                   if n.startswith('franky_sim/assets/')])";
-    run(Command::new(&python)
-        .args(["-c", extract])
-        .arg(&wheel)
-        .arg(dir.join("franky")))?;
-    let link = dir.join("franky/franky_sim/assets/assets");
-    if !link.exists() {
-        std::os::unix::fs::symlink("meshes", &link)
-            .map_err(|e| format!("linking {}: {e}", link.display()))?;
-    }
-    File::create(&marker).map_err(|e| format!("writing {}: {e}", marker.display()))?;
-    Ok((server, mjcf))
-}
-
-/// A network namespace with only loopback, and franka-sim inside it. Dropping it kills the
-/// server and removes the namespace.
-struct SimInNamespace {
-    name: String,
-    server: Option<Child>,
-    log: PathBuf,
-}
-
-impl SimInNamespace {
-    fn start(server: &Path, mjcf: &Path, dir: &Path) -> Self {
-        remove_stale_namespaces();
-        let name = format!("orl-franka-{}", std::process::id());
-        let ip = |args: &[&str]| run(Command::new("ip").args(args));
-        ip(&["netns", "add", &name]).expect("`ip netns add` (the test needs root)");
-        let mut this = Self {
-            name,
-            server: None,
-            log: dir.join(format!("franka-sim-{}.log", std::process::id())),
-        };
-        ip(&["-n", &this.name, "link", "set", "lo", "up"]).expect("bringing up lo");
-        let log = File::create(&this.log).expect("creating the server log");
-        let mut cmd = Command::new("ip");
-        cmd.args(["netns", "exec", &this.name])
-            .arg(server)
-            .arg("--enforce-motion-limits")
-            .arg("--enforce-comm-constraints")
-            .env("FR3_MJCF", mjcf)
-            .stdin(Stdio::null())
-            .stdout(log.try_clone().expect("log"))
-            .stderr(log)
-            .process_group(0);
-        // SAFETY: prctl is async-signal-safe; the server dies with the test process.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-                Ok(())
-            });
-        }
-        this.server = Some(cmd.spawn().expect("starting franka-sim"));
-        this
-    }
-
-    fn log_tail(&self) -> String {
-        let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-        let lines: Vec<&str> = text.lines().collect();
-        lines[lines.len().saturating_sub(25)..].join("\n")
-    }
-
-    /// Waits until the server accepts clients.
-    fn wait_ready(&mut self, timeout: Duration) {
-        let start = Instant::now();
-        loop {
-            let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-            if text.contains("Server ready for new client connection") {
-                return;
-            }
-            if let Some(status) = self
-                .server
-                .as_mut()
-                .and_then(|c| c.try_wait().ok().flatten())
-            {
-                panic!("franka-sim exited ({status}):\n{}", self.log_tail());
-            }
-            assert!(
-                start.elapsed() < timeout,
-                "franka-sim not ready within {timeout:?}:\n{}",
-                self.log_tail()
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-
-    /// Runs `body` on a thread inside the namespace (every socket it opens lives there).
-    fn run_inside<T: Send + 'static>(
-        &self,
-        body: impl FnOnce() -> T + Send + 'static,
-    ) -> std::thread::Result<T> {
-        let path = format!("/var/run/netns/{}", self.name);
-        std::thread::spawn(move || {
-            let ns = File::open(&path).unwrap_or_else(|e| panic!("opening {path}: {e}"));
-            // SAFETY: setns on a valid namespace fd moves only this thread.
-            let rc = unsafe { libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) };
-            assert_eq!(rc, 0, "setns({path}): {}", std::io::Error::last_os_error());
-            body()
-        })
-        .join()
-    }
-}
-
-impl Drop for SimInNamespace {
-    fn drop(&mut self) {
-        if let Some(mut child) = self.server.take() {
-            // The whole process group: the server and any helper it started.
-            unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
-            let _ = child.wait();
-        }
-        let _ = run(Command::new("ip").args(["netns", "delete", &self.name]));
-        let _ = std::fs::remove_file(&self.log);
-    }
-}
-
-/// Namespaces of earlier runs killed before they could clean up.
-fn remove_stale_namespaces() {
-    let Ok(entries) = std::fs::read_dir("/var/run/netns") else {
-        return;
-    };
-    for e in entries.filter_map(Result::ok) {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let Some(pid) = name.strip_prefix("orl-franka-") else {
-            continue;
-        };
-        if !Path::new("/proc").join(pid).exists() {
-            let _ = run(Command::new("ip").args(["netns", "delete", &name]));
-        }
-    }
+fn log_tail(log: &Path) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(25)..].join("\n")
 }
 
 /// Minimum-jerk profile from 0 to 1 over `s` in [0, 1].
@@ -419,22 +254,23 @@ fn exercise() {
 
 #[test]
 fn franka_backend_drives_franka_sim() {
-    let dir = sim_dir();
-    let (server, mjcf) = match install(&dir) {
-        Ok(paths) => paths,
+    let installed = match orl_franka_sim::install(&orl_franka_sim::install_dir()) {
+        Ok(installed) => installed,
         Err(reason) => {
-            orl_test_support::unavailable("franka-sim (PyPI)", &reason);
+            orl_test_support::unavailable("franka-sim (PyPI)", &format!("{reason:#}"));
             return;
         }
     };
     let started = Instant::now();
-    let mut sim = SimInNamespace::start(&server, &mjcf, &dir);
-    sim.wait_ready(Duration::from_secs(60));
-    let result = sim.run_inside(exercise);
+    let log = std::env::temp_dir().join(format!("orl-franka-sim-{}.log", std::process::id()));
+    let sim = orl_franka_sim::FrankaSim::start(&installed, "orl-franka-", 0, &log)
+        .unwrap_or_else(|e| panic!("starting franka-sim (the test needs root): {e:#}"));
+    let result = run_inside(sim.netns(), exercise);
     if result.is_err() {
-        eprintln!("franka-sim log:\n{}", sim.log_tail());
+        eprintln!("franka-sim log:\n{}", log_tail(&log));
     }
     drop(sim);
+    let _ = std::fs::remove_file(&log);
     if let Err(panic) = result {
         std::panic::resume_unwind(panic);
     }

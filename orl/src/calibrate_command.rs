@@ -93,6 +93,10 @@ fn load_graph(args: &StackArgs) -> anyhow::Result<Graph> {
     let text = match args.backend {
         Backend::Sim => SIM_GRAPH,
         Backend::Hardware => HARDWARE_GRAPH,
+        Backend::FrankaSim => anyhow::bail!(
+            "--backend franka-sim: orl calibrate has graphs for sim and hardware only \
+             (processes/calibrate-sim.toml, calibrate-hardware.toml)"
+        ),
     };
     Ok(Graph::parse(text, format!("<built-in processes/{name}>"))?)
 }

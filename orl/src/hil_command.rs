@@ -82,6 +82,8 @@ struct Prepared {
     dir: PathBuf,
     /// The hardware graph with the robot's address and speed scale, when on hardware.
     graph: Option<PathBuf>,
+    /// franka-sim, installed, when on that backend (each run starts its own server).
+    franka_sim: Option<orl_franka_sim::Installed>,
 }
 
 fn prepare(args: &HilArgs) -> anyhow::Result<Prepared> {
@@ -91,7 +93,7 @@ fn prepare(args: &HilArgs) -> anyhow::Result<Prepared> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out/hil").join(&suite.name));
     let graph = match args.backend {
-        Backend::Sim => {
+        Backend::Sim | Backend::FrankaSim => {
             anyhow::ensure!(
                 args.robot_ip.is_none() && !args.confirm_robot_moves,
                 "--robot-ip and --confirm-robot-moves are for --backend hardware"
@@ -147,7 +149,16 @@ fn prepare(args: &HilArgs) -> anyhow::Result<Prepared> {
         }
         None => None,
     };
-    Ok(Prepared { suite, dir, graph })
+    let franka_sim = match args.backend {
+        Backend::FrankaSim => Some(orl_franka_sim::install(&orl_franka_sim::install_dir())?),
+        Backend::Sim | Backend::Hardware => None,
+    };
+    Ok(Prepared {
+        suite,
+        dir,
+        graph,
+        franka_sim,
+    })
 }
 
 /// The hardware graph (`graph`, read from `text`) with the executive pointed at `ip` and
@@ -232,7 +243,20 @@ fn execute(args: &HilArgs, prepared: &Prepared, stop: &AtomicBool) -> anyhow::Re
             k += 1;
             let stem = format!("{:02}-{}-seed{seed}", i + 1, slug(&case.name));
             let ns = format!("{prefix}-{}-{seed}", i + 1);
-            let report = run_case(args, prepared, case, seed, &dir.join(&stem), &ns)?;
+            // Each run against a franka-sim of its own: its arm starts where franka-sim's
+            // does, whatever the run before left behind.
+            let server = match &prepared.franka_sim {
+                Some(installed) => Some(orl_franka_sim::FrankaSim::start(
+                    installed,
+                    "orl-hil-franka-",
+                    k,
+                    &dir.join(format!("{stem}-franka-sim.log")),
+                )?),
+                None => None,
+            };
+            let netns = server.as_ref().map(orl_franka_sim::FrankaSim::netns);
+            let report = run_case(args, prepared, case, seed, &dir.join(&stem), &ns, netns)?;
+            drop(server);
             let regressions = case.expect.judge(&report);
             println!(
                 "[{k}/{runs}] {} seed {seed}: {}",
@@ -332,6 +356,7 @@ fn run_case(
     seed: u64,
     stem: &Path,
     namespace: &str,
+    robot_netns: Option<&str>,
 ) -> anyhow::Result<RunReport> {
     let exe = std::env::current_exe().context("locating the orl executable")?;
     let mut command = Command::new(exe);
@@ -346,6 +371,9 @@ fn run_case(
         .args(["--backend", args.backend.name()]);
     if let Some(graph) = &prepared.graph {
         command.arg("--graph").arg(graph);
+    }
+    if let Some(netns) = robot_netns {
+        command.args(["--robot-netns", netns]);
     }
     for skill in &case.skills {
         command.arg("--skill").arg(skill);

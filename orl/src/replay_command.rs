@@ -1,6 +1,6 @@
-//! `orl replay FILE --into perception`: the recorded inputs of one process replayed into a
-//! fresh instance of it, in an iceoryx2 namespace of its own, and its outputs compared with
-//! the recorded ones.
+//! `orl replay FILE --into perception|planner`: the recorded inputs of one process replayed
+//! into a fresh instance of it, in an iceoryx2 namespace of its own, and its outputs compared
+//! with the recorded ones.
 //!
 //! Perception: each recorded scene estimate came from one depth frame (its capture time is
 //! the frame's). Those frames are published again one at a time, in the recorded order, each
@@ -8,6 +8,15 @@
 //! equal the recorded one field for field. orl-perception runs with `--lockstep`, so that a
 //! frame's age is judged against the recorded robot state's time rather than today's clock;
 //! its tracker sees the same frames in the same order, so the track ids match too.
+//!
+//! Planner: every recorded request is sent again in the recorded order, each after the scene
+//! estimate its recorded answer was planned from ([`Plan::estimate_capture_ns`]), to an
+//! orl-planner started with `--lockstep` (each request answered at once from the estimate
+//! published before it, its age judged against its own capture time). The planner's session
+//! (survey views, where objects were put) builds up from the same requests as in the run. An
+//! answer must match the recorded one in outcome, skill call, actions and every waypoint bit
+//! for bit; its times may differ. A search cut by its time limit need not end in the same
+//! place, and the summary says how many recorded answers were.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -16,8 +25,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use orl_launcher::{Graph, RestartPolicy, Supervisor, SupervisorEvent};
 use orl_messages::layout::copy_from_bytes;
-use orl_messages::services::{DEPTH_FRAME, ROBOT_STATE, SCENE_ESTIMATE};
-use orl_messages::{DepthFrame, Ipc, RobotState, SceneEstimate};
+use orl_messages::services::{DEPTH_FRAME, PLAN, PLAN_REQUEST, ROBOT_STATE, SCENE_ESTIMATE};
+use orl_messages::{DepthFrame, Ipc, Plan, PlanOutcome, PlanRequest, RobotState, SceneEstimate};
 use orl_recording::{RawMessage, RecordingFile};
 
 /// The process whose recorded inputs are replayed.
@@ -25,7 +34,8 @@ use orl_recording::{RawMessage, RecordingFile};
 pub enum Target {
     /// orl-perception: depth frames and robot states in, scene estimates compared.
     Perception,
-    /// orl-planner: not replayable yet (see the error).
+    /// orl-planner: plan requests (each after the estimate it was answered from) in, plans
+    /// compared.
     Planner,
     /// orl-executive: not replayable yet (see the error).
     Executive,
@@ -49,15 +59,24 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         "--output-timeout {} must be a positive number",
         args.output_timeout
     );
+    let timeout = Duration::from_secs_f64(args.output_timeout);
     match args.into {
         Target::Perception => {}
-        Target::Planner => bail!(
-            "--into planner is not supported yet: orl-planner judges a scene estimate's age \
-             (at most 1 s) and a request's observed_after_ns against CLOCK_MONOTONIC, so every \
-             recorded estimate is stale when replayed, and it has no clock it could take from \
-             the recording (orl-perception's --lockstep); its searches are also bounded by \
-             wall-clock time, so the same inputs need not give the same plan"
-        ),
+        Target::Planner => {
+            let file = RecordingFile::open(&args.file)?;
+            let summary = replay_planner(&file, timeout)?;
+            println!("{}", summary.line(&args.file));
+            if !summary.differences.is_empty() || summary.unanswered > 0 {
+                for d in summary.differences.iter().take(10) {
+                    println!("  {d}");
+                }
+                bail!(
+                    "{}: the replayed plans differ from the recorded ones",
+                    args.file.display()
+                );
+            }
+            return Ok(());
+        }
         Target::Executive => bail!(
             "--into executive is not supported yet: the executive closes a 1 kHz loop with the \
              arm (orl-sim) through the driver's private wire, which is not recorded, and its \
@@ -66,7 +85,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         ),
     }
     let file = RecordingFile::open(&args.file)?;
-    let summary = replay_perception(&file, Duration::from_secs_f64(args.output_timeout))?;
+    let summary = replay_perception(&file, timeout)?;
     println!("{}", summary.line(&args.file));
     if !summary.differences.is_empty() || summary.unanswered > 0 || summary.missing_frames > 0 {
         for d in summary.differences.iter().take(10) {
@@ -121,8 +140,8 @@ fn attachment(file: &RecordingFile, name: &str) -> anyhow::Result<Vec<u8>> {
     })
 }
 
-/// The perception process of the recorded graph, alone, started with `--lockstep`.
-fn perception_graph(file: &RecordingFile) -> anyhow::Result<Graph> {
+/// One process of the recorded graph (`binary`), alone, started with `--lockstep`.
+fn lockstep_graph(file: &RecordingFile, binary: &str) -> anyhow::Result<Graph> {
     let text = String::from_utf8(attachment(file, "graph.toml")?).with_context(|| {
         format!(
             "{}: attachment graph.toml is not UTF-8",
@@ -131,10 +150,10 @@ fn perception_graph(file: &RecordingFile) -> anyhow::Result<Graph> {
     })?;
     let mut graph = Graph::parse(&text, format!("{} (graph.toml)", file.path().display()))?;
     let mut spec = graph
-        .process("orl-perception")
+        .process_of_binary_mut(binary)
         .with_context(|| {
             format!(
-                "{}: the recorded graph has no process orl-perception",
+                "{}: the recorded graph has no process {binary}",
                 file.path().display()
             )
         })?
@@ -145,6 +164,68 @@ fn perception_graph(file: &RecordingFile) -> anyhow::Result<Graph> {
     spec.fails_run = true;
     graph.processes = vec![spec];
     Ok(graph)
+}
+
+/// Where a replayed process runs: a scratch folder with the recorded scenario, the recorded
+/// graph's values pointing at it, the graph of that process alone, and the replay's ports in
+/// an iceoryx2 namespace of its own.
+struct Setting {
+    dir: PathBuf,
+    values: BTreeMap<String, String>,
+    graph: Graph,
+    ipc: Ipc,
+}
+
+/// The setting for replaying into the recorded graph's process running `binary`.
+fn setting(file: &RecordingFile, binary: &str) -> anyhow::Result<Setting> {
+    let mut values: BTreeMap<String, String> =
+        file.metadata("orl.graph_values")?.with_context(|| {
+            format!(
+                "{}: no metadata orl.graph_values (not a recording of `orl run --record`)",
+                file.path().display()
+            )
+        })?;
+    let dir = std::env::temp_dir().join(format!("orl-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, attachment(file, "scenario.toml")?)
+        .with_context(|| format!("{}: cannot write the scenario", scenario.display()))?;
+    let namespace = format!("orl-replay-{}", std::process::id());
+    values.insert("scenario".into(), scenario.display().to_string());
+    values.insert("namespace".into(), namespace.clone());
+    let graph = lockstep_graph(file, binary)?;
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    let ipc = Ipc::builder("orl-replay").namespace(&namespace).open()?;
+    Ok(Setting {
+        dir,
+        values,
+        graph,
+        ipc,
+    })
+}
+
+/// Waits for the replayed process's next output on `sub`, watching that it stays alive.
+fn next_output<T: orl_messages::ipc::Payload>(
+    sub: &orl_messages::TopicSubscriber<T>,
+    supervisor: &mut Supervisor,
+    process: &str,
+    timeout: Duration,
+) -> anyhow::Result<Option<orl_messages::ipc::Received<T>>> {
+    let asked = Instant::now();
+    loop {
+        if let Some(out) = sub.receive()? {
+            return Ok(Some(out));
+        }
+        for event in supervisor.poll(Duration::from_millis(5)) {
+            if let SupervisorEvent::Failed(failure) = event {
+                bail!("the replayed {process} failed: {failure}");
+            }
+        }
+        if asked.elapsed() > timeout {
+            return Ok(None);
+        }
+    }
 }
 
 /// The robot state measured when a frame captured at `t` arrived: the first at or after it.
@@ -164,26 +245,12 @@ fn replay_perception(file: &RecordingFile, timeout: Duration) -> anyhow::Result<
         .enumerate()
         .map(|(i, f)| (f.log_ns, i))
         .collect();
-    let mut values: BTreeMap<String, String> =
-        file.metadata("orl.graph_values")?.with_context(|| {
-            format!(
-                "{}: no metadata orl.graph_values (not a recording of `orl run --record`)",
-                file.path().display()
-            )
-        })?;
-    let dir = std::env::temp_dir().join(format!("orl-replay-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
-    let scenario = dir.join("scenario.toml");
-    std::fs::write(&scenario, attachment(file, "scenario.toml")?)
-        .with_context(|| format!("{}: cannot write the scenario", scenario.display()))?;
-    let namespace = format!("orl-replay-{}", std::process::id());
-    values.insert("scenario".into(), scenario.display().to_string());
-    values.insert("namespace".into(), namespace.clone());
-    let graph = perception_graph(file)?;
-
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
-    let ipc = Ipc::builder("orl-replay").namespace(&namespace).open()?;
+    let Setting {
+        dir,
+        values,
+        graph,
+        ipc,
+    } = setting(file, "orl-perception")?;
     let frame_pub = ipc.publisher(&DEPTH_FRAME)?;
     let state_pub = ipc.publisher(&ROBOT_STATE)?;
     let estimates_sub = ipc.subscriber(&SCENE_ESTIMATE)?;
@@ -207,20 +274,7 @@ fn replay_perception(file: &RecordingFile, timeout: Duration) -> anyhow::Result<
             let mut sample = frame_pub.loan()?;
             copy_from_bytes::<DepthFrame>(&mut sample, &frames[f].bytes)?;
             frame_pub.send(sample)?;
-            let asked = Instant::now();
-            let answer = loop {
-                if let Some(e) = estimates_sub.receive()? {
-                    break Some(e);
-                }
-                for event in supervisor.poll(Duration::from_millis(5)) {
-                    if let SupervisorEvent::Failed(failure) = event {
-                        bail!("the replayed orl-perception failed: {failure}");
-                    }
-                }
-                if asked.elapsed() > timeout {
-                    break None;
-                }
-            };
+            let answer = next_output(&estimates_sub, &mut supervisor, "orl-perception", timeout)?;
             match answer {
                 None => out.unanswered += 1,
                 Some(replayed) if *replayed == **recorded => out.identical += 1,
@@ -233,6 +287,176 @@ fn replay_perception(file: &RecordingFile, timeout: Duration) -> anyhow::Result<
     supervisor.stop();
     let _ = std::fs::remove_dir_all(&dir);
     result
+}
+
+/// What a planner replay found.
+#[derive(Debug, Default)]
+pub struct PlannerReplay {
+    pub recorded: usize,
+    pub identical: usize,
+    /// One line per answer that came back different.
+    pub differences: Vec<String>,
+    /// Requests that got no answer within the timeout.
+    pub unanswered: usize,
+    /// Recorded requests the run ended before the planner answered (not sent again).
+    pub unanswered_in_run: usize,
+    /// Recorded answers of a search its time limit cut short (reproduced or not).
+    pub timed_out: usize,
+    pub wall_s: f64,
+}
+
+impl PlannerReplay {
+    fn line(&self, file: &Path) -> String {
+        format!(
+            "replay of {} into orl-planner: {} recorded answer(s), {} reproduced bit for bit, \
+             {} different, {} without an answer, {} request(s) the run left unanswered, {} \
+             recorded answer(s) cut by the time limit ({:.1} s)",
+            file.display(),
+            self.recorded,
+            self.identical,
+            self.differences.len(),
+            self.unanswered,
+            self.unanswered_in_run,
+            self.timed_out,
+            self.wall_s
+        )
+    }
+}
+
+fn replay_planner(file: &RecordingFile, timeout: Duration) -> anyhow::Result<PlannerReplay> {
+    let started = Instant::now();
+    let requests = file.decoded::<PlanRequest>()?;
+    let plans = file.decoded::<Plan>()?;
+    let estimates = file.raw::<SceneEstimate>()?;
+    // An estimate's capture time is its first field.
+    let capture = |m: &RawMessage| -> Option<u64> {
+        Some(u64::from_ne_bytes(m.bytes.get(..8)?.try_into().ok()?))
+    };
+    let by_capture: HashMap<u64, &RawMessage> = estimates
+        .iter()
+        .filter_map(|m| Some((capture(m)?, m)))
+        .collect();
+    let Setting {
+        dir,
+        values,
+        graph,
+        ipc,
+    } = setting(file, "orl-planner")?;
+    let estimate_pub = ipc.publisher(&SCENE_ESTIMATE)?;
+    let request_pub = ipc.publisher(&PLAN_REQUEST)?;
+    let plans_sub = ipc.subscriber(&PLAN)?;
+    let mut supervisor = Supervisor::new(&graph, &values)?;
+    let result = (|| -> anyhow::Result<PlannerReplay> {
+        supervisor.wait_ready(Duration::from_secs(60))?;
+        request_pub.update_connections()?;
+        let mut out = PlannerReplay::default();
+        for (_, request) in &requests {
+            let Some((_, recorded)) = plans
+                .iter()
+                .find(|(_, p)| p.request_sequence == request.sequence)
+            else {
+                out.unanswered_in_run += 1;
+                continue;
+            };
+            out.recorded += 1;
+            if recorded.outcome == PlanOutcome::TimedOut {
+                out.timed_out += 1;
+            }
+            if recorded.estimate_capture_ns != 0 {
+                let Some(estimate) = by_capture.get(&recorded.estimate_capture_ns) else {
+                    out.differences.push(format!(
+                        "request {}: the estimate captured at {} ns it was answered from is not \
+                         in the recording",
+                        request.sequence, recorded.estimate_capture_ns
+                    ));
+                    continue;
+                };
+                let mut sample = estimate_pub.loan()?;
+                copy_from_bytes::<SceneEstimate>(&mut sample, &estimate.bytes)?;
+                estimate_pub.send(sample)?;
+            }
+            request_pub.send_copy((**request).clone())?;
+            match next_output(&plans_sub, &mut supervisor, "orl-planner", timeout)? {
+                None => out.unanswered += 1,
+                Some(replayed) => match plan_difference(recorded, &replayed) {
+                    None => out.identical += 1,
+                    Some(d) => out.differences.push(d),
+                },
+            }
+        }
+        out.wall_s = started.elapsed().as_secs_f64();
+        Ok(out)
+    })();
+    supervisor.stop();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+/// How a replayed answer differs from the recorded one in what the planner decides (its
+/// times and sequence numbers are the replay's own), for people; `None` where it does not.
+fn plan_difference(recorded: &Plan, replayed: &Plan) -> Option<String> {
+    let mut what = Vec::new();
+    if replayed.request_sequence != recorded.request_sequence {
+        what.push(format!(
+            "answers request {} instead",
+            replayed.request_sequence
+        ));
+    }
+    if replayed.outcome != recorded.outcome {
+        what.push(format!(
+            "outcome {:?} against {:?} ({})",
+            replayed.outcome,
+            recorded.outcome,
+            replayed.reason.as_str()
+        ));
+    }
+    if replayed.skill != recorded.skill {
+        what.push(format!(
+            "skill {:?} against {:?}",
+            replayed.skill, recorded.skill
+        ));
+    }
+    let names = |p: &Plan| {
+        p.actions()
+            .iter()
+            .map(|a| a.name.as_str().to_owned())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if replayed.actions() != recorded.actions() {
+        what.push(format!(
+            "actions [{}] against [{}]",
+            names(replayed),
+            names(recorded)
+        ));
+    }
+    let (a, b) = (recorded.waypoints(), replayed.waypoints());
+    if a != b {
+        let off = a
+            .iter()
+            .zip(b)
+            .flat_map(|(x, y)| x.iter().zip(y).map(|(u, v)| (u - v).abs()))
+            .fold(0.0, f64::max);
+        what.push(format!(
+            "{} waypoint(s) against {}, joints off by up to {off:.3e} rad",
+            b.len(),
+            a.len()
+        ));
+    }
+    if replayed.predicted_success.to_bits() != recorded.predicted_success.to_bits() {
+        what.push(format!(
+            "predicted success {} against {}",
+            replayed.predicted_success, recorded.predicted_success
+        ));
+    }
+    (!what.is_empty()).then(|| {
+        format!(
+            "request {} ({:?}): {}",
+            recorded.request_sequence,
+            recorded.outcome,
+            what.join("; ")
+        )
+    })
 }
 
 /// How a replayed estimate differs from the recorded one, for people.
@@ -284,4 +508,44 @@ fn difference(recorded: &SceneEstimate, replayed: &SceneEstimate) -> String {
         recorded.capture_time_ns,
         what.join("; ")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use orl_messages::GripperCommand;
+
+    fn plan(last_joint: f64) -> Box<Plan> {
+        let mut p = orl_messages::boxed_default::<Plan>();
+        p.outcome = PlanOutcome::Solved;
+        p.request_sequence = 3;
+        let path = [
+            [0.0; orl_messages::JOINTS],
+            [0.1, 0.0, 0.0, -1.5, 0.0, 1.5, last_joint],
+        ];
+        p.push_action("move", &["q0", "q1"], &path, GripperCommand::default())
+            .unwrap();
+        p
+    }
+
+    #[test]
+    fn a_replayed_plan_differs_only_in_what_the_planner_decides() {
+        let recorded = plan(0.785);
+        let mut replayed = plan(0.785);
+        // Its times and numbering are the replay's own.
+        replayed.time_ns = 42;
+        replayed.planning_time_s = 9.0;
+        replayed.sequence = 7;
+        assert_eq!(plan_difference(&recorded, &replayed), None);
+        let moved = plan(0.785 + 1e-12);
+        let d = plan_difference(&recorded, &moved).expect("one joint moved");
+        assert!(d.contains("joints off by up to 1.000e-12 rad"), "{d}");
+        let mut refused = plan(0.785);
+        refused.outcome = PlanOutcome::Infeasible;
+        let d = plan_difference(&recorded, &refused).expect("another outcome");
+        assert!(
+            d.starts_with("request 3 (Solved): outcome Infeasible"),
+            "{d}"
+        );
+    }
 }

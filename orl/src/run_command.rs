@@ -40,6 +40,10 @@ pub enum Backend {
     Sim,
     /// The Franka Panda, the Franka Hand and the RealSense D435.
     Hardware,
+    /// The Franka backend's arm against franka-sim (PyPI, the FCI served by a MuJoCo FR3;
+    /// `orl hil` starts it), orl-sim following that arm with the hand, the objects and the
+    /// camera (binaries built with `--features orl-executive/franka`).
+    FrankaSim,
 }
 
 impl Backend {
@@ -47,7 +51,14 @@ impl Backend {
         match self {
             Backend::Sim => "sim",
             Backend::Hardware => "hardware",
+            Backend::FrankaSim => "franka-sim",
         }
+    }
+
+    /// Whether orl-sim runs in the graph (the hand, the objects and the camera are
+    /// simulated; simulation-only faults apply).
+    pub fn simulates_world(self) -> bool {
+        matches!(self, Backend::Sim | Backend::FrankaSim)
     }
 }
 
@@ -57,6 +68,10 @@ pub struct RunArgs {
     scenario: PathBuf,
     #[arg(long, value_enum, default_value_t = Backend::Sim)]
     backend: Backend,
+    /// --backend franka-sim: the network namespace franka-sim listens in (`orl hil` makes
+    /// one per run); default: this one.
+    #[arg(long)]
+    pub(crate) robot_netns: Option<String>,
     /// Seed of the scene's randomisation and of every sampler of the run.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -122,9 +137,14 @@ const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
 const ROOT_CAUSE_WAIT: Duration = Duration::from_millis(300);
 /// How long after Finished a scene estimate of the final scene may take to arrive.
 const FINAL_ESTIMATE_WAIT: Duration = Duration::from_secs(10);
+/// Most looks for goal objects the final view did not show (each a survey view of the
+/// planner's, the views merged for the check): two cups 0.2 m apart on multi-retrieve's back
+/// table fit in no one reachable view whole.
+const MAX_GOAL_LOOKS: u32 = 3;
 
 const SIM_GRAPH: &str = include_str!("../../processes/sim.toml");
 pub(crate) const HARDWARE_GRAPH: &str = include_str!("../../processes/hardware.toml");
+const FRANKA_SIM_GRAPH: &str = include_str!("../../processes/franka-sim.toml");
 
 /// The run's process graph and the text it was read from.
 fn load_graph(args: &RunArgs) -> anyhow::Result<(Graph, String)> {
@@ -149,6 +169,7 @@ pub(crate) fn graph_of(graph: Option<&Path>, backend: Backend) -> anyhow::Result
     let text = match backend {
         Backend::Sim => SIM_GRAPH,
         Backend::Hardware => HARDWARE_GRAPH,
+        Backend::FrankaSim => FRANKA_SIM_GRAPH,
     };
     Ok((
         Graph::parse(
@@ -291,6 +312,7 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
         ("seed", args.seed.to_string()),
         ("namespace", namespace.clone()),
         ("backend", args.backend.name().to_owned()),
+        ("robot_netns", args.robot_netns.clone().unwrap_or_default()),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_owned(), v))
@@ -311,9 +333,9 @@ pub fn execute(args: &RunArgs, stop: &AtomicBool) -> anyhow::Result<RunReport> {
         plans: ipc.subscriber(&PLAN)?,
         robot: ipc.subscriber(&ROBOT_STATE)?,
         estimates: ipc.subscriber(&SCENE_ESTIMATE)?,
-        sim_status: match args.backend {
-            Backend::Sim => Some(ipc.subscriber(&SIM_STATUS)?),
-            Backend::Hardware => None,
+        sim_status: match args.backend.simulates_world() {
+            true => Some(ipc.subscriber(&SIM_STATUS)?),
+            false => None,
         },
         sim_requests: match triggers.displaces() {
             true => Some(ipc.publisher(&SIM_REQUEST)?),
@@ -436,6 +458,10 @@ fn supervise(
     let mut last_beat: Option<Instant> = None;
     let mut executive_failure: Option<(RunFailure, Instant)> = None;
     let mut latest: Option<Box<SceneEstimate>> = None;
+    // The views since the plan ended, merged (only the camera moves between them), while the
+    // goal check looks for what they do not show.
+    let mut goal_views: Option<Box<SceneEstimate>> = None;
+    let mut looks_asked = 0u32;
     // The request answered next.
     let mut current = request.clone();
     let mut after = Then::CheckGoal;
@@ -578,6 +604,8 @@ fn supervise(
                 )
             } else if current.kind == RequestKind::Refine {
                 "refinement".to_owned()
+            } else if current.kind == RequestKind::Look {
+                "look for the goal's objects".to_owned()
             } else {
                 "plan".to_owned()
             };
@@ -645,11 +673,38 @@ fn supervise(
                             .collect::<Vec<_>>()
                             .join(", ")
                     );
-                    report.surveys += 1;
-                    after = Then::Again(current.kind, current.skill);
+                    after = match current.kind {
+                        RequestKind::Look => {
+                            report.goal_looks += 1;
+                            Then::CheckGoal
+                        }
+                        kind => {
+                            report.surveys += 1;
+                            Then::Again(kind, current.skill)
+                        }
+                    };
                     if phase == Phase::Planning {
                         phase = Phase::Planned;
                     }
+                }
+                // The planner sees every goal object in the views since the plan ended (or,
+                // out of views to try, none it looked for): the goal is judged on them.
+                PlanOutcome::Done | PlanOutcome::Infeasible | PlanOutcome::TimedOut
+                    if current.kind == RequestKind::Look =>
+                {
+                    if plan.outcome != PlanOutcome::Done {
+                        tracing::warn!(
+                            "{what}: the planner found no view of them: {}",
+                            plan.reason.as_str()
+                        );
+                    }
+                    return match goal_views.as_deref().or(latest.as_deref()) {
+                        Some(views) => judge(scene, views, args, report),
+                        None => Err(RunFailure::new(
+                            FailureCause::Perception,
+                            "goal not checked: no scene estimate to check it on".to_owned(),
+                        )),
+                    };
                 }
                 PlanOutcome::Done
                     if refined_into_skill && current.skill.step == 0 && done_at_once >= 1 =>
@@ -854,7 +909,44 @@ fn supervise(
         if let Phase::Observing { finished_ns, since } = phase {
             let fresh = latest.as_ref().filter(|e| e.capture_time_ns >= finished_ns);
             if let Some(estimate) = fresh {
-                return judge(scene, estimate, args, report);
+                let views = match goal_views.take() {
+                    Some(before) => Box::new(SceneEstimate::merge_views(&before, estimate)),
+                    None => estimate.clone(),
+                };
+                let tolerance = GoalTolerance {
+                    height: args.height_tolerance,
+                };
+                let unseen: Vec<String> = check_goal(scene, &views, &tolerance)
+                    .into_iter()
+                    .filter(|c| c.unseen)
+                    .map(|c| c.fact)
+                    .collect();
+                if unseen.is_empty() || looks_asked >= MAX_GOAL_LOOKS {
+                    return judge(scene, &views, args, report);
+                }
+                looks_asked += 1;
+                tracing::info!(
+                    "the view after the plan does not show {}: the camera looks for it (look \
+                     {looks_asked} of {MAX_GOAL_LOOKS}), and the goal is checked on the views \
+                     together",
+                    unseen.join(", ")
+                );
+                current.clear_goals();
+                if unseen.iter().any(|fact| current.push_goal(fact).is_err()) {
+                    return judge(scene, &views, args, report);
+                }
+                ask(
+                    ports,
+                    &mut current,
+                    RequestKind::Look,
+                    None,
+                    finished_ns,
+                    measured,
+                )
+                .map_err(ipc)?;
+                goal_views = Some(views);
+                phase = Phase::Planning;
+                continue;
             }
             if since.elapsed() > FINAL_ESTIMATE_WAIT {
                 let age = latest.as_ref().map_or_else(

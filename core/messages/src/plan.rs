@@ -55,6 +55,12 @@ pub enum RequestKind {
     /// After a skill: observe, and ground what the last task plan had after it again from
     /// what is seen (paper, III-E); the task from the observed scene where that fails.
     Refine = 2,
+    /// After the plan, for the goal check: the camera to a viewpoint of an object named in
+    /// the request's goal facts that the views since the arm came to rest do not show
+    /// ([`PlanOutcome::Survey`]), or [`PlanOutcome::Done`] once they show every one. Nothing
+    /// is planned and no object moves, so the caller may check the goal on those views
+    /// together.
+    Look = 3,
 }
 
 /// A learned skill's call: the bundle, its objects and the sub-goal x_g the policy pursues.
@@ -188,6 +194,11 @@ impl PlanRequest {
         &mut self.goals[..clamp_count(self.goal_count, REQUEST_MAX_GOALS)]
     }
 
+    /// Drops every goal fact (the planner then plans the scenario's goal).
+    pub fn clear_goals(&mut self) {
+        self.goal_count = 0;
+    }
+
     pub fn push_goal(&mut self, fact: &str) -> Result<(), PlanBuildError> {
         let n = self.goals().len();
         if n == REQUEST_MAX_GOALS {
@@ -270,6 +281,10 @@ pub struct Plan {
     pub sequence: u64,
     /// CLOCK_MONOTONIC time the plan was finished, ns.
     pub time_ns: u64,
+    /// [`crate::SceneEstimate::capture_time_ns`] of the estimate the request was answered
+    /// from (0: none, a scene drawn from the scenario): what `orl replay --into planner`
+    /// gives the request again.
+    pub estimate_capture_ns: u64,
     /// Solver time, s.
     pub planning_time_s: f64,
     /// Of a task plan's solver time: the symbolic side (optimistic instantiation, grounding,
@@ -428,7 +443,12 @@ impl core::fmt::Debug for Plan {
 placement_from_default!(PlanOutcome, PlannedAction, RequestKind, SkillCall);
 
 crate::layout::payload_enum!(
-    RequestKind => [RequestKind::Task, RequestKind::SkillStep, RequestKind::Refine],
+    RequestKind => [
+        RequestKind::Task,
+        RequestKind::SkillStep,
+        RequestKind::Refine,
+        RequestKind::Look,
+    ],
     PlanOutcome => [
         PlanOutcome::Empty,
         PlanOutcome::Solved,

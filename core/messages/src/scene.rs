@@ -166,7 +166,50 @@ impl SceneEstimate {
         self.edge_count = 0;
         self.object_count = 0;
     }
+
+    /// What two views of a scene that did not change between them saw together: every object
+    /// either saw (one object where centres lie within [`SAME_OBJECT`]) and the edges of both,
+    /// as far as the message holds them; the rest of the message is `now`'s. An object seen
+    /// by both is taken from the view that was surer of it: the later view may cut it at the
+    /// image border (a 4 cm box, a third of it in view, comes out a cylinder of low
+    /// confidence), where the earlier one saw it whole.
+    pub fn merge_views(before: &SceneEstimate, now: &SceneEstimate) -> SceneEstimate {
+        let near = |a: &ObjectEstimate, b: &ObjectEstimate| {
+            let d2: f64 = (0..3)
+                .map(|i| (a.pose.position[i] - b.pose.position[i]).powi(2))
+                .sum();
+            d2 < SAME_OBJECT * SAME_OBJECT
+        };
+        let mut merged = now.clone();
+        merged.clear();
+        let surest = now.objects().iter().map(|n| {
+            before
+                .objects()
+                .iter()
+                .filter(|o| near(o, n) && o.confidence > n.confidence)
+                .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
+                .unwrap_or(n)
+        });
+        let unseen_now = before
+            .objects()
+            .iter()
+            .filter(|o| !now.objects().iter().any(|n| near(o, n)));
+        for o in surest.chain(unseen_now) {
+            if merged.push_object(*o).is_err() {
+                break;
+            }
+        }
+        for e in now.edges().iter().chain(before.edges()) {
+            if merged.push_edge(*e).is_err() {
+                break;
+            }
+        }
+        merged
+    }
 }
+
+/// Objects of two views this close (centres, m) are one object seen twice.
+pub const SAME_OBJECT: f64 = 0.05;
 
 placement_from_default!(TablePlane, TableEdge, ShapeClass, ObjectEstimate);
 

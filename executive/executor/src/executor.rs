@@ -484,6 +484,7 @@ impl<A: ArmDriver> ControlLoop<A> {
             if let Ok(plan) = self.ports.plans.pop() {
                 self.ports.shared.busy.store(true, Ordering::Release);
                 self.execute(&plan);
+                self.end_motion(plan.sequence);
                 self.ports.shared.busy.store(false, Ordering::Release);
                 if let Err(rtrb::PushError::Full(plan)) = self.ports.spent.push(plan) {
                     // The peer never drains `spent`; freeing here is the lesser evil.
@@ -493,6 +494,18 @@ impl<A: ArmDriver> ControlLoop<A> {
             }
             self.idle_cycle();
         }
+    }
+
+    /// Ends the backend's motion once a plan is over (the arm is at rest): the Franka's
+    /// control thread answers every robot cycle with a command while a motion runs, and
+    /// would brake and fault after 20 cycles of the idle loop's silence. A failure to come
+    /// to rest is reported as the plan's.
+    fn end_motion(&mut self, plan: u64) {
+        if let Err(e) = self.arm.stop() {
+            let r = Self::reason_of(&e);
+            self.emit(ExecEventKind::Failed, plan, u32::MAX, r);
+        }
+        self.last_send_return_ns = None;
     }
 
     fn emit(&mut self, kind: ExecEventKind, plan: u64, action: u32, reason: Reason) {
@@ -796,7 +809,9 @@ impl<A: ArmDriver> ControlLoop<A> {
         Outcome::BackedOut(missed)
     }
 
-    /// Runs a hand command with the arm at rest, mirroring and watching meanwhile.
+    /// Runs a hand command with the arm at rest, holding it where it was commanded (a
+    /// Franka's motion needs a command every cycle; the hand is a driver of its own),
+    /// mirroring and watching meanwhile.
     fn run_gripper(&mut self, command: GripperCommand, epsilon: f64) -> Result<(), Reason> {
         let Some(link) = self.ports.gripper.as_mut() else {
             return Err(Reason::Gripper(text("no gripper driver in this executive")));
@@ -833,11 +848,22 @@ impl<A: ArmDriver> ControlLoop<A> {
                     GripperOutcome::Failed(t) => Err(Reason::Gripper(t)),
                 };
             }
-            self.mirror(None)?;
             if let Some(r) = self.silence() {
                 return Err(r);
             }
-            self.sleep_period();
+            let hold = self
+                .arm
+                .commanded()
+                .filter(|_| self.arm.state() == SafetyState::Active)
+                .map(|m| std::array::from_fn(|j| m[j].q));
+            match hold {
+                // Each command waits for the arm's next cycle: that paces the wait.
+                Some(q) => self.command(q).map_err(|e| Self::reason_of(&e))?,
+                None => {
+                    self.mirror(None)?;
+                    self.sleep_period();
+                }
+            }
         }
     }
 

@@ -18,6 +18,10 @@ enum Backend {
     Sim,
     /// The Panda, through orl_drivers::franka (cargo feature `franka`).
     Hardware,
+    /// The arm through orl_drivers::franka against franka-sim (PyPI: the FCI served by a
+    /// MuJoCo FR3), the hand through orl-sim, which runs with --follow-arm and simulates the
+    /// objects and the camera around the measured arm (cargo feature `franka`).
+    FrankaSim,
 }
 
 /// Executes plans on the arm and hand: Ruckig time parameterisation, a 1 kHz loop through
@@ -40,9 +44,15 @@ struct Cli {
     /// Fraction of the Panda's velocity, acceleration and jerk limits used, in (0, 1].
     #[arg(long, default_value_t = 0.5, global = true, value_parser = unit_fraction)]
     speed_scale: f64,
-    /// Address of the robot's controller (FCI); `--backend hardware` needs it.
-    #[arg(long, required_if_eq("backend", "hardware"))]
+    /// Address of the robot's controller (FCI); `--backend hardware` and `franka-sim` need
+    /// it.
+    #[arg(long, required_if_eq_any([("backend", "hardware"), ("backend", "franka-sim")]))]
     robot_ip: Option<String>,
+    /// Network namespace (a name under /var/run/netns) the connection to the robot is opened
+    /// in: franka-sim listens on every interface, so `orl hil` keeps it in a namespace of its
+    /// own. Empty: none.
+    #[arg(long)]
+    robot_netns: Option<String>,
     /// Largest distance of the timed path from the planned polyline, rad.
     #[arg(long, default_value_t = 1e-3)]
     max_deviation: f64,
@@ -69,6 +79,34 @@ enum Command {
     },
 }
 
+/// Moves the calling thread (the executive's control thread, which makes the arm) into the
+/// network namespace `netns` (none: stays), then connects: the sockets the driver opens live
+/// there, and its motion threads, started from this one, share them.
+#[cfg(feature = "franka")]
+fn in_netns<T>(
+    netns: Option<&str>,
+    connect: impl FnOnce() -> Result<T, orl_drivers::ArmError>,
+) -> Result<T, orl_drivers::ArmError> {
+    use std::os::fd::AsRawFd;
+    if let Some(name) = netns {
+        let backend = |reason: String| orl_drivers::ArmError::Backend {
+            reason,
+            log: orl_drivers::ControlLog::default(),
+        };
+        let path = format!("/var/run/netns/{name}");
+        let ns = std::fs::File::open(&path)
+            .map_err(|e| backend(format!("--robot-netns {name}: opening {path}: {e}")))?;
+        // SAFETY: setns on a namespace file we opened moves only the calling thread.
+        if unsafe { libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) } != 0 {
+            return Err(backend(format!(
+                "--robot-netns {name}: setns({path}): {}",
+                std::io::Error::last_os_error()
+            )));
+        }
+    }
+    connect()
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     orl_process::run("orl-executive", |stop| execute(cli, stop))
@@ -76,14 +114,24 @@ fn main() -> ExitCode {
 
 fn execute(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
     #[cfg(not(feature = "franka"))]
-    if cli.backend == Backend::Hardware {
-        return Err(ProcessError::bad_input(
-            "--backend hardware: this orl-executive was built without the hardware backend \
+    if cli.backend != Backend::Sim {
+        return Err(ProcessError::bad_input(format!(
+            "--backend {}: this orl-executive was built without the Franka backend \
              (orl_drivers::franka, cargo feature `franka`); use --backend sim",
+            cli.backend
+                .to_possible_value()
+                .map_or("?".into(), |v| v.get_name().to_owned())
+        )));
+    }
+    // An empty name (a graph's `{robot_netns}` with none given) is none.
+    let netns = cli.robot_netns.clone().filter(|n| !n.is_empty());
+    if netns.is_some() && cli.backend == Backend::Sim {
+        return Err(ProcessError::bad_input(
+            "--robot-netns is for the Franka backends (--backend hardware or franka-sim)",
         ));
     }
     if let Some(Command::Bench { duration_s }) = cli.command {
-        if cli.backend == Backend::Hardware {
+        if cli.backend != Backend::Sim {
             return Err(ProcessError::bad_input(
                 "bench runs against orl-sim only (--backend sim)",
             ));
@@ -132,6 +180,8 @@ fn execute(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
         plan,
         realtime,
     };
+    #[cfg(not(feature = "franka"))]
+    let _ = netns;
     let result = match (cli.backend, cli.robot_ip) {
         #[cfg(feature = "franka")]
         (Backend::Hardware, Some(ip)) => {
@@ -140,8 +190,27 @@ fn execute(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
             run(
                 config,
                 stop,
-                move || FrankaArm::connect(&arm_ip, FrankaConfig::default()),
+                move || {
+                    in_netns(netns.as_deref(), || {
+                        FrankaArm::connect(&arm_ip, FrankaConfig::default())
+                    })
+                },
                 move || FrankaGripper::connect(&ip, Duration::from_secs(5)),
+            )
+        }
+        #[cfg(feature = "franka")]
+        (Backend::FrankaSim, Some(ip)) => {
+            use orl_drivers::franka::{FrankaArm, FrankaConfig};
+            let sim = SimClientConfig::new(&cli.process.namespace, false);
+            run(
+                config,
+                stop,
+                move || {
+                    in_netns(netns.as_deref(), || {
+                        FrankaArm::connect(&ip, FrankaConfig::simulator())
+                    })
+                },
+                move || SimGripper::connect(&sim),
             )
         }
         _ => {

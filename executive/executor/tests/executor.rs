@@ -347,17 +347,39 @@ fn a_grasp_that_holds_nothing_reopens_the_hand_and_backs_out_along_the_approach(
         "the rest of the plan is abandoned"
     );
     // After the approach, the approach's own samples in reverse, ending at rest where it
-    // began; nothing of the retreat or the move home.
+    // began; nothing of the retreat or the move home. While the hand works the arm is held
+    // where it was commanded (one repeated command a cycle), so repeats are left out.
     let sent = &control.arm().backend().commands;
     let approach = &prepared.actions[1].trajectory.samples;
-    let before = prepared.actions[0].trajectory.samples.len() + approach.len();
-    let back = &sent[before..];
     let moving = approach.len() - orl_executive::trajectory::REST_CYCLES;
+    let distinct = |v: &mut dyn Iterator<Item = [f64; 7]>| {
+        let mut out: Vec<[f64; 7]> = Vec::new();
+        for q in v {
+            if out.last() != Some(&q) {
+                out.push(q);
+            }
+        }
+        out
+    };
+    let expected = distinct(
+        &mut prepared.actions[0]
+            .trajectory
+            .samples
+            .iter()
+            .chain(approach)
+            .chain(approach[..moving].iter().rev())
+            .copied(),
+    );
+    let got = distinct(&mut sent.iter().copied());
+    let first_difference = got.iter().zip(&expected).position(|(a, b)| a != b);
     assert!(
-        back.iter()
-            .zip(approach[..moving].iter().rev())
-            .all(|(a, b)| a == b),
-        "backs out along the approach"
+        first_difference.is_none() && got.len() >= expected.len(),
+        "backs out along the approach: {} distinct commands against {}, first different at \
+         {first_difference:?}: {:?} against {:?}",
+        got.len(),
+        expected.len(),
+        first_difference.map(|i| got[i]),
+        first_difference.map(|i| expected[i]),
     );
     assert_eq!(*sent.last().unwrap(), above);
     assert_eq!(first_break(&HOME, sent, 0.5), None, "one smooth history");

@@ -167,8 +167,16 @@ pub const DEFAULT_BACKOFF_S: f64 = 0.5;
 pub const DEFAULT_RESTART_WINDOW_S: f64 = 60.0;
 
 /// The placeholders every graph may use in its arguments.
-/// `skills` is the comma-separated list of skill bundle folders of the run (may be empty).
-pub const PLACEHOLDERS: [&str; 5] = ["scenario", "seed", "namespace", "backend", "skills"];
+/// `skills` is the comma-separated list of skill bundle folders of the run (may be empty);
+/// `robot_netns` the network namespace the robot is reached in (empty: the process's own).
+pub const PLACEHOLDERS: [&str; 6] = [
+    "scenario",
+    "seed",
+    "namespace",
+    "backend",
+    "skills",
+    "robot_netns",
+];
 
 /// Every topic name a graph may list: the stack's services and orl-sim's private wire.
 pub fn known_topics() -> Vec<&'static str> {

@@ -231,8 +231,8 @@ pub fn apply(
         );
         let simulated = |what: &str| -> anyhow::Result<()> {
             anyhow::ensure!(
-                backend == Backend::Sim,
-                "--fault {fault}: {what} exists in the simulation backend only"
+                backend.simulates_world(),
+                "--fault {fault}: {what} exists in the simulation backends only"
             );
             Ok(())
         };

@@ -38,6 +38,9 @@ pub struct FactCheck {
     /// of its centre outside the surface in the plane and of its bottom beyond the height
     /// tolerance, combined. `None` when it was not seen or the fact cannot be checked.
     pub miss_m: Option<f64>,
+    /// The fact's object was matched to nothing perception reported: another view may show
+    /// it.
+    pub unseen: bool,
 }
 
 /// Half extents as (larger in-plane, smaller in-plane, half height): the same for a box turned
@@ -112,6 +115,7 @@ pub fn check_goal(
                 satisfied,
                 detail,
                 miss_m: None,
+                unseen: false,
             };
             let (object, surface) = match (fact.predicate.as_str(), fact.args.as_slice()) {
                 ("on", [object, surface]) => (object, surface),
@@ -129,18 +133,21 @@ pub fn check_goal(
                 );
             };
             let Some((j, cost)) = estimate_of[index] else {
-                return verdict(
-                    false,
-                    format!(
-                        "`{object}` was not seen: perception reported {} object(s), none left \
-                         to match it, above a table plane at z = {:.3} m, normal {:.3?} \
-                         (estimate {})",
-                        seen.len(),
-                        plane_height(estimate),
-                        estimate.table.normal,
-                        estimate.sequence
-                    ),
-                );
+                return FactCheck {
+                    unseen: true,
+                    ..verdict(
+                        false,
+                        format!(
+                            "`{object}` was not seen: perception reported {} object(s), none \
+                             left to match it, above a table plane at z = {:.3} m, normal \
+                             {:.3?} (estimate {})",
+                            seen.len(),
+                            plane_height(estimate),
+                            estimate.table.normal,
+                            estimate.sequence
+                        ),
+                    )
+                };
             };
             let e = &seen[j];
             let centre = scene.robot.base * Point3::from(e.pose.position);

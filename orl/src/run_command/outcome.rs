@@ -196,6 +196,10 @@ pub struct RunReport {
     /// scene estimate.
     #[serde(default)]
     pub surveys: u32,
+    /// Views the camera was moved to after the plan because the goal check's view did not
+    /// show every object of the goal (the views are merged for the check).
+    #[serde(default)]
+    pub goal_looks: u32,
     /// Times the task was planned again with its goal facts re-ordered, a skill's step having
     /// been refused where it stood.
     #[serde(default)]
@@ -285,10 +289,14 @@ impl RunReport {
             self.refinements,
             self.surveys,
             self.grasp_replans,
-            match self.task_reorders {
-                0 => String::new(),
-                n => format!(", {n} task re-order(s)"),
-            },
+            [
+                (self.goal_looks, "goal look(s)"),
+                (self.task_reorders, "task re-order(s)")
+            ]
+            .iter()
+            .filter(|(n, _)| *n > 0)
+            .map(|(n, what)| format!(", {n} {what}"))
+            .collect::<String>(),
         )
     }
 
@@ -315,6 +323,7 @@ impl RunReport {
             refinements: 0,
             grasp_replans: 0,
             surveys: 0,
+            goal_looks: 0,
             task_reorders: 0,
             recording: None,
             arm: None,

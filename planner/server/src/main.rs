@@ -47,6 +47,11 @@ struct Cli {
     /// object it could take, and the task planned again).
     #[arg(long, default_value = "orl")]
     method: Method,
+    /// For `orl replay --into planner`: answer each request at once from the newest scene
+    /// estimate published before it, judging its age against its own capture time rather
+    /// than this machine's clock.
+    #[arg(long)]
+    lockstep: bool,
 }
 
 fn main() -> ExitCode {
@@ -70,6 +75,7 @@ fn main() -> ExitCode {
                 .collect(),
             overlay: cli.overlay,
             method: cli.method,
+            lockstep: cli.lockstep,
         };
         let summary = Planner::new(config)
             .and_then(|planner| serve(planner, stop))

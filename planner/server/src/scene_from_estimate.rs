@@ -604,45 +604,6 @@ pub fn partial_scene(
     Ok((scene, missing))
 }
 
-/// Objects of two views this close (centres, m) are one object seen twice.
-pub const SAME_OBJECT: f64 = 0.05;
-
-/// What two views of a scene that did not change between them saw together: every object
-/// either saw (one object where centres lie within [`SAME_OBJECT`]) and the edges of both, as
-/// far as the message holds them. An object seen by both is taken from the view that was
-/// surer of it: the later view may cut it at the image border (a 4 cm box, a third of it in
-/// view, comes out a cylinder of low confidence), where the earlier one saw it whole.
-pub fn merge_views(before: &SceneEstimate, now: &SceneEstimate) -> SceneEstimate {
-    let near = |a: &ObjectEstimate, b: &ObjectEstimate| {
-        (Vector3::from(a.pose.position) - Vector3::from(b.pose.position)).norm() < SAME_OBJECT
-    };
-    let mut merged = now.clone();
-    merged.clear();
-    let surest = now.objects().iter().map(|n| {
-        before
-            .objects()
-            .iter()
-            .filter(|o| near(o, n) && o.confidence > n.confidence)
-            .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
-            .unwrap_or(n)
-    });
-    let unseen_now = before
-        .objects()
-        .iter()
-        .filter(|o| !now.objects().iter().any(|n| near(o, n)));
-    for o in surest.chain(unseen_now) {
-        if merged.push_object(*o).is_err() {
-            break;
-        }
-    }
-    for e in now.edges().iter().chain(before.edges()) {
-        if merged.push_edge(*e).is_err() {
-            break;
-        }
-    }
-    merged
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -910,7 +871,7 @@ mod tests {
         assert_eq!(partial.objects.len(), 2);
         assert!(partial.object("cup").is_none());
         // The object both saw counts once; together they give the scene.
-        let merged = merge_views(&first, &second);
+        let merged = SceneEstimate::merge_views(&first, &second);
         assert_eq!(merged.objects().len(), 3);
         let together = scene_from_estimate(&scenario, &merged).unwrap();
         assert_same_objects(&together, &scene, 1e-6);
@@ -938,7 +899,7 @@ mod tests {
             cut.push_object(o).unwrap();
         }
         for (before, now) in [(&whole, &cut), (&cut, &whole)] {
-            let merged = merge_views(before, now);
+            let merged = SceneEstimate::merge_views(before, now);
             assert_eq!(merged.objects().len(), 3);
             assert_same_objects(
                 &scene_from_estimate(&scenario, &merged).unwrap(),

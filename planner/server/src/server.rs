@@ -33,8 +33,8 @@ use orl_scenario::{Fact, ObjectRole, Scenario, ScenarioError, SceneInstance};
 
 use crate::plan_message::{PlanMessageError, write_plan, write_step};
 use crate::scene_from_estimate::{
-    KnownPlaces, SceneEstimateError, check_estimate_age, describe_estimate, merge_views,
-    partial_scene, scene_from_estimate_knowing,
+    KnownPlaces, SceneEstimateError, check_estimate_age, describe_estimate, partial_scene,
+    scene_from_estimate_knowing,
 };
 
 /// Where the scene of a request comes from.
@@ -68,6 +68,10 @@ pub struct PlannerConfig {
     /// How skills are grounded and whether their effects are observed: the paper's method
     /// or one of its baselines.
     pub method: Method,
+    /// Replay (`orl replay --into planner`): each request is answered from the newest
+    /// estimate published before it, at once, its age judged against its own capture time
+    /// (the recorded run's clock is not this one).
+    pub lockstep: bool,
 }
 
 impl PlannerConfig {
@@ -84,6 +88,7 @@ impl PlannerConfig {
             skills: Vec::new(),
             overlay: None,
             method: Method::Orl,
+            lockstep: false,
         }
     }
 }
@@ -378,6 +383,25 @@ impl Planner {
         Ok(scene)
     }
 
+    /// The objects a request's goal facts name first (`(on cup2 goal_region)`: cup2).
+    fn goal_objects(&self, request: &PlanRequest) -> Result<Vec<String>, RequestError> {
+        let nominal = self.scenario.nominal();
+        request
+            .goals()
+            .iter()
+            .map(|g| {
+                let fact = parse_goal(g.as_str(), &nominal)?;
+                fact.args
+                    .first()
+                    .cloned()
+                    .ok_or_else(|| RequestError::Goal {
+                        fact: g.as_str().to_owned(),
+                        reason: "it names no object".into(),
+                    })
+            })
+            .collect()
+    }
+
     fn options(&self, request: &PlanRequest) -> PlanningOptions {
         PlanningOptions {
             seed: request.seed,
@@ -435,7 +459,7 @@ impl Planner {
         let now = job.estimate.as_deref().ok_or(RequestError::NoEstimate)?;
         let before = session.survey.take().or_else(|| session.settled.take());
         let seen = match &before {
-            Some(views) => Box::new(merge_views(&views.seen, now)),
+            Some(views) => Box::new(SceneEstimate::merge_views(&views.seen, now)),
             None => Box::new(now.clone()),
         };
         tracing::debug!(
@@ -445,12 +469,30 @@ impl Planner {
             describe_estimate(&seen)
         );
         let (partial, mut missing) = partial_scene(&self.scenario, &seen, &session.known)?;
+        let looking = job.request.kind == RequestKind::Look;
+        if looking {
+            // A look after the plan is for the goal's objects alone: the bar set down out of
+            // every view is no concern of the goal check.
+            let wanted = self.goal_objects(&job.request)?;
+            missing.retain(|m| {
+                matches!(m, SceneEstimateError::MissingObject { object, .. }
+                    if wanted.contains(object))
+            });
+        }
         let start = job
             .request
             .start()
             .unwrap_or(self.scenario.nominal().robot.home);
         let mut cameras = before.map(|s| s.cameras).unwrap_or_default();
         cameras.push(camera_pose(&partial, &self.panda, &start));
+        if missing.is_empty() && looking {
+            tracing::info!(
+                "request {}: every object of the goal seen, in {} view(s)",
+                job.request.sequence,
+                cameras.len()
+            );
+            return Ok(Seen::Goal);
+        }
         if missing.is_empty() {
             if cameras.len() > 1 {
                 tracing::info!(
@@ -575,9 +617,17 @@ impl Planner {
             session.pending_scene = assumed;
             return Ok(Reply::Plan(plan));
         }
+        if request.kind == RequestKind::Look {
+            // Every method's plan is judged on the same views.
+            return match self.look(job, session)? {
+                Seen::Survey(plan) => Ok(Reply::Survey(plan)),
+                Seen::Scene(_) | Seen::Goal => Ok(Reply::Step(SkillStep::Done)),
+            };
+        }
         let scene = match self.look(job, session)? {
             Seen::Scene(scene) => *scene,
             Seen::Survey(plan) => return Ok(Reply::Survey(plan)),
+            Seen::Goal => unreachable!("only a look is answered Seen::Goal"),
         };
         if self.config.method == Method::Srl && request.kind != RequestKind::SkillStep {
             let plan = self.srl_plan(job, scene, session)?;
@@ -589,6 +639,7 @@ impl Planner {
         let plan = match request.kind {
             RequestKind::SkillStep => return self.skill_step(job, scene).map(Reply::Step),
             RequestKind::Task => self.plan_in(job, scene)?,
+            RequestKind::Look => unreachable!("a look is answered above"),
             RequestKind::Refine => match session.pending.take() {
                 Some(previous) => self.refined(job, scene, &previous)?,
                 None => {
@@ -954,6 +1005,8 @@ pub enum Reply {
 enum Seen {
     Scene(Box<SceneInstance>),
     Survey(Plan),
+    /// A [`RequestKind::Look`]'s objects are all seen.
+    Goal,
 }
 
 /// Most views (the one a request came with included) taken to find the task's objects, per
@@ -1051,6 +1104,8 @@ impl Session {
 /// The answer to one job.
 struct Answer {
     request: PlanRequest,
+    /// Of the estimate it was answered from (0: none).
+    estimate_capture_ns: u64,
     result: Result<Reply, RequestError>,
     seconds: f64,
 }
@@ -1080,6 +1135,7 @@ fn spawn_worker(
                 }))
                 .unwrap_or_else(|p| Err(RequestError::Panicked(panic_text(&*p))));
                 let answer = Answer {
+                    estimate_capture_ns: job.estimate.as_ref().map_or(0, |e| e.capture_time_ns),
                     request: job.request,
                     result,
                     seconds: start.elapsed().as_secs_f64(),
@@ -1179,21 +1235,36 @@ pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, Planne
                     request.time_limit_s,
                     request.goals().len()
                 );
-                if config.scene_source == SceneSource::Perception {
+                if config.scene_source == SceneSource::Perception && !config.lockstep {
                     waiting = Some((request, Instant::now()));
                     continue;
                 }
                 request
             }
         };
+        // In lockstep the estimate to plan from was published before the request: take it
+        // now, not the one seen before the wait for the request began.
+        if config.lockstep
+            && let Some(sample) = estimates.latest()?
+        {
+            let slot =
+                latest_estimate.get_or_insert_with(orl_messages::boxed_default::<SceneEstimate>);
+            (**slot).clone_from(sample.payload());
+        }
         let estimate = match config.scene_source {
             SceneSource::Perception => latest_estimate.clone(),
             SceneSource::Scenario => None,
         };
+        let received_ns = match (config.lockstep, &estimate) {
+            // The recorded run's clock is not today's: the estimate is as old as it was then,
+            // which was young enough for the answer recorded.
+            (true, Some(e)) => e.capture_time_ns,
+            _ => orl_messages::clock::monotonic_ns(),
+        };
         let job = Job {
             request,
             estimate,
-            received_ns: orl_messages::clock::monotonic_ns(),
+            received_ns,
         };
         job_tx.send(job).map_err(|_| PlannerError::Worker)?;
         busy = true;
@@ -1278,6 +1349,7 @@ fn publish(
         }
     }
     msg.request_sequence = request.sequence;
+    msg.estimate_capture_ns = answer.estimate_capture_ns;
     msg.sequence = sequence;
     msg.time_ns = orl_messages::clock::monotonic_ns();
     let outcome = msg.outcome;
@@ -1576,6 +1648,77 @@ mod tests {
             "{aims:?}"
         );
         assert!(aims.iter().any(|t| t == "low_table"), "{aims:?}");
+    }
+
+    /// Multi-retrieve seed 6 through the stack: both cups stood in the goal region, 0.2 m
+    /// apart on the back table, and the view after the plan showed one; the goal check
+    /// took the other for unseen. A look finds it where the run put it, and once every goal
+    /// object is seen in the views since, it is answered Done; the bar, in no view, is no
+    /// concern of the goal's.
+    #[test]
+    fn a_look_after_the_plan_surveys_for_the_goal_objects_the_view_missed() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+        let mut config = PlannerConfig::new(format!("{root}/scenarios/multi-retrieve.toml"));
+        config.scene_source = SceneSource::Perception;
+        let p = Planner::new(config).unwrap();
+        let mut scene = p.scenario().instantiate(6).unwrap();
+        let region = scene.region("goal_region").unwrap().center;
+        for (name, dy) in [("cup1", -0.1), ("cup2", 0.1)] {
+            let cup = scene.objects.iter_mut().find(|o| o.name == name).unwrap();
+            cup.pose = nalgebra::Isometry3::translation(region.x, region.y + dy, region.z + 0.03);
+        }
+        let mut session = Session {
+            known: ["cup1", "cup2"]
+                .map(|n| (n.to_owned(), scene.object(n).unwrap().pose))
+                .to_vec(),
+            ..Session::default()
+        };
+        let look = |goal: &[&str], estimate| {
+            let mut request = PlanRequest::new("multi-retrieve", 6, 30.0).unwrap();
+            request.kind = RequestKind::Look;
+            for g in goal {
+                request.push_goal(g).unwrap();
+            }
+            Job {
+                request,
+                estimate: Some(estimate),
+                received_ns: 0,
+            }
+        };
+        // Both cups in view: nothing to look for.
+        let j = look(&["(on cup2 goal_region)"], seen(&scene, &["cup1", "cup2"]));
+        let reply = p.answer(&j, &mut Session::default());
+        assert!(
+            matches!(reply, Ok(Reply::Step(SkillStep::Done))),
+            "{reply:?}"
+        );
+        // Only cup1 in view: a survey view toward where cup2 was put.
+        let mut j = look(&["(on cup2 goal_region)"], seen(&scene, &["cup1"]));
+        let Ok(Reply::Survey(survey)) = p.answer(&j, &mut session) else {
+            panic!("cup2 is not seen: a survey")
+        };
+        assert_eq!(survey.steps.len(), 1);
+        assert_eq!(survey.steps[0].action, "survey");
+        let end = *survey.steps[0]
+            .motion
+            .paths()
+            .last()
+            .unwrap()
+            .last()
+            .unwrap();
+        let camera = orl_domain::survey::camera_pose(&scene, &p.panda, &end);
+        assert_eq!(
+            orl_domain::survey::table_in_sight(&scene, &camera).map(|t| t.name.as_str()),
+            Some("back_table")
+        );
+        // From there only cup2 is seen: with the first view, every goal object is.
+        j.request.set_start(Some(end));
+        j.estimate = Some(seen(&scene, &["cup2"]));
+        let reply = p.answer(&j, &mut session);
+        assert!(
+            matches!(reply, Ok(Reply::Step(SkillStep::Done))),
+            "{reply:?}"
+        );
     }
 
     #[test]

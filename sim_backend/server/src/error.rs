@@ -15,6 +15,11 @@ pub enum ServerError {
     },
     #[error("--depth-rate {0} Hz must be finite, >= 0 and <= 1000 (0 turns the camera off)")]
     DepthRate(f64),
+    #[error(
+        "--follow-arm follows an arm in real time; it cannot run with --lockstep (which steps \
+         on joint commands)"
+    )]
+    FollowInLockstep,
     #[error(transparent)]
     Ipc(#[from] orl_messages::IpcError),
     #[error("depth render thread: {0}")]
@@ -26,7 +31,10 @@ impl ServerError {
     pub fn is_configuration(&self) -> bool {
         matches!(
             self,
-            ServerError::Scenario { .. } | ServerError::World { .. } | ServerError::DepthRate(_)
+            ServerError::Scenario { .. }
+                | ServerError::World { .. }
+                | ServerError::DepthRate(_)
+                | ServerError::FollowInLockstep
         )
     }
 }

@@ -49,6 +49,11 @@ struct Cli {
     /// camera's own axes). Only the renderer knows; the stack keeps the scenario's mount.
     #[arg(long, allow_hyphen_values = true)]
     camera_mount_offset: Option<orl_sim_world::MountOffset>,
+    /// The arm follows the stack's measured robot state (orl/robot_state) instead of taking
+    /// joint commands: another arm is driven (the Franka backend against franka-sim) and
+    /// orl-sim simulates the hand, the objects and the camera around it.
+    #[arg(long)]
+    follow_arm: bool,
 }
 
 fn main() -> ExitCode {
@@ -72,6 +77,7 @@ fn serve(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
         realtime_priority: !cli.no_realtime,
         knock_grasps: cli.knock_grasps,
         camera_mount_offset: cli.camera_mount_offset,
+        follow_arm: cli.follow_arm,
     };
     let mut server = SimServer::new(config)?;
     let summary = server.run(stop)?;
@@ -82,12 +88,13 @@ fn serve(cli: Cli, stop: &orl_process::StopFlag) -> Result<(), ProcessError> {
             .map_or("-".to_owned(), |v| v.to_string())
     };
     tracing::info!(
-        "stopped after {} steps: {} commands ({} refused), {} reflexes, {} ticks waiting for a \
-         late command, {} depth frames ({} dropped); cycle period p50 {} us, p99 {} us, max {} us, \
-         {} ticks lost to overruns",
+        "stopped after {} steps: {} commands ({} refused), {} followed states, {} reflexes, {} \
+         ticks waiting for a late command, {} depth frames ({} dropped); cycle period p50 {} us, \
+         p99 {} us, max {} us, {} ticks lost to overruns",
         summary.steps,
         summary.commands,
         summary.refused_commands,
+        summary.followed_states,
         summary.reflexes,
         summary.late_command_ticks,
         summary.frames_published,

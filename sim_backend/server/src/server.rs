@@ -81,6 +81,10 @@ pub struct ServerConfig {
     /// The camera's true mount: the scenario's displaced by this (sim-only truth; what the
     /// stack believes stays the scenario's or its hand-eye file's).
     pub camera_mount_offset: Option<orl_sim_world::MountOffset>,
+    /// Real time: the arm follows the stack's measured robot state (`orl/robot_state`) instead
+    /// of taking joint commands: another arm (franka-sim, a Franka) is commanded, and this
+    /// world simulates its hand, its objects and its camera around it.
+    pub follow_arm: bool,
 }
 
 /// Every core but one, which the physics thread keeps (at least one).
@@ -104,6 +108,7 @@ impl ServerConfig {
             realtime_priority: true,
             knock_grasps: 0,
             camera_mount_offset: None,
+            follow_arm: false,
         }
     }
 }
@@ -158,6 +163,8 @@ pub struct RunSummary {
     pub reflexes: u64,
     /// Real time: ticks a commanded motion waited for a late command.
     pub late_command_ticks: u64,
+    /// [`ServerConfig::follow_arm`]: measured states of the followed arm taken.
+    pub followed_states: u64,
     /// Real time: ticks that went by entirely because the loop ran late (not caught up in a
     /// burst: a real arm does not step faster to make up for lost time).
     pub overruns: u64,
@@ -175,6 +182,8 @@ pub struct SimServer {
     status_out: TopicPublisher<SimStatus>,
     commands: TopicSubscriber<JointCommand>,
     requests: TopicSubscriber<SimRequest>,
+    /// [`ServerConfig::follow_arm`]: the stack's measured states of the arm followed.
+    followed: Option<TopicSubscriber<RobotState>>,
     depth: Option<DepthStream>,
     /// Steps between two depth frames; 0 without a camera.
     depth_period_steps: u64,
@@ -293,6 +302,13 @@ impl SimServer {
         let status_out = ipc.publisher(&SIM_STATUS)?;
         let commands = ipc.subscriber(&SIM_JOINT_COMMAND)?;
         let requests = ipc.subscriber(&SIM_REQUEST)?;
+        if config.follow_arm && config.lockstep {
+            return Err(ServerError::FollowInLockstep);
+        }
+        let followed = match config.follow_arm {
+            true => Some(ipc.subscriber(&orl_messages::services::ROBOT_STATE)?),
+            false => None,
+        };
         let (depth, depth_period_steps) = if rate > 0.0 {
             // The physics thread runs SCHED_FIFO only in real time, when asked and allowed.
             let physics_fifo = !config.lockstep
@@ -322,6 +338,7 @@ impl SimServer {
             status_out,
             commands,
             requests,
+            followed,
             depth,
             depth_period_steps,
             frames: 0,
@@ -635,17 +652,28 @@ impl SimServer {
                 settle_left -= 1;
             }
             self.handle_requests()?;
-            // Commands are trajectory samples: one per tick, in order (a client clocked by
-            // the states sends one per tick; after a late cycle it may queue one more).
-            match self.commands.receive()?.map(|s| *s.payload()) {
-                Some(command) => self.step(Some(command))?,
-                None if self.arm_in_motion()
-                    && self.late_ticks < self.config.late_command_ticks =>
-                {
-                    self.late_ticks += 1;
-                    self.summary.late_command_ticks += 1;
+            if let Some(followed) = &self.followed {
+                // The arm is wherever the followed arm was last measured; a tick without a
+                // new state holds it there.
+                if let Some(state) = followed.latest()? {
+                    let state = state.payload();
+                    self.world.follow_arm(state.q, state.dq);
+                    self.summary.followed_states += 1;
                 }
-                None => self.step(None)?,
+                self.step(None)?;
+            } else {
+                // Commands are trajectory samples: one per tick, in order (a client clocked by
+                // the states sends one per tick; after a late cycle it may queue one more).
+                match self.commands.receive()?.map(|s| *s.payload()) {
+                    Some(command) => self.step(Some(command))?,
+                    None if self.arm_in_motion()
+                        && self.late_ticks < self.config.late_command_ticks =>
+                    {
+                        self.late_ticks += 1;
+                        self.summary.late_command_ticks += 1;
+                    }
+                    None => self.step(None)?,
+                }
             }
             sleep_until_ns(deadline);
             let now = monotonic_ns();

@@ -117,6 +117,14 @@ impl ArmState {
         self.ddq = ddq;
     }
 
+    /// Takes a measured state of the arm this one follows, unchecked (its reflexes are its
+    /// own); the acceleration is the difference of the velocities over `dt`.
+    pub fn follow(&mut self, q: JointVector, dq: JointVector, dt: f64) {
+        self.ddq = std::array::from_fn(|i| (dq[i] - self.dq[i]) / dt);
+        self.q = q;
+        self.dq = dq;
+    }
+
     /// Clears a reflex, as `franka::Robot::automaticErrorRecovery` does.
     pub fn recover(&mut self) {
         self.fault = None;

@@ -108,6 +108,11 @@ pub struct SimWorld {
     pub(crate) arm: ArmState,
     pub(crate) gripper: GripperState,
     pub(crate) pending: Option<ArmCommand>,
+    /// The measured state of an arm this one follows ([`SimWorld::follow_arm`]), for the next
+    /// cycle, and whether it follows one at all (a cycle without a new state then carries the
+    /// last one on at its velocity, unchecked, instead of holding still).
+    followed: Option<(JointVector, JointVector)>,
+    following: bool,
     pub(crate) camera: DepthCamera,
     pub(crate) camera_mount: Isometry3<f64>,
     pub(crate) step: u64,
@@ -394,6 +399,8 @@ impl SimWorld {
             bodies,
             links,
             pending: None,
+            followed: None,
+            following: false,
             camera,
             step: 0,
         })
@@ -433,6 +440,16 @@ impl SimWorld {
         ArmState::validate(&command)?;
         self.pending = Some(command);
         Ok(())
+    }
+
+    /// The next cycle puts the arm at `q` moving at `dq`, as measured on another arm this
+    /// one stands in for (a Franka, with the world's objects and camera simulated here): no
+    /// limit is checked, the arm followed has reflexes of its own. Takes the place of any
+    /// pending command.
+    pub fn follow_arm(&mut self, q: JointVector, dq: JointVector) {
+        self.pending = None;
+        self.followed = Some((q, dq));
+        self.following = true;
     }
 
     /// Clears a reflex and holds the arm where it stopped.
@@ -657,9 +674,22 @@ impl SimWorld {
 
     /// Runs one control cycle: the pending arm command, the gripper, then physics.
     pub fn step(&mut self) {
-        let command = self.pending.take();
-        self.arm
-            .advance(command.as_ref(), self.config.dt, self.step);
+        match self.followed.take() {
+            Some((q, dq)) => self.arm.follow(q, dq, self.config.dt),
+            // A state the followed arm's stream skipped: where it went at the speed it had
+            // (a measured arm at rest jitters by hundredths of a rad/s, and holding still
+            // would read as a deceleration beyond any limit).
+            None if self.following => {
+                let (q, dq) = (self.arm.q, self.arm.dq);
+                let next = std::array::from_fn(|i| q[i] + dq[i] * self.config.dt);
+                self.arm.follow(next, dq, self.config.dt);
+            }
+            None => {
+                let command = self.pending.take();
+                self.arm
+                    .advance(command.as_ref(), self.config.dt, self.step);
+            }
+        }
         self.update_gripper();
         let poses = self.robot_poses(&self.arm.q, self.gripper.finger);
         for (k, pose) in poses.iter().enumerate() {

@@ -8,7 +8,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use crate::support::{json, lane, namespace, stack_binaries, wait_gone, workspace_root};
+use crate::support::{
+    json, lane, namespace, stack_binaries, wait_gone, whole_machine, workspace_root,
+};
 
 #[test]
 fn orl_hil_smoke_suite_meets_its_expectations_and_reports_them() {
@@ -113,6 +115,85 @@ fn orl_hil_smoke_suite_meets_its_expectations_and_reports_them() {
     }
 }
 
+/// `orl hil hil/franka-sim.toml --backend franka-sim`: the Franka backend in the loop. Each
+/// run gets franka-sim (PyPI, installed once under /var/tmp/orl-franka-sim) in a network
+/// namespace of its own; the executive drives its FR3 over the FCI with the FCI's motion and
+/// communication limits enforced, and orl-sim follows the measured arm with the hand, the
+/// objects and the camera. Pick-place reaches its goal, within the tracking bound; with the
+/// executive killed the run fails by that death; no namespace is left behind.
+#[test]
+#[ignore = "franka-sim aborts about one run in three on a 2-core host with an \
+            acceleration-discontinuity reflex (a single jerk spike near 1e4 rad/s^3) whose cause \
+            is not found yet (issue 19); run it with `cargo test -- --ignored orl_hil_runs`"]
+fn orl_hil_runs_pick_place_with_the_franka_backend_against_franka_sim() {
+    // franka-sim's MuJoCo server takes most of a core to hold its 1 kHz: beside another
+    // whole run on 2 cores its states come late and few.
+    let _lanes = whole_machine();
+    let out = orl_test_support::scratch(Path::new(env!("CARGO_TARGET_TMPDIR")), "orl_hil_franka");
+    let ns = namespace("orl_hil_franka");
+    let start = Instant::now();
+    let run = Command::new(stack_binaries().join("orl"))
+        .current_dir(workspace_root())
+        .args(["hil", "hil/franka-sim.toml", "--backend", "franka-sim"])
+        .args(["--namespace", &ns])
+        .arg("--out")
+        .arg(&out)
+        .env("RUST_LOG", "info")
+        .output()
+        .expect("starting orl hil");
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
+    let log = |name: &str| std::fs::read_to_string(out.join(name)).unwrap_or_default();
+    let stem = "01-pick-place-on-franka-sim-seed1";
+    assert!(
+        run.status.success(),
+        "orl hil failed ({}):\n{stdout}\n{}\n{}\n{}",
+        run.status,
+        String::from_utf8_lossy(&run.stderr),
+        log(&format!("{stem}.log")),
+        log(&format!("{stem}-franka-sim.log")),
+    );
+    eprintln!(
+        "orl hil hil/franka-sim.toml --backend franka-sim: {:.0} s\n{stdout}",
+        start.elapsed().as_secs_f64()
+    );
+    assert!(stdout.contains("2 of 2 run(s) as expected"), "{stdout}");
+    let plain = json(&out.join(format!("{stem}.json")));
+    assert!(plain["failure"].is_null(), "{plain}");
+    assert_eq!(plain["backend"], "franka-sim", "{plain}");
+    let arm = &plain["arm"];
+    assert!(arm["paired"].as_u64().is_some_and(|n| n > 10_000), "{arm}");
+    let peak = arm["peak_tracking_error_rad"].as_f64().unwrap();
+    assert!(peak > 0.0 && peak <= 0.02, "{arm}");
+    // The executive spoke the FCI to franka-sim, and orl-sim followed it.
+    let run_log = log(&format!("{stem}.log"));
+    assert!(run_log.contains("followed states"), "{run_log}");
+    assert!(
+        log(&format!("{stem}-franka-sim.log")).contains("Control session ended"),
+        "franka-sim ran no motion"
+    );
+    let killed =
+        json(&out.join("02-pick-place-on-franka-sim-executive-killed-as-the-arm-moves-seed2.json"));
+    assert_eq!(killed["failure"]["cause"], "process-died", "{killed}");
+    assert_eq!(killed["failure"]["process"], "orl-executive", "{killed}");
+    let own: Vec<String> = std::fs::read_dir("/var/run/netns")
+        .into_iter()
+        .flatten()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("orl-hil-franka-"))
+        .collect();
+    assert!(own.is_empty(), "network namespaces left behind: {own:?}");
+    for case in 1..=2 {
+        for seed in [1, 2] {
+            let left = wait_gone(
+                &format!("{ns}-{case}-{seed}"),
+                std::time::Duration::from_secs(5),
+            );
+            assert!(left.is_empty(), "case {case} left running: {left:?}");
+        }
+    }
+}
+
 /// `orl hil SUITE ARGS --out <dir>/out`, which must refuse its input (exit 2) without writing
 /// the output folder; its stderr.
 fn refused(dir: &Path, suite: &Path, args: &[&str]) -> String {
@@ -183,7 +264,7 @@ fn orl_hil_refuses_a_bad_suite_before_anything_starts() {
     assert!(
         stderr.contains(
             "case \"a\": --fault knock-grasp:1: knocking a grasp exists in the simulation \
-             backend only"
+             backends only"
         ),
         "{stderr}"
     );

@@ -5,8 +5,9 @@
 //! between the fingers as the first grasp starts (its fault injection), so the run also shows
 //! the recovery: the executive backs out along the approach, the run plans again from what
 //! perception sees, and the second grasp holds. The run is recorded (`--record`): the file
-//! holds every topic with plausible counts and valid viewer messages, and `orl replay --into
-//! perception` reproduces its scene estimates (one run serves both, for CI's time).
+//! holds every topic with plausible counts and valid viewer messages, `orl replay --into
+//! perception` reproduces its scene estimates and `orl replay --into planner` its plans (one
+//! run serves all three, for CI's time).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -81,6 +82,7 @@ fn orl_run_pick_place_recovers_a_knocked_grasp_and_reaches_the_goal() {
     assert!(left.is_empty(), "left running: {left:?}");
     check_recording(&recording, &report);
     check_replay_into_perception(&recording);
+    check_replay_into_planner(&recording);
 }
 
 /// Every topic of the run is in the file, none dropped, with counts a pick-place run with one
@@ -163,6 +165,39 @@ fn check_recording(path: &Path, report: &serde_json::Value) {
     );
 }
 
+/// `orl replay --into planner` gives every recorded request, after the estimate it was
+/// answered from, to a fresh orl-planner and gets the recorded plans back: the task plan, the
+/// re-plan after the knocked grasp, bit for bit.
+fn check_replay_into_planner(path: &Path) {
+    let orl = crate::support::stack_binaries().join("orl");
+    let out = std::process::Command::new(&orl)
+        .current_dir(workspace_root())
+        .args(["replay", &path.display().to_string(), "--into", "planner"])
+        .output()
+        .expect("running orl replay");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "orl replay --into planner failed:\n{stdout}\n{stderr}"
+    );
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("replay of"))
+        .unwrap_or_else(|| panic!("no summary:\n{stdout}"));
+    eprintln!("{line}");
+    let at = line
+        .find(" recorded answer(s), ")
+        .unwrap_or_else(|| panic!("{line}"));
+    let recorded: u64 = line[..at].rsplit(' ').next().unwrap().parse().unwrap();
+    // The first plan and the one after backing out of the knocked grasp, at least.
+    assert!(recorded >= 2, "{line}");
+    assert!(
+        line.contains(&format!(" {recorded} recorded answer(s), {recorded} reproduced bit for bit, 0 different, 0 without an answer")),
+        "{line}"
+    );
+}
+
 /// `orl replay --into perception` reproduces the recorded estimates; what it cannot replay
 /// it refuses by name.
 fn check_replay_into_perception(path: &Path) {
@@ -201,11 +236,11 @@ fn check_replay_into_perception(path: &Path) {
         "{line}"
     );
     let refused = std::process::Command::new(&orl)
-        .args(["replay", &file, "--into", "planner"])
+        .args(["replay", &file, "--into", "executive"])
         .output()
         .unwrap();
     assert!(!refused.status.success());
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("--into planner is not supported"));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--into executive is not supported"));
     let missing = std::process::Command::new(&orl)
         .args(["replay", "no-such-run.mcap", "--into", "perception"])
         .output()
