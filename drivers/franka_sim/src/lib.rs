@@ -135,23 +135,29 @@ impl FrankaSim {
         // falls below 1 kHz while its clock runs on, and the commands it differentiates then
         // jump (an acceleration-discontinuity reflex). SCHED_FIFO below the executive's
         // loop (80) keeps its cycle; it sleeps between cycles, so it starves nothing.
-        let mut cmd = Command::new("chrt");
-        cmd.args([
-            "--fifo",
-            &SERVER_PRIORITY.to_string(),
-            "ip",
-            "netns",
-            "exec",
-            &this.netns,
-        ])
-        .arg(&installed.server)
-        .arg("--enforce-motion-limits")
-        .arg("--enforce-comm-constraints")
-        .env("FR3_MJCF", &installed.mjcf)
-        .stdin(Stdio::null())
-        .stdout(out.try_clone()?)
-        .stderr(out)
-        .process_group(0);
+        // Where the host refuses SCHED_FIFO the server runs at normal priority (and says so).
+        let priority = SERVER_PRIORITY.to_string();
+        let fifo = ["--fifo", priority.as_str()];
+        let mut cmd = match run(Command::new("chrt").args(fifo).arg("true")) {
+            Ok(()) => {
+                let mut c = Command::new("chrt");
+                c.args(fifo).arg("ip");
+                c
+            }
+            Err(e) => {
+                eprintln!("franka-sim runs at normal priority: SCHED_FIFO refused ({e:#})");
+                Command::new("ip")
+            }
+        };
+        cmd.args(["netns", "exec", &this.netns])
+            .arg(&installed.server)
+            .arg("--enforce-motion-limits")
+            .arg("--enforce-comm-constraints")
+            .env("FR3_MJCF", &installed.mjcf)
+            .stdin(Stdio::null())
+            .stdout(out.try_clone()?)
+            .stderr(out)
+            .process_group(0);
         // SAFETY: prctl is async-signal-safe; the server dies with orl hil.
         unsafe {
             cmd.pre_exec(|| {
