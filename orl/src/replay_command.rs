@@ -60,39 +60,36 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         args.output_timeout
     );
     let timeout = Duration::from_secs_f64(args.output_timeout);
-    match args.into {
-        Target::Perception => {}
-        Target::Planner => {
-            let file = RecordingFile::open(&args.file)?;
-            let summary = replay_planner(&file, timeout)?;
-            println!("{}", summary.line(&args.file));
-            if !summary.differences.is_empty() || summary.unanswered > 0 {
-                for d in summary.differences.iter().take(10) {
-                    println!("  {d}");
-                }
-                bail!(
-                    "{}: the replayed plans differ from the recorded ones",
-                    args.file.display()
-                );
-            }
-            return Ok(());
-        }
-        Target::Executive => bail!(
+    if args.into == Target::Executive {
+        bail!(
             "--into executive is not supported yet: the executive closes a 1 kHz loop with the \
              arm (orl-sim) through the driver's private wire, which is not recorded, and its \
              commands depend on when each state arrived; replaying ROBOT_STATE cannot stand in \
              for the arm"
-        ),
+        );
     }
     let file = RecordingFile::open(&args.file)?;
-    let summary = replay_perception(&file, timeout)?;
-    println!("{}", summary.line(&args.file));
-    if !summary.differences.is_empty() || summary.unanswered > 0 || summary.missing_frames > 0 {
-        for d in summary.differences.iter().take(10) {
+    // (summary line, differences, whether every output was reproduced, what was compared)
+    let (line, differences, reproduced, outputs) = match args.into {
+        Target::Perception => {
+            let s = replay_perception(&file, timeout)?;
+            let whole = s.differences.is_empty() && s.unanswered == 0 && s.missing_frames == 0;
+            (s.line(&args.file), s.differences, whole, "scene estimates")
+        }
+        Target::Planner => {
+            let s = replay_planner(&file, timeout)?;
+            let whole = s.differences.is_empty() && s.unanswered == 0;
+            (s.line(&args.file), s.differences, whole, "plans")
+        }
+        Target::Executive => unreachable!("refused above"),
+    };
+    println!("{line}");
+    if !reproduced {
+        for d in differences.iter().take(10) {
             println!("  {d}");
         }
         bail!(
-            "{}: the replayed scene estimates differ from the recorded ones",
+            "{}: the replayed {outputs} differ from the recorded ones",
             args.file.display()
         );
     }
@@ -176,6 +173,29 @@ struct Setting {
     ipc: Ipc,
 }
 
+impl Setting {
+    /// Starts the process, waits until it is ready, runs `body` with its supervisor, then
+    /// stops it.
+    fn serve<T>(
+        &self,
+        body: impl FnOnce(&mut Supervisor) -> anyhow::Result<T>,
+    ) -> anyhow::Result<T> {
+        let mut supervisor = Supervisor::new(&self.graph, &self.values)?;
+        let result = match supervisor.wait_ready(Duration::from_secs(60)) {
+            Ok(_) => body(&mut supervisor),
+            Err(e) => Err(e.into()),
+        };
+        supervisor.stop();
+        result
+    }
+}
+
+impl Drop for Setting {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
 /// The setting for replaying into the recorded graph's process running `binary`.
 fn setting(file: &RecordingFile, binary: &str) -> anyhow::Result<Setting> {
     let mut values: BTreeMap<String, String> =
@@ -245,18 +265,11 @@ fn replay_perception(file: &RecordingFile, timeout: Duration) -> anyhow::Result<
         .enumerate()
         .map(|(i, f)| (f.log_ns, i))
         .collect();
-    let Setting {
-        dir,
-        values,
-        graph,
-        ipc,
-    } = setting(file, "orl-perception")?;
-    let frame_pub = ipc.publisher(&DEPTH_FRAME)?;
-    let state_pub = ipc.publisher(&ROBOT_STATE)?;
-    let estimates_sub = ipc.subscriber(&SCENE_ESTIMATE)?;
-    let mut supervisor = Supervisor::new(&graph, &values)?;
-    let result = (|| -> anyhow::Result<PerceptionReplay> {
-        supervisor.wait_ready(Duration::from_secs(60))?;
+    let setting = setting(file, "orl-perception")?;
+    let frame_pub = setting.ipc.publisher(&DEPTH_FRAME)?;
+    let state_pub = setting.ipc.publisher(&ROBOT_STATE)?;
+    let estimates_sub = setting.ipc.subscriber(&SCENE_ESTIMATE)?;
+    setting.serve(|supervisor| {
         let mut out = PerceptionReplay {
             recorded: estimates.len(),
             ..PerceptionReplay::default()
@@ -274,7 +287,7 @@ fn replay_perception(file: &RecordingFile, timeout: Duration) -> anyhow::Result<
             let mut sample = frame_pub.loan()?;
             copy_from_bytes::<DepthFrame>(&mut sample, &frames[f].bytes)?;
             frame_pub.send(sample)?;
-            let answer = next_output(&estimates_sub, &mut supervisor, "orl-perception", timeout)?;
+            let answer = next_output(&estimates_sub, supervisor, "orl-perception", timeout)?;
             match answer {
                 None => out.unanswered += 1,
                 Some(replayed) if *replayed == **recorded => out.identical += 1,
@@ -283,10 +296,7 @@ fn replay_perception(file: &RecordingFile, timeout: Duration) -> anyhow::Result<
         }
         out.wall_s = started.elapsed().as_secs_f64();
         Ok(out)
-    })();
-    supervisor.stop();
-    let _ = std::fs::remove_dir_all(&dir);
-    result
+    })
 }
 
 /// What a planner replay found.
@@ -328,26 +338,13 @@ fn replay_planner(file: &RecordingFile, timeout: Duration) -> anyhow::Result<Pla
     let requests = file.decoded::<PlanRequest>()?;
     let plans = file.decoded::<Plan>()?;
     let estimates = file.raw::<SceneEstimate>()?;
-    // An estimate's capture time is its first field.
-    let capture = |m: &RawMessage| -> Option<u64> {
-        Some(u64::from_ne_bytes(m.bytes.get(..8)?.try_into().ok()?))
-    };
-    let by_capture: HashMap<u64, &RawMessage> = estimates
-        .iter()
-        .filter_map(|m| Some((capture(m)?, m)))
-        .collect();
-    let Setting {
-        dir,
-        values,
-        graph,
-        ipc,
-    } = setting(file, "orl-planner")?;
-    let estimate_pub = ipc.publisher(&SCENE_ESTIMATE)?;
-    let request_pub = ipc.publisher(&PLAN_REQUEST)?;
-    let plans_sub = ipc.subscriber(&PLAN)?;
-    let mut supervisor = Supervisor::new(&graph, &values)?;
-    let result = (|| -> anyhow::Result<PlannerReplay> {
-        supervisor.wait_ready(Duration::from_secs(60))?;
+    // An estimate is logged at its own capture time (`Recorded::stamp_ns`).
+    let by_capture: HashMap<u64, &RawMessage> = estimates.iter().map(|m| (m.log_ns, m)).collect();
+    let setting = setting(file, "orl-planner")?;
+    let estimate_pub = setting.ipc.publisher(&SCENE_ESTIMATE)?;
+    let request_pub = setting.ipc.publisher(&PLAN_REQUEST)?;
+    let plans_sub = setting.ipc.subscriber(&PLAN)?;
+    setting.serve(|supervisor| {
         request_pub.update_connections()?;
         let mut out = PlannerReplay::default();
         for (_, request) in &requests {
@@ -376,7 +373,7 @@ fn replay_planner(file: &RecordingFile, timeout: Duration) -> anyhow::Result<Pla
                 estimate_pub.send(sample)?;
             }
             request_pub.send_copy((**request).clone())?;
-            match next_output(&plans_sub, &mut supervisor, "orl-planner", timeout)? {
+            match next_output(&plans_sub, supervisor, "orl-planner", timeout)? {
                 None => out.unanswered += 1,
                 Some(replayed) => match plan_difference(recorded, &replayed) {
                     None => out.identical += 1,
@@ -386,10 +383,7 @@ fn replay_planner(file: &RecordingFile, timeout: Duration) -> anyhow::Result<Pla
         }
         out.wall_s = started.elapsed().as_secs_f64();
         Ok(out)
-    })();
-    supervisor.stop();
-    let _ = std::fs::remove_dir_all(&dir);
-    result
+    })
 }
 
 /// How a replayed answer differs from the recorded one in what the planner decides (its

@@ -461,7 +461,6 @@ fn supervise(
     // The views since the plan ended, merged (only the camera moves between them), while the
     // goal check looks for what they do not show.
     let mut goal_views: Option<Box<SceneEstimate>> = None;
-    let mut looks_asked = 0u32;
     // The request answered next.
     let mut current = request.clone();
     let mut after = Then::CheckGoal;
@@ -698,8 +697,8 @@ fn supervise(
                             plan.reason.as_str()
                         );
                     }
-                    return match goal_views.as_deref().or(latest.as_deref()) {
-                        Some(views) => judge(scene, views, args, report),
+                    return match goal_views.as_deref() {
+                        Some(views) => judge(goal_checks(scene, views, args), report),
                         None => Err(RunFailure::new(
                             FailureCause::Perception,
                             "goal not checked: no scene estimate to check it on".to_owned(),
@@ -913,27 +912,26 @@ fn supervise(
                     Some(before) => Box::new(SceneEstimate::merge_views(&before, estimate)),
                     None => estimate.clone(),
                 };
-                let tolerance = GoalTolerance {
-                    height: args.height_tolerance,
-                };
-                let unseen: Vec<String> = check_goal(scene, &views, &tolerance)
-                    .into_iter()
+                let checks = goal_checks(scene, &views, args);
+                let unseen: Vec<&str> = checks
+                    .iter()
                     .filter(|c| c.unseen)
-                    .map(|c| c.fact)
+                    .map(|c| c.fact.as_str())
                     .collect();
-                if unseen.is_empty() || looks_asked >= MAX_GOAL_LOOKS {
-                    return judge(scene, &views, args, report);
+                // Every look asked was answered by a view (a look answered otherwise ends the
+                // run), so the views made count the looks.
+                if unseen.is_empty() || report.goal_looks >= MAX_GOAL_LOOKS {
+                    return judge(checks, report);
                 }
-                looks_asked += 1;
                 tracing::info!(
                     "the view after the plan does not show {}: the camera looks for it (look \
-                     {looks_asked} of {MAX_GOAL_LOOKS}), and the goal is checked on the views \
-                     together",
-                    unseen.join(", ")
+                     {} of {MAX_GOAL_LOOKS}), and the goal is checked on the views together",
+                    unseen.join(", "),
+                    report.goal_looks + 1
                 );
                 current.clear_goals();
                 if unseen.iter().any(|fact| current.push_goal(fact).is_err()) {
-                    return judge(scene, &views, args, report);
+                    return judge(checks, report);
                 }
                 ask(
                     ports,
@@ -1171,16 +1169,21 @@ fn describe(phase: Phase) -> &'static str {
     }
 }
 
-fn judge(
+/// Every goal fact of `scene` checked on `estimate` with the run's tolerance.
+fn goal_checks(
     scene: &SceneInstance,
     estimate: &SceneEstimate,
     args: &RunArgs,
-    report: &mut RunReport,
-) -> Result<(), RunFailure> {
+) -> Vec<goal_check::FactCheck> {
     let tolerance = GoalTolerance {
         height: args.height_tolerance,
     };
-    let checks = check_goal(scene, estimate, &tolerance);
+    check_goal(scene, estimate, &tolerance)
+}
+
+/// The run's end on the goal checks: logged, in the report, a failure naming every fact not
+/// reached.
+fn judge(checks: Vec<goal_check::FactCheck>, report: &mut RunReport) -> Result<(), RunFailure> {
     for c in &checks {
         tracing::info!(
             "goal {}: {} ({})",

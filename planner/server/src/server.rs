@@ -617,17 +617,15 @@ impl Planner {
             session.pending_scene = assumed;
             return Ok(Reply::Plan(plan));
         }
-        if request.kind == RequestKind::Look {
-            // Every method's plan is judged on the same views.
-            return match self.look(job, session)? {
-                Seen::Survey(plan) => Ok(Reply::Survey(plan)),
-                Seen::Scene(_) | Seen::Goal => Ok(Reply::Step(SkillStep::Done)),
-            };
-        }
         let scene = match self.look(job, session)? {
-            Seen::Scene(scene) => *scene,
             Seen::Survey(plan) => return Ok(Reply::Survey(plan)),
-            Seen::Goal => unreachable!("only a look is answered Seen::Goal"),
+            // A look plans nothing: its objects are seen (every method's plan is judged on
+            // the same views).
+            Seen::Goal => return Ok(Reply::Step(SkillStep::Done)),
+            Seen::Scene(_) if request.kind == RequestKind::Look => {
+                return Ok(Reply::Step(SkillStep::Done));
+            }
+            Seen::Scene(scene) => *scene,
         };
         if self.config.method == Method::Srl && request.kind != RequestKind::SkillStep {
             let plan = self.srl_plan(job, scene, session)?;
@@ -1184,12 +1182,16 @@ pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, Planne
     // A perception request waiting for an estimate young enough, and since when.
     let mut waiting: Option<(PlanRequest, Instant)> = None;
     let estimate_wait = Duration::from_secs_f64(config.estimate_wait_s);
-    while !stop.load(Ordering::Relaxed) {
+    // The newest estimate published, kept in place.
+    let take_latest = |slot: &mut Option<Box<SceneEstimate>>| -> Result<(), PlannerError> {
         if let Some(sample) = estimates.latest()? {
-            let slot =
-                latest_estimate.get_or_insert_with(orl_messages::boxed_default::<SceneEstimate>);
+            let slot = slot.get_or_insert_with(orl_messages::boxed_default::<SceneEstimate>);
             (**slot).clone_from(sample.payload());
         }
+        Ok(())
+    };
+    while !stop.load(Ordering::Relaxed) {
+        take_latest(&mut latest_estimate)?;
         if busy {
             match answer_rx.recv_timeout(POLL) {
                 Ok(answer) => {
@@ -1244,12 +1246,8 @@ pub fn serve(planner: Planner, stop: &AtomicBool) -> Result<ServeSummary, Planne
         };
         // In lockstep the estimate to plan from was published before the request: take it
         // now, not the one seen before the wait for the request began.
-        if config.lockstep
-            && let Some(sample) = estimates.latest()?
-        {
-            let slot =
-                latest_estimate.get_or_insert_with(orl_messages::boxed_default::<SceneEstimate>);
-            (**slot).clone_from(sample.payload());
+        if config.lockstep {
+            take_latest(&mut latest_estimate)?;
         }
         let estimate = match config.scene_source {
             SceneSource::Perception => latest_estimate.clone(),

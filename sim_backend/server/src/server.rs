@@ -654,7 +654,7 @@ impl SimServer {
             self.handle_requests()?;
             if let Some(followed) = &self.followed {
                 // The arm is wherever the followed arm was last measured; a tick without a
-                // new state holds it there.
+                // new state carries it on at its last velocity (`SimWorld::follow_arm`).
                 if let Some(state) = followed.latest()? {
                     let state = state.payload();
                     self.world.follow_arm(state.q, state.dq);

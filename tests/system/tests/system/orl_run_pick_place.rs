@@ -165,27 +165,34 @@ fn check_recording(path: &Path, report: &serde_json::Value) {
     );
 }
 
-/// `orl replay --into planner` gives every recorded request, after the estimate it was
-/// answered from, to a fresh orl-planner and gets the recorded plans back: the task plan, the
-/// re-plan after the knocked grasp, bit for bit.
-fn check_replay_into_planner(path: &Path) {
+/// `orl replay FILE --into TARGET`, which must succeed; its summary line.
+fn replayed(path: &Path, target: &str) -> String {
     let orl = crate::support::stack_binaries().join("orl");
     let out = std::process::Command::new(&orl)
         .current_dir(workspace_root())
-        .args(["replay", &path.display().to_string(), "--into", "planner"])
+        .args(["replay", &path.display().to_string(), "--into", target])
         .output()
         .expect("running orl replay");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         out.status.success(),
-        "orl replay --into planner failed:\n{stdout}\n{stderr}"
+        "orl replay --into {target} failed:\n{stdout}\n{stderr}"
     );
     let line = stdout
         .lines()
         .find(|l| l.starts_with("replay of"))
-        .unwrap_or_else(|| panic!("no summary:\n{stdout}"));
+        .unwrap_or_else(|| panic!("no summary:\n{stdout}"))
+        .to_owned();
     eprintln!("{line}");
+    line
+}
+
+/// `orl replay --into planner` gives every recorded request, after the estimate it was
+/// answered from, to a fresh orl-planner and gets the recorded plans back: the task plan, the
+/// re-plan after the knocked grasp, bit for bit.
+fn check_replay_into_planner(path: &Path) {
+    let line = replayed(path, "planner");
     let at = line
         .find(" recorded answer(s), ")
         .unwrap_or_else(|| panic!("{line}"));
@@ -203,22 +210,7 @@ fn check_replay_into_planner(path: &Path) {
 fn check_replay_into_perception(path: &Path) {
     let orl = crate::support::stack_binaries().join("orl");
     let file = path.display().to_string();
-    let out = std::process::Command::new(&orl)
-        .current_dir(workspace_root())
-        .args(["replay", &file, "--into", "perception"])
-        .output()
-        .expect("running orl replay");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success(),
-        "orl replay failed:\n{stdout}\n{stderr}"
-    );
-    let line = stdout
-        .lines()
-        .find(|l| l.starts_with("replay of"))
-        .unwrap_or_else(|| panic!("no summary:\n{stdout}"));
-    eprintln!("{line}");
+    let line = replayed(path, "perception");
     let number = |after: &str| -> u64 {
         let at = line.find(after).unwrap_or_else(|| panic!("{line}"));
         line[..at]
